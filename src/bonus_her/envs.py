@@ -1,0 +1,63 @@
+"""Real gymnasium-robotics environments, seeded per episode.
+
+Each episode resets its env with its own seed, derived from (base seed, stream, index)
+with numpy's SeedSequence. The Fetch envs call mj_resetData on reset, so an episode
+depends on its seed alone: not on which env instance ran it, on how many run in
+parallel, or on the episodes before it. That makes training resumable without saving
+simulator state and evaluation independent of its batching.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import warnings
+
+import gymnasium
+import numpy as np
+
+from bonus_her.errors import UserError
+
+# gymnasium-robotics prints a notice about the Adroit envs on import; it does not concern Fetch.
+with contextlib.redirect_stderr(io.StringIO()):
+    import gymnasium_robotics
+
+gymnasium.register_envs(gymnasium_robotics)
+
+TRAIN_STREAM = 1
+EPOCH_TEST_STREAM = 2
+EVALUATION_STREAM = 3
+
+
+def goal_env_ids() -> list[str]:
+    """Registered goal-conditioned Fetch ids (the ones this trainer supports)."""
+    return sorted(name for name in gymnasium.registry if name.startswith("Fetch"))
+
+
+def make_env(env_id: str, horizon: int):
+    """The unwrapped goal env; the caller runs exactly `horizon` steps per episode."""
+    if env_id not in gymnasium.registry:
+        allowed = ", ".join(i for i in goal_env_ids() if i.endswith("-v4"))
+        raise UserError(f"env id {env_id!r} is unknown; allowed: {allowed}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gymnasium.make(env_id, max_episode_steps=horizon)
+    unwrapped = env.unwrapped
+    if not hasattr(unwrapped, "compute_reward"):
+        raise UserError(f"env id {env_id!r} is not a goal-conditioned env with compute_reward")
+    return unwrapped
+
+
+def episode_seed(base_seed: int, stream: int, index: int, sub_index: int = 0) -> int:
+    """A reset seed for one episode, independent for every (base, stream, index, sub)."""
+    return int(np.random.SeedSequence([base_seed, stream, index, sub_index]).generate_state(1)[0])
+
+
+def env_dimensions(env) -> tuple[int, int, int]:
+    """(observation, goal, action) sizes."""
+    spaces = env.observation_space.spaces
+    return (
+        spaces["observation"].shape[0],
+        spaces["desired_goal"].shape[0],
+        env.action_space.shape[0],
+    )

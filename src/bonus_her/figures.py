@@ -1,0 +1,417 @@
+"""The paper's figures, redrawn from the aggregated results as vector PDFs.
+
+Each public ``plot_*`` function takes the aggregate step's data frames and one output path
+and writes exactly one PDF. The PDFs are written atomically (a half-written figure never
+replaces a good one) and are byte-identical on rerun, so Snakemake and readers of the
+report can trust that an unchanged figure means unchanged data.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+import matplotlib
+import matplotlib.colors as mcolors
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter
+
+from bonus_her.atomic import write_atomic
+from bonus_her.cells import Cell
+from bonus_her.errors import UserError
+
+ONE_COLUMN_IN = 3.4
+FULL_WIDTH_IN = 7.0
+REFERENCE_COLOUR = "#d62728"
+REFERENCE_GREY = "0.45"
+_BONUS_PALETTE = "PuOr_r"
+_PROBABILITY_CMAP = "viridis"
+# viridis' last tenth is a pale yellow that vanishes on white; stop short of it.
+_PROBABILITY_CMAP_RANGE = (0.0, 0.88)
+_BARS_PER_ROW = 40
+_CURVE_COLUMNS = 4
+
+# Fixed fonts, no timestamps and a fixed hash salt make the PDF bytes a function of the data.
+STYLE: dict[str, object] = {
+    "pdf.fonttype": 42,
+    "svg.hashsalt": "bonus-her",
+    "font.family": "DejaVu Sans",
+    "font.size": 8,
+    "axes.titlesize": 8,
+    "axes.labelsize": 8,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "legend.fontsize": 7,
+    "legend.title_fontsize": 7,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "axes.grid": True,
+    "axes.axisbelow": True,
+    "grid.color": "0.9",
+    "grid.linewidth": 0.5,
+    "lines.linewidth": 1.2,
+    "savefig.bbox": "standard",
+}
+PDF_METADATA: dict[str, str | None] = {
+    "Creator": "bonus-her",
+    "Producer": "bonus-her (matplotlib pdf backend)",
+    "CreationDate": None,
+    "ModDate": None,
+}
+
+TABLE_COLUMNS = (
+    "cell", "P", "B", "N", "test_reward_mean", "test_reward_std",
+    "test_success_mean", "test_success_std", "train_reward", "train_success",
+)
+CURVE_COLUMNS = ("P", "B", "N", "train_seed", "episodes", "test_success_rate")
+EXAMPLE_COLUMNS = ("step", "reward", "bonus_drawn", "reward_with_bonus")
+PAPER_PANEL_SERIES = ("-1:B", "+1:B", "-5:NG", "-10:NG")
+
+
+def _require(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
+    """Fail with the missing column names rather than a KeyError deep inside plotting."""
+    missing = [column for column in columns if column not in frame.columns]
+    if missing:
+        raise UserError(f"{what} lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, frame.columns))}")
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    """A figure outside pyplot: no GUI backend is ever touched (headless runs need no
+    Agg switch) and nothing global keeps the figure alive after it is saved."""
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+def _save(build: Callable[[], Figure], path: Path) -> Path:
+    """Build and write the figure under STYLE; the style never leaks into the caller."""
+    path = Path(path)
+    with matplotlib.rc_context(STYLE):
+        figure = build()
+        write_atomic(path, lambda file: figure.savefig(file, format="pdf", metadata=PDF_METADATA), mode="wb")
+    return path
+
+
+def bonus_colours(bonuses: Iterable[int]) -> dict[int, tuple[float, float, float]]:
+    """Diverging, colour-blind safe colours: the k-th bonus nearest zero on either side
+    gets the same strength, so -1 and +1 look alike apart from their hue."""
+    values = sorted({int(b) for b in bonuses})
+    negatives = sorted((b for b in values if b < 0), reverse=True)
+    positives = [b for b in values if b > 0]
+    depth = max(len(negatives), len(positives), 1)
+    # Two extra shades beside the (almost white) centre are skipped to keep points visible.
+    palette = sns.color_palette(_BONUS_PALETTE, 2 * depth + 3)
+    centre = depth + 1
+    colours = {b: palette[centre - 1 - rank] for rank, b in enumerate(negatives, start=1)}
+    colours |= {b: palette[centre + 1 + rank] for rank, b in enumerate(positives, start=1)}
+    if 0 in values:
+        colours[0] = mcolors.to_rgb(REFERENCE_GREY)
+    return colours
+
+
+def _signed(bonus: int) -> str:
+    return f"+{bonus}" if bonus > 0 else str(bonus)
+
+
+def _is_reference(frame: pd.DataFrame) -> pd.Series:
+    return frame["N"].astype(str) == "REF"
+
+
+def _series_of(frame: pd.DataFrame) -> pd.Series:
+    """The paper's series name 'B:N' of each row (with '+' on positive bonuses)."""
+    return frame["B"].astype(int).map(_signed) + ":" + frame["N"].astype(str)
+
+
+def _parse_series(series: str) -> str:
+    """Normalise a user's series name ('1:B' -> '+1:B') by parsing it as a cell."""
+    return Cell.parse(f"0:{series}").series
+
+
+def _bonus_legend(axes: Axes | Figure, colours: dict[int, tuple[float, float, float]], with_reference: bool,
+                  marker: str = "o", **placement: object) -> None:
+    """Legend of the bonus colours; marker matches what is drawn ('o' points, 's' bars)."""
+    handles = [
+        Line2D([], [], linestyle="none", marker=marker, markersize=4.5, markerfacecolor=colours[b],
+               markeredgecolor="0.25", markeredgewidth=0.4, label=_signed(b))
+        for b in sorted(colours) if b != 0
+    ]
+    if with_reference:
+        handles.append(_reference_handle("*" if marker == "o" else marker))
+    options: dict[str, object] = {"loc": "best", "frameon": False, "handletextpad": 0.2,
+                                  "borderaxespad": 0.2, "labelspacing": 0.25} | placement
+    axes.legend(handles=handles, title="bonus B", **options)
+
+
+def _reference_handle(marker: str) -> Line2D:
+    return Line2D([], [], linestyle="none", marker=marker, markersize=8 if marker == "*" else 4.5,
+                  markerfacecolor=REFERENCE_COLOUR,
+                  markeredgecolor="black", markeredgewidth=0.5, label="HER ref.")
+
+
+def _scatter_by_bonus(axes: Axes, table: pd.DataFrame, x: str, y: str) -> None:
+    """One point per cell coloured by bonus; the reference is a large red star on top."""
+    cells = table[~_is_reference(table)]
+    colours = bonus_colours(cells["B"])
+    axes.scatter(cells[x], cells[y], c=[colours[int(b)] for b in cells["B"]], s=16,
+                 edgecolors="0.25", linewidths=0.4, zorder=2)
+    reference = table[_is_reference(table)]
+    axes.scatter(reference[x], reference[y], marker="*", s=90, color=REFERENCE_COLOUR,
+                 edgecolors="black", linewidths=0.5, zorder=3)
+    _bonus_legend(axes, colours, with_reference=not reference.empty)
+
+
+def _step_rewards_figure(example: pd.DataFrame) -> Figure:
+    steps = example["step"].to_numpy()
+    panels = (
+        ("reward", "original reward"),
+        ("reward_with_bonus", "with +1 bonus where drawn"),
+    )
+    figure = _new_figure(FULL_WIDTH_IN, 2.3)
+    axes_pair = figure.subplots(1, 2, sharey=True)
+    low = min(example["reward"].min(), example["reward_with_bonus"].min())
+    high = max(example["reward"].max(), example["reward_with_bonus"].max())
+    for axes, (column, title) in zip(axes_pair, panels):
+        values = example[column].to_numpy()
+        colours = np.where(values < 0, "#5e3c99", np.where(values > 0, "#e66101", "0.6"))
+        axes.bar(steps, values, width=0.85, color=colours)
+        axes.axhline(0, color="black", linewidth=0.6)
+        if column == "reward_with_bonus":
+            drawn = steps[example["bonus_drawn"].to_numpy() == 1]
+            axes.plot(drawn, np.full(len(drawn), high + 0.2), linestyle="none", marker="v", markersize=2.5,
+                      color="0.2", label="bonus drawn")
+            axes.legend(loc="lower right", frameon=False)
+        axes.set_title(f"{title}: return {values.sum():g}")
+        axes.set_xlabel("step")
+        axes.set_ylim(low - 0.3, high + 0.35)
+        axes.set_xlim(steps.min() - 1, steps.max() + 1)
+    axes_pair[0].set_ylabel("reward at step")
+    return figure
+
+
+def plot_step_rewards(example: pd.DataFrame, path: Path) -> Path:
+    """Fig. 1: how a 50% +1 bonus turns the -1/0 rewards of one real episode around."""
+    _require(example, EXAMPLE_COLUMNS, "episode example")
+    return _save(lambda: _step_rewards_figure(example), path)
+
+
+def _test_scatter_figure(table: pd.DataFrame) -> Figure:
+    figure = _new_figure(ONE_COLUMN_IN, 2.9)
+    axes = figure.subplots()
+    _scatter_by_bonus(axes, table, "test_reward_mean", "test_success_mean")
+    axes.set_xlabel("test reward (mean over test seeds)")
+    axes.set_ylabel("test success rate")
+    return figure
+
+
+def plot_test_scatter(table: pd.DataFrame, path: Path) -> Path:
+    """Fig. 2: do cells that test with a higher reward also succeed more often?"""
+    _require(table, TABLE_COLUMNS, "results table")
+    return _save(lambda: _test_scatter_figure(table), path)
+
+
+def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: pd.DataFrame) -> None:
+    rows = table[_series_of(table) == series].sort_values("P")
+    axes.set_title(f"[xx:{series}]")
+    axes.set_xlim(-5, 105)
+    if not reference.empty:
+        axes.axhline(reference["test_success_mean"].iloc[0], color=REFERENCE_COLOUR, linestyle="--",
+                     linewidth=1.0, label="HER reference")
+    if rows.empty:
+        axes.text(0.5, 0.5, "not run", transform=axes.transAxes, ha="center", va="center", color="0.4")
+        return
+    bonus = int(rows["B"].iloc[0])
+    axes.errorbar(rows["P"], rows["test_success_mean"], yerr=rows["test_success_std"], marker="o",
+                  markersize=3.5, capsize=2, linewidth=1.0, elinewidth=0.8,
+                  color=bonus_colours([bonus])[bonus], label="test success, mean ± std over test seeds")
+
+
+def _probability_figure(table: pd.DataFrame, series: Sequence[str]) -> Figure:
+    if len(series) != 4:
+        raise UserError(f"the probability figure has 4 panels; got {len(series)} series: {', '.join(series)}")
+    figure = _new_figure(FULL_WIDTH_IN, 4.4)
+    grid = figure.subplots(2, 2, sharex=True, sharey=True)
+    reference = table[_is_reference(table)]
+    for axes, name in zip(grid.flat, series):
+        _probability_panel(axes, table, _parse_series(name), reference)
+    for axes in grid[1]:
+        axes.set_xlabel("P: % of steps without bonus")
+    for axes in grid[:, 0]:
+        axes.set_ylabel("test success rate")
+    handles, labels = [], []
+    for axes in grid.flat:
+        for handle, label in zip(*axes.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(handle)
+                labels.append(label)
+    if handles:
+        figure.legend(handles, labels, loc="outside lower center", ncols=len(handles), frameon=False)
+    return figure
+
+
+def plot_probability_panels(table: pd.DataFrame, path: Path, series: Sequence[str] = PAPER_PANEL_SERIES) -> Path:
+    """Fig. 3: how test success moves with P inside four series, against plain HER."""
+    _require(table, TABLE_COLUMNS, "results table")
+    return _save(lambda: _probability_figure(table, tuple(series)), path)
+
+
+def _line_through_origin(axes: Axes, x: float, y: float) -> None:
+    """Dotted line from (0, 0) through (x, y), across the data's range but not beyond it:
+    an unclipped line to the far end would stretch the axes far past every point."""
+    axes.autoscale_view()
+    x_limits = (min(axes.get_xlim()[0], 0.0), max(axes.get_xlim()[1], 0.0))
+    y_limits = (min(axes.get_ylim()[0], 0.0), max(axes.get_ylim()[1], 0.0))
+    far_x = x_limits[0] if x < 0 else x_limits[1]
+    axes.plot([0, far_x], [0, far_x * y / x], linestyle=":", color=REFERENCE_COLOUR, linewidth=1.0, zorder=1)
+    axes.set_xlim(x_limits)
+    axes.set_ylim(y_limits)
+
+
+def _train_scatter_figure(table: pd.DataFrame) -> Figure:
+    figure = _new_figure(ONE_COLUMN_IN, 2.9)
+    axes = figure.subplots()
+    _scatter_by_bonus(axes, table, "train_reward", "train_success")
+    reference = table[_is_reference(table)]
+    if not reference.empty and reference["train_reward"].iloc[0] != 0:
+        _line_through_origin(axes, reference["train_reward"].iloc[0], reference["train_success"].iloc[0])
+    axes.set_xlabel("train reward (incl. bonuses)")
+    axes.set_ylabel("train success rate")
+    return figure
+
+
+def plot_train_scatter(table: pd.DataFrame, path: Path) -> Path:
+    """Fig. 4: training reward against training success; the dotted line through the
+    reference shows which cells gain more success than reward relative to plain HER."""
+    _require(table, TABLE_COLUMNS, "results table")
+    return _save(lambda: _train_scatter_figure(table), path)
+
+
+def _bar_rows(count: int) -> int:
+    return max(1, math.ceil(count / _BARS_PER_ROW))
+
+
+def _test_reward_bars_figure(table: pd.DataFrame) -> Figure:
+    """Bars are split over rows of at most _BARS_PER_ROW, so labels keep their size
+    whatever the number of cells; the figure grows taller instead."""
+    rows = _bar_rows(len(table))
+    per_row = math.ceil(len(table) / rows) if len(table) else 1
+    figure = _new_figure(FULL_WIDTH_IN, 0.6 + 2.1 * rows)
+    axes_list = np.atleast_1d(figure.subplots(rows, 1, sharey=True, squeeze=False)[:, 0])
+    cells = table[~_is_reference(table)]
+    colours = bonus_colours(cells["B"]) | {0: mcolors.to_rgb(REFERENCE_GREY)}
+    for index, axes in enumerate(axes_list):
+        chunk = table.iloc[index * per_row:(index + 1) * per_row]
+        positions = np.arange(len(chunk))
+        bar_colours = [REFERENCE_COLOUR if n == "REF" else colours[int(b)] for b, n in zip(chunk["B"], chunk["N"])]
+        axes.bar(positions, chunk["test_reward_mean"], yerr=chunk["test_reward_std"], color=bar_colours,
+                 edgecolor="0.25", linewidth=0.3, error_kw={"elinewidth": 0.6, "capsize": 1.5})
+        axes.set_xticks(positions, chunk["cell"].astype(str), rotation=90, fontsize=6)
+        axes.set_xlim(-0.7, per_row - 0.3)
+        axes.set_ylabel("test reward")
+        axes.grid(axis="x", visible=False)
+    _bonus_legend(figure, {b: c for b, c in colours.items() if b in set(cells["B"].astype(int))},
+                  with_reference=bool(_is_reference(table).any()), marker="s", loc="outside upper center",
+                  ncols=len(colours) + 1)
+    return figure
+
+
+def plot_test_reward_bars(table: pd.DataFrame, path: Path) -> Path:
+    """Fig. SI-1: every cell's test reward side by side, with the spread over test seeds."""
+    _require(table, TABLE_COLUMNS, "results table")
+    return _save(lambda: _test_reward_bars_figure(table), path)
+
+
+def _seed_band(curves: pd.DataFrame) -> pd.DataFrame:
+    """Mean, min and max of the test success over training seeds at each episode count."""
+    return (curves.groupby("episodes", sort=True)["test_success_rate"]
+            .agg(["mean", "min", "max", "count"]).reset_index())
+
+
+def _draw_curve(axes: Axes, curves: pd.DataFrame, colour: object, linewidth: float, zorder: int,
+                linestyle: str = "-") -> None:
+    band = _seed_band(curves)
+    axes.plot(band["episodes"], band["mean"], color=colour, linewidth=linewidth, zorder=zorder, linestyle=linestyle)
+    if curves["train_seed"].nunique() > 1:
+        axes.fill_between(band["episodes"], band["min"], band["max"], color=colour, alpha=0.2,
+                          linewidth=0, zorder=zorder - 1)
+
+
+def _thousands(value: float, _position: int) -> str:
+    """'20k' rather than '20000', so tick labels of 96,000-episode runs fit a narrow panel."""
+    return f"{value / 1000:g}k" if value else "0"
+
+
+def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
+    names = _series_of(curves)
+    reference = curves[_is_reference(curves)]
+    series = [name for name in names.unique() if not name.endswith(":REF")]
+    if not series:
+        series = list(names.unique())
+    columns = min(_CURVE_COLUMNS, max(1, len(series)))
+    rows = math.ceil(len(series) / columns)
+    figure = _new_figure(FULL_WIDTH_IN, 0.5 + 1.55 * rows)
+    grid = figure.subplots(rows, columns, sharex=True, sharey=True, squeeze=False)
+    full_cmap = matplotlib.colormaps[_PROBABILITY_CMAP]
+    cmap = mcolors.ListedColormap(full_cmap(np.linspace(*_PROBABILITY_CMAP_RANGE, 256)))
+    norm = mcolors.Normalize(vmin=0, vmax=100)
+    for axes, name in zip(grid.flat, series):
+        if not reference.empty:
+            _draw_curve(axes, reference, REFERENCE_GREY, 1.4, zorder=2, linestyle="--")
+        rows_of_series = curves[(names == name) & ~_is_reference(curves)]
+        for probability, cell_curves in rows_of_series.groupby("P", sort=True):
+            _draw_curve(axes, cell_curves, cmap(norm(probability)), 1.0, zorder=4)
+        axes.set_title(f"[xx:{name}]")
+        axes.set_ylim(-0.03, 1.03)
+    for axes in grid.flat[len(series):]:
+        axes.set_visible(False)
+    grid[0, 0].xaxis.set_major_formatter(FuncFormatter(_thousands))
+    for column in range(columns):
+        # The lowest panel in use in each column carries the axis, also above an empty slot.
+        lowest = grid[(len(series) - 1 - column) // columns, column]
+        lowest.xaxis.set_tick_params(labelbottom=True)
+        lowest.set_xlabel("training episodes")
+    for axes in grid[:, 0]:
+        axes.set_ylabel("test success")
+    mappable = ScalarMappable(norm=norm, cmap=cmap)
+    colourbar = figure.colorbar(mappable, ax=grid, location="right", shrink=0.6, aspect=25, pad=0.01)
+    colourbar.set_label("P (% of steps without bonus)")
+    if not reference.empty:
+        figure.legend([Line2D([], [], color=REFERENCE_GREY, linewidth=1.4, linestyle="--")], ["HER reference"],
+                      loc="outside lower center", frameon=False)
+    return figure
+
+
+def plot_learning_curves(curves: pd.DataFrame, path: Path) -> Path:
+    """Learning speed, which the paper's title is about but its tables do not show."""
+    _require(curves, CURVE_COLUMNS, "learning curves")
+    if curves.empty:
+        raise UserError("learning curves table has no rows; nothing to plot")
+    return _save(lambda: _learning_curves_figure(curves), path)
+
+
+FIGURE_NAMES = (
+    "rr_step.pdf",
+    "rr_rew_vs_sr_testing.pdf",
+    "rr_prob_vs_sr_1B_testing.pdf",
+    "rr_rew_vs_sr_training.pdf",
+    "rr_rew_vs_exp_testing.pdf",
+    "learning_curves.pdf",
+)
+
+
+def make_all(table: pd.DataFrame, curves: pd.DataFrame, example: pd.DataFrame, outdir: Path) -> list[Path]:
+    """Write all six figures under their paper label names; returns their paths in FIGURE_NAMES order."""
+    outdir = Path(outdir)
+    writers: dict[str, Callable[[Path], Path]] = {
+        "rr_step.pdf": lambda path: plot_step_rewards(example, path),
+        "rr_rew_vs_sr_testing.pdf": lambda path: plot_test_scatter(table, path),
+        "rr_prob_vs_sr_1B_testing.pdf": lambda path: plot_probability_panels(table, path),
+        "rr_rew_vs_sr_training.pdf": lambda path: plot_train_scatter(table, path),
+        "rr_rew_vs_exp_testing.pdf": lambda path: plot_test_reward_bars(table, path),
+        "learning_curves.pdf": lambda path: plot_learning_curves(curves, path),
+    }
+    return [writers[name](outdir / name) for name in FIGURE_NAMES]

@@ -1,0 +1,53 @@
+"""Run complete episodes on a set of envs in lockstep, with one batched policy call per step."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from bonus_her.replay import Episodes
+
+Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def run_episodes(
+    envs: Sequence,
+    seeds: Sequence[int],
+    horizon: int,
+    policy: Policy,
+    bonus_draws: np.ndarray | None = None,
+) -> Episodes:
+    """One episode per env, each reset with its seed, exactly `horizon` steps long.
+
+    `policy` maps (obs, goal) batches to actions; `bonus_draws` is the (E, T) bool array of
+    the steps whose bonus was drawn (stored with the episode, not applied here).
+    """
+    n = len(envs)
+    first = [env.reset(seed=seed)[0] for env, seed in zip(envs, seeds)]
+    obs_dim, goal_dim = first[0]["observation"].shape[0], first[0]["desired_goal"].shape[0]
+    obs = np.empty((n, horizon + 1, obs_dim), np.float32)
+    achieved = np.empty((n, horizon + 1, goal_dim), np.float32)
+    goal = np.empty((n, horizon, goal_dim), np.float32)
+    reward = np.empty((n, horizon), np.float32)
+    success = np.empty((n, horizon), np.float32)
+    action_dim = envs[0].action_space.shape[0]
+    actions = np.empty((n, horizon, action_dim), np.float32)
+    for i, observation in enumerate(first):
+        obs[i, 0] = observation["observation"]
+        achieved[i, 0] = observation["achieved_goal"]
+        goal[i, :] = observation["desired_goal"]
+    for t in range(horizon):
+        actions[:, t] = policy(obs[:, t], goal[:, t])
+        for i, env in enumerate(envs):
+            observation, step_reward, _, _, info = env.step(actions[i, t])
+            obs[i, t + 1] = observation["observation"]
+            achieved[i, t + 1] = observation["achieved_goal"]
+            reward[i, t] = step_reward
+            success[i, t] = info["is_success"]
+    if bonus_draws is None:
+        bonus_draws = np.zeros((n, horizon), bool)
+    return Episodes(
+        obs=obs, achieved_goal=achieved, goal=goal, action=actions,
+        bonus_drawn=bonus_draws, success=success, reward=reward,
+    )
