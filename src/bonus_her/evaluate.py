@@ -7,7 +7,6 @@ results do not depend on how many envs run in parallel.
 from __future__ import annotations
 
 import io
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,7 @@ def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, dict]:
         raise UserError(f"model file {str(model_path)!r} does not exist; expected a model.pt written by `bonus-her train`")
     try:
         model = torch.load(io.BytesIO(model_path.read_bytes()), weights_only=False, map_location="cpu")
-    except (zipfile.BadZipFile, RuntimeError, EOFError, ValueError, ModuleNotFoundError, AttributeError) as error:
+    except Exception as error:  # noqa: BLE001 - torch.load of a foreign file fails in many ways
         raise UserError(f"model file {str(model_path)!r} is not a bonus-her model ({type(error).__name__})") from None
     if not isinstance(model, dict) or model.get("format") != MODEL_FORMAT:
         raise UserError(f"model file {str(model_path)!r} is not a bonus-her model (format {MODEL_FORMAT!r} expected)")

@@ -31,6 +31,9 @@ ONE_COLUMN_IN = 3.4
 FULL_WIDTH_IN = 7.0
 REFERENCE_COLOUR = "#d62728"
 REFERENCE_GREY = "0.45"
+# The two ends of the bonus palette, for the -1 and +1 steps of Fig. 1.
+_PENALTY_COLOUR = "#5e3c99"
+_BONUS_COLOUR = "#e66101"
 _BONUS_PALETTE = "PuOr_r"
 _PROBABILITY_CMAP = "viridis"
 # viridis' last tenth is a pale yellow that vanishes on white; stop short of it.
@@ -177,7 +180,7 @@ def _step_rewards_figure(example: pd.DataFrame) -> Figure:
     high = max(example["reward"].max(), example["reward_with_bonus"].max())
     for axes, (column, title) in zip(axes_pair, panels):
         values = example[column].to_numpy()
-        colours = np.where(values < 0, "#5e3c99", np.where(values > 0, "#e66101", "0.6"))
+        colours = np.where(values < 0, _PENALTY_COLOUR, np.where(values > 0, _BONUS_COLOUR, "0.6"))
         axes.bar(steps, values, width=0.85, color=colours)
         axes.axhline(0, color="black", linewidth=0.6)
         if column == "reward_with_bonus":
@@ -290,17 +293,13 @@ def plot_train_scatter(table: pd.DataFrame, path: Path) -> Path:
     return _save(lambda: _train_scatter_figure(table), path)
 
 
-def _bar_rows(count: int) -> int:
-    return max(1, math.ceil(count / _BARS_PER_ROW))
-
-
 def _test_reward_bars_figure(table: pd.DataFrame) -> Figure:
     """Bars are split over rows of at most _BARS_PER_ROW, so labels keep their size
     whatever the number of cells; the figure grows taller instead."""
-    rows = _bar_rows(len(table))
-    per_row = math.ceil(len(table) / rows) if len(table) else 1
+    rows = max(1, math.ceil(len(table) / _BARS_PER_ROW))
+    per_row = max(1, math.ceil(len(table) / rows))
     figure = _new_figure(FULL_WIDTH_IN, 0.6 + 2.1 * rows)
-    axes_list = np.atleast_1d(figure.subplots(rows, 1, sharey=True, squeeze=False)[:, 0])
+    axes_list = figure.subplots(rows, 1, sharey=True, squeeze=False)[:, 0]
     cells = table[~_is_reference(table)]
     colours = bonus_colours(cells["B"]) | {0: mcolors.to_rgb(REFERENCE_GREY)}
     for index, axes in enumerate(axes_list):
@@ -328,7 +327,7 @@ def plot_test_reward_bars(table: pd.DataFrame, path: Path) -> Path:
 def _seed_band(curves: pd.DataFrame) -> pd.DataFrame:
     """Mean, min and max of the test success over training seeds at each episode count."""
     return (curves.groupby("episodes", sort=True)["test_success_rate"]
-            .agg(["mean", "min", "max", "count"]).reset_index())
+            .agg(["mean", "min", "max"]).reset_index())
 
 
 def _draw_curve(axes: Axes, curves: pd.DataFrame, colour: object, linewidth: float, zorder: int,

@@ -146,7 +146,8 @@ class Trainer:
     def exploring_policy(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
         return self.agent.explore(self.agent.act(obs, goal), self.rngs["exploration"])
 
-    def run_cycle(self) -> None:
+    def run_cycle(self) -> Episodes:
+        """One cycle; returns its training episodes (with their bonus draws)."""
         config, progress = self.config, self.progress
         n_envs, horizon = config.episodes_per_cycle, config.horizon
         first_episode = progress.cycle * n_envs
@@ -173,6 +174,7 @@ class Trainer:
         self.agent.update_targets()
         self.agent.sync_rollout_actor()
         progress.cycle += 1
+        return episodes
 
     def test_epoch(self, epoch: int) -> tuple[float, float]:
         """Deterministic test rollouts in the unmodified env: (mean return, success rate)."""

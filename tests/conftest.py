@@ -1,0 +1,18 @@
+import numpy as np
+import pytest
+
+from bonus_her.config import TrainConfig
+
+
+@pytest.fixture
+def tiny_config() -> TrainConfig:
+    """A few cycles of real FetchSlide physics: enough to exercise every part of the loop."""
+    return TrainConfig(
+        episodes=24, n_cycles=2, n_batches=3, batch_size=32, n_test_rollouts=1,
+        hidden_units=32, buffer_size=60 * 4,
+    )
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)

@@ -1,0 +1,86 @@
+"""User errors exit non-zero with one line naming the bad value, never a traceback."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def bonus_her(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "bonus_her.cli", *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def assert_one_line_error(result: subprocess.CompletedProcess, *fragments: str) -> None:
+    assert result.returncode != 0
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+
+
+@pytest.mark.parametrize(
+    ("cell", "fragments"),
+    [
+        ("150:-1:NG", ("150", "0..100")),
+        ("50:-1:XY", ("'XY'", "NG, G, B, REF")),
+        ("50:x:NG", ("'x'", "not an integer")),
+    ],
+)
+def test_bad_cell(tmp_path, cell, fragments):
+    assert_one_line_error(bonus_her("train", "--cell", cell, "--out", str(tmp_path / "o"), "--episodes", "1"), *fragments)
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_env(tmp_path):
+    result = bonus_her("train", "--cell", "100:0:REF", "--out", str(tmp_path / "o"), "--env", "FetchSlid-v4", "--episodes", "1")
+    assert_one_line_error(result, "'FetchSlid-v4'", "FetchSlide-v4")
+
+
+def test_unknown_config_key(tmp_path):
+    config = tmp_path / "c.yaml"
+    config.write_text("batchsize: 12\n")
+    result = bonus_her("train", "--cell", "100:0:REF", "--out", str(tmp_path / "o"), "--config", str(config))
+    assert_one_line_error(result, "'batchsize'", "batch_size")
+
+
+def test_missing_model(tmp_path):
+    result = bonus_her("evaluate", "--model", str(tmp_path / "none.pt"), "--seed", "1", "--episodes", "2", "--out", str(tmp_path / "e.json"))
+    assert_one_line_error(result, "none.pt", "does not exist")
+
+
+@pytest.mark.parametrize("content", [b"not a model at all", None])
+def test_foreign_model(tmp_path, content):
+    model = tmp_path / "model.pt"
+    if content is None:
+        import torch
+
+        torch.save({"weights": torch.zeros(3)}, model)
+    else:
+        model.write_bytes(content)
+    result = bonus_her("evaluate", "--model", str(model), "--seed", "1", "--episodes", "2", "--out", str(tmp_path / "e.json"))
+    assert_one_line_error(result, "model.pt", "not a bonus-her model")
+    assert not (tmp_path / "e.json").exists()
+
+
+def test_negative_episodes_rejected_by_argparse(tmp_path):
+    result = bonus_her("train", "--cell", "100:0:REF", "--out", str(tmp_path / "o"), "--episodes", "-3")
+    assert result.returncode == 2 and "-3 is not allowed" in result.stderr
+
+
+def test_train_then_evaluate_smoke(tmp_path):
+    """A run shorter than one cycle still trains, tests, and yields an evaluable model."""
+    out = tmp_path / "cell"
+    train = bonus_her("train", "--cell", "0:+1:B", "--out", str(out), "--episodes", "3")
+    assert train.returncode == 0, train.stderr
+    summary = json.loads((out / "train.json").read_text())
+    assert summary["episodes"] == 4 and summary["updates"] == 40  # one cycle covers 3 episodes
+    for key in ("cell", "train_reward", "train_success_rate", "episodes", "updates", "seconds", "config_sha256", "versions"):
+        assert key in summary
+    assert "epoch 1/1" in train.stderr
+    result = bonus_her("evaluate", "--model", str(out / "model.pt"), "--seed", "11", "--episodes", "3", "--out", str(tmp_path / "e.json"))
+    assert result.returncode == 0, result.stderr
+    evaluation = json.loads((tmp_path / "e.json").read_text())
+    assert evaluation["episodes"] == 3 and len(evaluation["returns"]) == 3 and evaluation["seed"] == 11
+    assert -60 <= evaluation["test_reward"] <= 0 and evaluation["env"] == "FetchSlide-v4"

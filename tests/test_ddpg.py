@@ -1,0 +1,102 @@
+import numpy as np
+import torch
+
+from bonus_her.config import TrainConfig
+from bonus_her.ddpg import DDPG, actor_loss, clipped_target
+from bonus_her.normalizer import Normalizer
+from bonus_her.replay import Transitions
+
+
+def test_target_is_clipped_to_minus_horizon_and_zero():
+    gamma = 1 - 1 / 60
+    reward = torch.tensor([[0.0], [-1.0], [5.0], [-20.0]])
+    next_q = torch.tensor([[0.5], [-10.0], [0.0], [-60.0]])
+    clipped = clipped_target(reward, next_q, gamma, clip=True)
+    raw = reward + gamma * next_q
+    np.testing.assert_allclose(clipped.numpy(), np.clip(raw.numpy(), -60.0, 0.0))
+    assert clipped.max() == 0.0 and clipped.min() == -60.0
+    torch.testing.assert_close(clipped_target(reward, next_q, gamma, clip=False), raw)
+
+
+def test_actor_loss_adds_the_action_l2_penalty():
+    q = torch.tensor([[-2.0], [-4.0]])
+    pi = torch.tensor([[0.5, -0.5], [1.0, 0.0]])
+    expected = 3.0 + 1.0 * np.mean(np.square(pi.numpy() / 1.0))
+    assert np.isclose(actor_loss(q, pi, max_u=1.0, action_l2=1.0).item(), expected)
+    assert np.isclose(actor_loss(q, pi, max_u=2.0, action_l2=0.5).item(), 3.0 + 0.5 * np.mean(np.square(pi.numpy() / 2)))
+
+
+def test_normalizer_matches_numpy_reference(rng):
+    data = [rng.normal(3.0, 2.0, (50, 4)), rng.normal(3.0, 2.0, (70, 4))]
+    data[0][:, 3] = 7.0  # a constant column: its std falls back to eps
+    data[1][:, 3] = 7.0
+    normalizer = Normalizer(4, eps=0.01, clip_range=5.0)
+    for chunk in data:
+        normalizer.update(chunk)
+    everything = np.concatenate(data)
+    mean = everything.mean(axis=0)
+    std = np.sqrt(np.maximum(0.01**2, (everything**2).mean(axis=0) - mean**2))
+    np.testing.assert_allclose(normalizer.mean, mean, rtol=1e-12)
+    np.testing.assert_allclose(normalizer.std, std, rtol=1e-9)
+    assert normalizer.std[3] == 0.01
+    probe = np.array([[3.0, 100.0, -100.0, 7.0]])
+    np.testing.assert_allclose(normalizer.normalize(probe), np.clip((probe - mean) / std, -5, 5))
+    restored = Normalizer(4)
+    restored.load_state_dict(normalizer.state_dict())
+    np.testing.assert_array_equal(restored.std, normalizer.std)
+
+
+def random_batch(rng, n: int) -> Transitions:
+    return Transitions(
+        obs=rng.standard_normal((n, 6)).astype(np.float32),
+        next_obs=rng.standard_normal((n, 6)).astype(np.float32),
+        goal=rng.standard_normal((n, 3)).astype(np.float32),
+        action=rng.uniform(-1, 1, (n, 2)).astype(np.float32),
+        reward=-rng.integers(0, 2, n).astype(np.float32),
+        relabelled=np.zeros(n, bool),
+    )
+
+
+def test_stacked_workers_give_the_sum_of_per_worker_gradients(rng):
+    """Baselines' MpiAdam sums the workers' gradients; one stacked pass must equal that sum."""
+    config = TrainConfig(hidden_units=16, hidden_layers=2)
+    agent = DDPG(config, 6, 3, 2, torch.Generator().manual_seed(1))
+    batches = [random_batch(rng, 8), random_batch(rng, 8)]
+
+    def gradients(worker_batches):
+        captured = {}
+        original_steps = agent.critic_optimizer.step, agent.actor_optimizer.step
+        agent.critic_optimizer.step = lambda: captured.setdefault("critic", [p.grad.clone() for p in agent.critic.parameters()])
+        agent.actor_optimizer.step = lambda: captured.setdefault("actor", [p.grad.clone() for p in agent.actor.parameters()])
+        agent.update(worker_batches)
+        agent.critic_optimizer.step, agent.actor_optimizer.step = original_steps
+        return captured
+
+    stacked = gradients(batches)
+    separate = [gradients([batch]) for batch in batches]
+    for name in ("critic", "actor"):
+        for together, first, second in zip(stacked[name], separate[0][name], separate[1][name]):
+            torch.testing.assert_close(together, first + second, rtol=1e-5, atol=1e-6)
+
+
+def test_polyak_update(rng):
+    agent = DDPG(TrainConfig(hidden_units=8, hidden_layers=1, polyak=0.95), 6, 3, 2, torch.Generator().manual_seed(2))
+    before = [p.clone() for p in agent.target_actor.parameters()]
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.add_(1.0)
+    agent.update_targets()
+    for old, main, new in zip(before, agent.actor.parameters(), agent.target_actor.parameters()):
+        torch.testing.assert_close(new, 0.95 * old + 0.05 * main)
+
+
+def test_exploration_noise_stays_within_bounds_and_randomises_a_share(rng):
+    agent = DDPG(TrainConfig(hidden_units=8, hidden_layers=1), 6, 3, 4, torch.Generator().manual_seed(3))
+    actions = np.zeros((20_000, 4), np.float32)
+    explored = agent.explore(actions, rng)
+    assert explored.min() >= -1 and explored.max() <= 1
+    # Noise of std 0.2 almost never leaves |u| < 0.8 (4 sigma); a uniform action does so with
+    # probability 1 - 0.8^4, so the share of such actions measures random_eps = 0.3.
+    far = (np.abs(explored) > 0.8).any(axis=1).mean()
+    expected = 0.3 * (1 - 0.8**4)
+    assert abs(far - expected) < 5 * np.sqrt(expected * (1 - expected) / len(actions)) + 0.001

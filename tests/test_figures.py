@@ -1,0 +1,117 @@
+"""The figures: each writes a real PDF, the same bytes every time, from small made-up tables."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+
+from bonus_her import figures
+from bonus_her.cells import Cell
+from bonus_her.errors import UserError
+
+CELLS = ("0:-1:B", "50:-1:B", "0:+1:B", "50:+1:B", "30:-5:NG", "100:0:REF")
+
+
+def _table() -> pd.DataFrame:
+    rows = []
+    for index, label in enumerate(CELLS, start=1):
+        cell = Cell.parse(label)
+        rows.append({
+            "id": index, "cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+            "train_seeds": 1, "test_reward_mean": -30.0 - index, "test_reward_std": 0.5 * index,
+            "test_success_mean": 0.1 * index, "test_success_std": 0.01 * index,
+            "train_reward": -50.0 * index, "train_success": 0.02 * index, "episodes": 400,
+            "auc_test_success": 0.2, "episodes_to_50": np.nan, "episodes_to_90": np.nan,
+        })
+    return pd.DataFrame(rows)
+
+
+def _curves() -> pd.DataFrame:
+    rows = []
+    for label in CELLS:
+        cell = Cell.parse(label)
+        for seed in range(2 if cell.probability == 0 else 1):
+            for epoch in range(1, 4):
+                rows.append({
+                    "cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+                    "train_seed": seed, "epoch": epoch, "episodes": 200 * epoch, "train_reward": -40.0,
+                    "train_success_rate": 0.1, "test_reward": -35.0,
+                    "test_success_rate": min(1.0, 0.1 * epoch + 0.05 * seed),
+                })
+    return pd.DataFrame(rows)
+
+
+def _example() -> pd.DataFrame:
+    steps = np.arange(1, 11)
+    reward = np.where(steps <= 5, -1, 0)
+    drawn = (steps % 2).astype(int)
+    return pd.DataFrame({"step": steps, "reward": reward, "bonus_drawn": drawn, "reward_with_bonus": reward + drawn})
+
+
+PLOTTERS: dict[str, Callable[[Path], Path]] = {
+    "rr_step.pdf": lambda path: figures.plot_step_rewards(_example(), path),
+    "rr_rew_vs_sr_testing.pdf": lambda path: figures.plot_test_scatter(_table(), path),
+    "rr_prob_vs_sr_1B_testing.pdf": lambda path: figures.plot_probability_panels(_table(), path),
+    "rr_rew_vs_sr_training.pdf": lambda path: figures.plot_train_scatter(_table(), path),
+    "rr_rew_vs_exp_testing.pdf": lambda path: figures.plot_test_reward_bars(_table(), path),
+    "learning_curves.pdf": lambda path: figures.plot_learning_curves(_curves(), path),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PLOTTERS))
+def test_each_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name: str) -> None:
+    path = tmp_path / "out" / name
+    first = PLOTTERS[name](path).read_bytes()
+    second = PLOTTERS[name](path).read_bytes()
+    assert first.startswith(b"%PDF") and len(first) > 1000
+    assert first == second
+    assert [p.name for p in path.parent.iterdir()] == [name], "a temp file was left behind"
+
+
+def test_make_all_writes_the_six_paper_names(tmp_path: Path) -> None:
+    paths = figures.make_all(_table(), _curves(), _example(), tmp_path)
+    assert [p.name for p in paths] == list(figures.FIGURE_NAMES)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(figures.FIGURE_NAMES)
+
+
+def test_a_series_without_cells_gets_a_not_run_panel() -> None:
+    figure = figures._probability_figure(_table(), figures.PAPER_PANEL_SERIES)
+    texts = {axes.get_title(): [t.get_text() for t in axes.texts] for axes in figure.axes}
+    assert texts["[xx:-10:NG]"] == ["not run"]
+    assert texts["[xx:-1:B]"] == [] and texts["[xx:+1:B]"] == []
+
+
+def test_series_names_are_normalised_so_1_and_plus_1_match() -> None:
+    figure = figures._probability_figure(_table(), ("1:B", "-1:B", "-5:NG", "-10:NG"))
+    assert figure.axes[0].get_title() == "[xx:+1:B]"
+    assert len(figure.axes[0].texts) == 0
+
+
+def test_the_reference_line_does_not_stretch_the_axes() -> None:
+    table = _table()
+    axes = figures._train_scatter_figure(table).axes[0]
+    assert axes.get_ylim()[1] < 1.5 * table["train_success"].max()
+    assert axes.get_xlim()[1] >= 0 >= axes.get_ylim()[0]
+
+
+def test_the_figure_style_does_not_leak_into_the_caller(tmp_path: Path) -> None:
+    before = matplotlib.rcParams["pdf.fonttype"]
+    figures.plot_test_scatter(_table(), tmp_path / "scatter.pdf")
+    assert matplotlib.rcParams["pdf.fonttype"] == before
+
+
+def test_every_bonus_gets_its_own_colour_and_the_reference_bonus_grey() -> None:
+    colours = figures.bonus_colours([-15, -10, -5, -1, 0, 1, 10])
+    assert len(set(colours.values())) == 7
+    assert colours[0] == matplotlib.colors.to_rgb(figures.REFERENCE_GREY)
+
+
+def test_a_missing_column_is_named(tmp_path: Path) -> None:
+    with pytest.raises(UserError, match="test_success_mean"):
+        figures.plot_test_scatter(_table().drop(columns="test_success_mean"), tmp_path / "x.pdf")
+    assert not (tmp_path / "x.pdf").exists()

@@ -1,0 +1,84 @@
+import numpy as np
+
+from bonus_her.cells import Cell
+from bonus_her.her import future_probability, sample_her_indices
+from bonus_her.replay import Episodes, ReplayBuffer
+
+T = 60
+
+
+def fake_reward(achieved, goal, info):
+    """FetchSlide's sparse reward: 0 within 0.05 of the goal, -1 elsewhere."""
+    return -(np.linalg.norm(achieved - goal, axis=-1) > 0.05).astype(np.float32)
+
+
+def test_future_probability_of_replay_k_4_is_0_8():
+    assert future_probability(4) == 0.8
+    assert future_probability(0) == 0.0
+
+
+def test_relabelled_fraction_and_future_index_range(rng):
+    n = 100_000
+    indices = sample_her_indices(rng, 7, T, n, 0.8)
+    fraction = indices.relabelled.mean()
+    assert abs(fraction - 0.8) < 5 * np.sqrt(0.8 * 0.2 / n)
+    assert indices.t.min() == 0 and indices.t.max() == T - 1
+    relabelled = indices.relabelled
+    assert (indices.future_t[relabelled] >= indices.t[relabelled] + 1).all()
+    assert (indices.future_t[relabelled] <= T).all()
+    # Every reachable future index is drawn: the last step's future is always T.
+    last = relabelled & (indices.t == T - 1)
+    assert (indices.future_t[last] == T).all()
+    assert (indices.future_t[relabelled] == T).any()
+
+
+def episodes_far_from_goal(rng, count: int, drawn: np.ndarray) -> Episodes:
+    """Episodes whose original goal is never reached, so r = -1 on every original-goal step."""
+    achieved = rng.uniform(0, 0.01, (count, T + 1, 3)).astype(np.float32)
+    return Episodes(
+        obs=rng.standard_normal((count, T + 1, 5)).astype(np.float32),
+        achieved_goal=achieved,
+        goal=np.full((count, T, 3), 10.0, np.float32),
+        action=rng.uniform(-1, 1, (count, T, 4)).astype(np.float32),
+        bonus_drawn=drawn,
+        success=np.zeros((count, T), np.float32),
+        reward=np.full((count, T), -1.0, np.float32),
+    )
+
+
+def test_bonus_only_on_original_goal_transitions(rng):
+    drawn = rng.random((20, T)) >= 0.5
+    buffer = ReplayBuffer(50, T, 5, 3, 4)
+    buffer.store(episodes_far_from_goal(rng, 20, drawn), rng)
+    cell = Cell(50, -5, "NG")
+    batch = buffer.sample(rng, 20_000, 0.8, fake_reward, cell)
+    relabelled = batch.relabelled
+    # Relabelled goals are achieved goals within 0.01 of each other: reward 0, never a bonus.
+    assert (batch.reward[relabelled] == 0).all()
+    # Original-goal transitions: -1 - 5 exactly where the stored draw says, else -1.
+    original = batch.reward[~relabelled]
+    assert set(np.unique(original)) == {-6.0, -1.0}
+    assert abs((original == -6).mean() - 0.5) < 0.05
+
+
+def test_original_goal_transitions_carry_their_own_stored_draw(rng):
+    drawn = np.zeros((4, T), bool)
+    drawn[2, 17] = True
+    buffer = ReplayBuffer(10, T, 5, 3, 4)
+    episodes = episodes_far_from_goal(rng, 4, drawn)
+    buffer.store(episodes, rng)
+    batch = buffer.sample(rng, 50_000, 0.0, fake_reward, Cell(0, -3, "B"))
+    # With no relabelling, the bonus shows up exactly on the one transition drawn: (episode 2, t 17).
+    with_bonus = batch.reward == -4
+    assert with_bonus.any()
+    np.testing.assert_array_equal(batch.obs[with_bonus][0], episodes.obs[2, 17])
+    assert (batch.reward[~with_bonus] == -1).all()
+
+
+def test_full_buffer_overwrites_random_slots(rng):
+    buffer = ReplayBuffer(3, T, 5, 3, 4)
+    np.testing.assert_array_equal(buffer.storage_slots(2, rng), [0, 1])
+    slots = buffer.storage_slots(2, rng)
+    assert slots[0] == 2 and 0 <= slots[1] < 2
+    assert buffer.size == 3
+    assert ((buffer.storage_slots(4, rng) >= 0) & (buffer.storage_slots(4, rng) < 3)).all()

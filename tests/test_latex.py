@@ -1,0 +1,162 @@
+"""The report's LaTeX: tables from small made-up results, and a reproducible PDF build."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bonus_her import latex
+from bonus_her.cells import Cell
+from bonus_her.errors import UserError
+from bonus_her.figures import FIGURE_NAMES
+
+REPORT_TEX = Path(__file__).resolve().parents[1] / "paper" / "report.tex"
+needs_latexmk = pytest.mark.skipif(shutil.which("latexmk") is None, reason="latexmk is not installed")
+
+
+def _results(*rows: dict[str, float]) -> pd.DataFrame:
+    """Rows keyed by cell label plus the four result means; stds are fixed."""
+    records = []
+    for index, row in enumerate(rows, start=1):
+        cell = Cell.parse(row["cell"])
+        records.append({
+            "id": index, "cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+            "test_reward_std": 0.5, "test_success_std": 0.01, "extra": "ignored", **row,
+        })
+    return pd.DataFrame(records)
+
+
+def _body_rows(text: str) -> list[list[str]]:
+    body = text.split(r"\endlastfoot", 1)[1].split(r"\end{longtable}", 1)[0]
+    return [line.removesuffix(r" \\").split(" & ") for line in body.strip().splitlines()]
+
+
+TWO_CELLS = (
+    {"cell": "0:+1:B", "test_reward_mean": -30.0, "test_success_mean": 0.7,
+     "train_reward": -200.0, "train_success": 0.1},
+    {"cell": "50:-5:NG", "test_reward_mean": -40.0, "test_success_mean": 0.5,
+     "train_reward": -100.0, "train_success": 0.2},
+)
+
+
+def test_results_table_has_one_row_per_cell_and_signed_bonuses() -> None:
+    rows = _body_rows(latex.render_results_table(_results(*TWO_CELLS)))
+    assert len(rows) == 2
+    assert rows[0][:4] == ["1", "0", "+1", "B"]
+    assert rows[1][:4] == ["2", "50", "$-$5", "NG"]
+
+
+def test_results_table_bolds_the_best_of_each_column_only() -> None:
+    text = latex.render_results_table(_results(*TWO_CELLS))
+    assert text.count(r"\textbf{") == 4
+    first, second = _body_rows(text)
+    assert first[4] == r"\textbf{$-$30.000} $\pm$ 0.500"
+    assert first[5] == r"\textbf{0.700} $\pm$ 0.010"
+    assert second[6] == r"\textbf{$-$100.000}" and second[7] == r"\textbf{0.200}"
+    assert "textbf" not in first[6] + first[7] + second[4] + second[5]
+
+
+def test_values_equal_as_printed_are_all_bold() -> None:
+    tied = ({**TWO_CELLS[0], "test_success_mean": 0.6001}, {**TWO_CELLS[1], "test_success_mean": 0.6004})
+    rows = _body_rows(latex.render_results_table(_results(*tied)))
+    assert [row[5] for row in rows] == [r"\textbf{0.600} $\pm$ 0.010"] * 2
+
+
+def test_missing_values_print_as_dashes_and_are_never_bold() -> None:
+    table = _results({**TWO_CELLS[0], "train_success": np.nan}, {**TWO_CELLS[1], "train_success": np.nan})
+    rows = _body_rows(latex.render_results_table(table))
+    assert [row[7] for row in rows] == ["--", "--"]
+
+
+def test_negative_zero_prints_as_zero() -> None:
+    table = _results({**TWO_CELLS[0], "train_reward": -0.0001}, TWO_CELLS[1])
+    assert _body_rows(latex.render_results_table(table))[0][6] == r"\textbf{0.000}"
+
+
+def test_results_table_names_missing_columns() -> None:
+    with pytest.raises(UserError, match="train_success"):
+        latex.render_results_table(_results(*TWO_CELLS).drop(columns="train_success"))
+
+
+def _paper_grid() -> list[dict[str, object]]:
+    text = resources.files("bonus_her").joinpath("data/paper_grid.csv").read_text()
+    return [
+        {"bonus": int(row["bonus"]), "stage": row["stage"], "probabilities": [int(p) for p in row["probabilities"].split()]}
+        for row in csv.DictReader(text.splitlines())
+    ]
+
+
+def test_experiments_table_lists_every_series_of_the_paper_grid() -> None:
+    grid = _paper_grid()
+    lines = latex.render_experiments_table(grid).splitlines()
+    for series in grid:
+        bonus = latex.signed(int(series["bonus"])).replace("-", "$-$")
+        stage = "HER reference" if series["stage"] == "REF" else series["stage"]
+        probabilities = ", ".join(map(str, series["probabilities"]))
+        expected = f"{bonus} & {stage} & {probabilities} & {len(series['probabilities'])} \\\\"
+        assert expected in lines
+    assert r"\multicolumn{3}{@{}l}{Total} & 76 \\" in lines
+
+
+def test_experiments_table_refuses_an_empty_series() -> None:
+    with pytest.raises(UserError, match=r"\+1:B"):
+        latex.render_experiments_table([{"bonus": 1, "stage": "B", "probabilities": []}])
+
+
+def test_tex_escape_makes_data_text_safe() -> None:
+    assert latex.tex_escape("run_1 & 50% #2 {x}") == r"run\_1 \& 50\% \#2 \{x\}"
+
+
+def test_write_tex_replaces_the_file_whole(tmp_path: Path) -> None:
+    path = latex.write_tex("old", tmp_path / "part.tex")
+    latex.write_tex("new\n", path)
+    assert path.read_text() == "new\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["part.tex"]
+
+
+def _build_dir(root: Path, figure_pdf: bytes) -> Path:
+    """A complete set of report inputs, made small: the same tiny PDF stands in for each figure."""
+    root.mkdir()
+    (root / "figures").mkdir()
+    for name in FIGURE_NAMES:
+        (root / "figures" / name).write_bytes(figure_pdf)
+    latex.write_tex(latex.render_results_table(_results(*TWO_CELLS)), root / "table.tex")
+    latex.write_tex(latex.render_experiments_table(_paper_grid()[:2]), root / "experiments.tex")
+    (root / "run.tex").write_text("\\newcommand{\\RunName}{tiny}\n\\newcommand{\\CellCount}{2}\n")
+    (root / "comparison.tex").write_text("Side by side with the paper.\n")
+    return root
+
+
+@pytest.fixture(scope="module")
+def figure_pdf(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    from bonus_her.figures import plot_step_rewards
+
+    steps = np.arange(1, 5)
+    example = pd.DataFrame({"step": steps, "reward": -1, "bonus_drawn": 1, "reward_with_bonus": 0})
+    return plot_step_rewards(example, tmp_path_factory.mktemp("fig") / "tiny.pdf").read_bytes()
+
+
+@needs_latexmk
+def test_build_pdf_gives_the_same_bytes_in_another_directory(tmp_path: Path, figure_pdf: bytes) -> None:
+    first = latex.build_pdf(REPORT_TEX, _build_dir(tmp_path / "one", figure_pdf), tmp_path / "out" / "a.pdf")
+    second = latex.build_pdf(REPORT_TEX, _build_dir(tmp_path / "other", figure_pdf), tmp_path / "out" / "b.pdf")
+    assert first.read_bytes().startswith(b"%PDF")
+    assert first.read_bytes() == second.read_bytes()
+    log = (tmp_path / "one" / "report.log").read_text(errors="replace")
+    assert "comparison.tex" in log and "claims.tex" not in log
+
+
+@needs_latexmk
+def test_build_pdf_reports_the_latex_error(tmp_path: Path) -> None:
+    broken = tmp_path / "report.tex"
+    broken.write_text("\\documentclass{article}\n\\begin{document}\n\\nosuchmacro\n\\end{document}\n")
+    (tmp_path / "build").mkdir()
+    with pytest.raises(latex.LatexError, match="Undefined control sequence"):
+        latex.build_pdf(broken, tmp_path / "build", tmp_path / "report.pdf")
+    assert not (tmp_path / "report.pdf").exists()

@@ -1,0 +1,18 @@
+"""The algorithm is right, not only running: HER solves FetchReach within a short training."""
+
+import pytest
+
+from bonus_her.cells import REFERENCE
+from bonus_her.config import TrainConfig
+from bonus_her.evaluate import evaluate_model
+from bonus_her.train import train_cell
+
+
+@pytest.mark.slow
+def test_fetch_reach_is_learned(tmp_path):
+    config = TrainConfig(env_id="FetchReach-v4", horizon=50, n_cycles=10, episodes=120)
+    summary = train_cell(REFERENCE, config, seed=0, out_dir=tmp_path, checkpoint_dir=None)
+    result = evaluate_model(tmp_path / "model.pt", seed=2024, episodes=100)
+    assert result["test_success_rate"] >= 0.9, result["test_success_rate"]
+    # A random policy almost never ends within 5 cm of a random goal: training must have moved it.
+    assert summary["train_success_rate"] < result["test_success_rate"]
