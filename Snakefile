@@ -1,0 +1,20 @@
+# bonus-her: random bonus rewards in DDPG + HER, from the grid of cells to the paper PDF.
+#   snakemake --cores 2                                  the paper's 76-cell experiment
+#   snakemake --cores 2 --configfile config/quick.yaml   the quick preset (~10 min)
+
+
+configfile: "config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/train.smk"
+include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/aggregate.smk"
+include: "workflow/rules/figures.smk"
+include: "workflow/rules/paper.smk"
+
+
+rule all:
+    input:
+        final_outputs(),
+    default_target: True
