@@ -16,3 +16,14 @@ def tiny_config() -> TrainConfig:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """The tiny preset run once, locally, for every test that inspects or compares with it."""
+    from pipeline_helpers import snakemake, workdir
+
+    cwd = workdir(tmp_path_factory.mktemp("tiny"))
+    result = snakemake(cwd, "--configfile", "config/tiny.yaml")
+    assert result.returncode == 0, result.stderr[-3000:]
+    return cwd

@@ -115,3 +115,85 @@ def test_a_missing_column_is_named(tmp_path: Path) -> None:
     with pytest.raises(UserError, match="test_success_mean"):
         figures.plot_test_scatter(_table().drop(columns="test_success_mean"), tmp_path / "x.pdf")
     assert not (tmp_path / "x.pdf").exists()
+
+
+# ---- the extra figures: interval estimates and the bonus-rule check ----------------------
+
+
+def _interval_table() -> pd.DataFrame:
+    table = _table()
+    table["test_success_iqm"] = table["test_success_mean"]
+    table["test_success_iqm_ci_low"] = table["test_success_mean"] - 0.05
+    table["test_success_iqm_ci_high"] = table["test_success_mean"] + 0.04
+    table.loc[table["cell"] == "50:+1:B", ["test_success_iqm_ci_low", "test_success_iqm_ci_high"]] = np.nan
+    return table
+
+
+def _check() -> pd.DataFrame:
+    rows = []
+    for label in CELLS:
+        cell = Cell.parse(label)
+        for stage, reward in (("NG", -1.0), ("G", 0.0)):
+            applies = cell.stage in (stage, "B")
+            expected = reward + (cell.bonus * (1 - cell.probability / 100) if applies else 0.0)
+            rows.append({"cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+                         "stage": stage, "expected_per_step": expected, "measured_per_step": expected + 0.001,
+                         "z": 0.5, "flagged": False})
+    check = pd.DataFrame(rows)
+    check.loc[2, ["measured_per_step", "z", "flagged"]] = [check.loc[2, "expected_per_step"] + 1, np.inf, True]
+    check.loc[3, ["measured_per_step", "z"]] = [np.nan, np.nan]
+    return check
+
+
+EXTRA_PLOTTERS: dict[str, Callable[[Path], Path]] = {
+    "interval_estimates.pdf": lambda path: figures.plot_interval_estimates(_interval_table(), path),
+    "reward_check.pdf": lambda path: figures.plot_reward_check(_check(), path),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXTRA_PLOTTERS))
+def test_each_extra_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name: str) -> None:
+    path = tmp_path / "out" / name
+    first = EXTRA_PLOTTERS[name](path).read_bytes()
+    second = EXTRA_PLOTTERS[name](path).read_bytes()
+    assert first.startswith(b"%PDF") and len(first) > 1000
+    assert first == second
+    assert [p.name for p in path.parent.iterdir()] == [name], "a temp file was left behind"
+
+
+def test_make_extra_writes_its_names_and_leaves_the_paper_figures_alone(tmp_path: Path) -> None:
+    paths = figures.make_extra(_interval_table(), _check(), tmp_path)
+    assert [p.name for p in paths] == list(figures.EXTRA_FIGURE_NAMES)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(figures.EXTRA_FIGURE_NAMES)
+    assert len(figures.FIGURE_NAMES) == 6 and not set(figures.FIGURE_NAMES) & set(figures.EXTRA_FIGURE_NAMES)
+
+
+def test_interval_panels_follow_the_series_and_show_the_reference() -> None:
+    figure = figures._interval_figure(_interval_table())
+    titles = [axes.get_title() for axes in figure.axes if axes.get_visible()]
+    assert titles == ["[xx:-1:B]", "[xx:+1:B]", "[xx:-5:NG]"]
+    first = figure.axes[0]
+    assert [tick.get_text() for tick in first.get_yticklabels()] == ["0", "50"]
+    reference_iqm = float(_interval_table().query("N == 'REF'")["test_success_iqm"].iloc[0])
+    assert any(np.allclose(line.get_xdata(), reference_iqm) for line in first.get_lines())
+
+
+def test_reward_check_rings_the_flagged_rows() -> None:
+    figure = figures._reward_check_figure(_check())
+    right = figure.axes[1]
+    assert [text.get_text() for text in right.texts] == ["50:-1:B"]
+    assert right.get_ylim()[1] < 10, "an infinite z must be drawn at the edge, not stretch the axis"
+
+
+def test_extra_figures_name_missing_columns(tmp_path: Path) -> None:
+    with pytest.raises(UserError, match="test_success_iqm_ci_low"):
+        figures.plot_interval_estimates(_interval_table().drop(columns="test_success_iqm_ci_low"), tmp_path / "i.pdf")
+    with pytest.raises(UserError, match="flagged"):
+        figures.plot_reward_check(_check().drop(columns="flagged"), tmp_path / "r.pdf")
+    assert not list(tmp_path.iterdir())
+
+
+def test_interval_figure_with_only_the_reference(tmp_path: Path) -> None:
+    table = _interval_table()
+    path = figures.plot_interval_estimates(table[table["N"] == "REF"], tmp_path / "interval_estimates.pdf")
+    assert path.read_bytes().startswith(b"%PDF")

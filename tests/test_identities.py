@@ -57,3 +57,15 @@ def test_stored_draws_rate_and_effect(tiny_config):
 def test_episodes_are_real_physics(tiny_config, label):
     _, _, trainer = cycle_returns(tiny_config, label, cycles=1)
     assert type(trainer.envs[0]).__name__ == "MujocoFetchSlideEnv"
+
+
+def test_stage_totals_count_every_step_once(tiny_config):
+    trainer = Trainer(Cell.parse("30:-2:NG"), tiny_config, seed=5)
+    episodes = [trainer.run_cycle() for _ in range(2)]
+    stages = trainer.progress.stages
+    steps = sum(len(batch) * tiny_config.horizon for batch in episodes)
+    assert stages["NG"].steps + stages["G"].steps == steps
+    assert stages["NG"].reward_sum + stages["G"].reward_sum == trainer.progress.run.reward
+    # The bonus only applies to NG steps here, and those are all -1: reward = -steps - 2 * bonus steps.
+    assert stages["G"].bonus_steps == 0
+    assert stages["NG"].reward_sum == -stages["NG"].steps - 2 * stages["NG"].bonus_steps

@@ -160,3 +160,113 @@ def test_build_pdf_reports_the_latex_error(tmp_path: Path) -> None:
     with pytest.raises(latex.LatexError, match="Undefined control sequence"):
         latex.build_pdf(broken, tmp_path / "build", tmp_path / "report.pdf")
     assert not (tmp_path / "report.pdf").exists()
+
+
+# ---- comparison, claims and reward-check tables -----------------------------------------
+
+
+def _longtable_rows(text: str) -> list[list[str]]:
+    """Body rows of a longtable part, split into cells (spacing lines dropped)."""
+    body = text.split(r"\endlastfoot", 1)[1].split(r"\end{longtable}", 1)[0]
+    lines = [line for line in body.strip().splitlines() if line.strip() != r"\addlinespace"]
+    return [line.removesuffix(r" \\").split(" & ") for line in lines]
+
+
+def _comparison() -> pd.DataFrame:
+    from bonus_her.compare import build_comparison, load_paper_results
+
+    paper = load_paper_results()
+    table = pd.DataFrame({
+        "cell": ["0:+1:B", "90:-1:B", "50:-15:NG"], "test_reward_mean": [-59.0, -30.0, -35.0],
+        "test_success_mean": [0.01, 0.7, 0.6], "train_reward": [1.0, -100.0, -440.0],
+        "train_success": [0.01, 0.2, 0.18],
+    })
+    return build_comparison(table, paper[paper["cell"].isin(["0:+1:B", "50:-15:NG", "70:-15:NG", "0:+1:NG"])])
+
+
+def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
+    comparison = _comparison()
+    rows = _longtable_rows(latex.render_comparison_table(comparison))
+    assert len(rows) == len(comparison) == 5
+    assert all(len(row) == 14 for row in rows)
+    by_cell = {row[1].split("}")[0].removeprefix(r"\texttt{"): row for row in rows}
+    assert by_cell["0:+1:B"][:5] == ["44", r"\texttt{0:+1:B}", "$-$59.84", "$-$59.00", "+0.84"]
+    assert by_cell["90:-1:B"][0] == "--" and by_cell["90:-1:B"][1].endswith(r"$^{\dagger}$")
+    assert by_cell["90:-1:B"][2] == "--" and by_cell["90:-1:B"][4] == "--"
+    assert by_cell["50:-15:NG"][1].endswith("$^{*}$")
+    assert by_cell["70:-15:NG"][1].endswith(r"$^{*\ddagger}$")
+    assert by_cell["0:+1:NG"][1].endswith(r"$^{\ddagger}$") and by_cell["0:+1:NG"][3] == "--"
+
+
+def test_comparison_table_explains_its_marks_and_has_no_sectioning() -> None:
+    text = latex.render_comparison_table(_comparison())
+    assert r"\caption{" in text and "did not train" in text and "no result" in text
+    assert r"\section" not in text and r"\subsection" not in text
+    assert latex.render_comparison_table(_comparison()) == text
+
+
+def _claims() -> pd.DataFrame:
+    return pd.DataFrame({
+        "claim": [1, 2], "statement": ["Pressure & speed rise 50% together", "Best_cell wins"],
+        "test": ["rho > 0 over #cells", "max - ref ~ 0"], "estimate": [0.5, np.nan],
+        "ci_low": [0.2, np.nan], "ci_high": [0.8, np.nan], "n": [40, 0], "n_unit": ["cells", "evaluations"],
+        "verdict": ["supported", "inconclusive"], "note": ["", "needs the reference_cell"],
+    })
+
+
+def test_claims_table_has_one_row_per_claim_and_escapes_text() -> None:
+    text = latex.render_claims_table(_claims())
+    rows = _longtable_rows(text)
+    assert len(rows) == 2 and all(len(row) == 6 for row in rows)
+    first, second = rows
+    assert first[1] == r"Pressure \& speed rise 50\% together"
+    assert first[2] == r"rho \textgreater{} 0 over \#cells"
+    assert first[3] == r"0.500\newline [0.200, 0.800]" and first[4] == r"40\newline cells"
+    assert first[5] == r"\textbf{supported}"
+    assert second[1] == r"Best\_cell wins" and second[3] == r"--\newline --"
+    assert second[5] == r"\textbf{inconclusive}\newline{\footnotesize needs the reference\_cell}"
+    assert r"p{" in text and r"\section" not in text
+
+
+def _reward_rows() -> pd.DataFrame:
+    return pd.DataFrame({
+        "cell": ["50:-1:B", "50:-1:B", "odd_cell"], "stage": ["NG", "G", "G"], "steps": [1000, 200, 0],
+        "expected_per_step": [-1.5, -0.5, 0.0], "measured_per_step": [-1.4981, -0.5, np.nan],
+        "deviation": [0.0019, 0.0, np.nan], "bonus_rate": [0.4981, 0.5, np.nan],
+        "expected_bonus_rate": [0.5, 0.5, 0.0], "z": [0.12, -np.inf, np.nan], "flagged": [False, True, False],
+    })
+
+
+def test_reward_check_table_has_one_row_per_check_row() -> None:
+    text = latex.render_reward_check_table(_reward_rows())
+    rows = _longtable_rows(text)
+    assert len(rows) == 3 and all(len(row) == 10 for row in rows)
+    assert rows[0] == [r"\texttt{50:-1:B}", "NG", "1000", "$-$1.5000", "$-$1.4981", "+0.0019", "0.500",
+                       "0.4981", "+0.12", ""]
+    assert rows[1][8] == r"$-\infty$" and rows[1][9] == r"\textbf{yes}"
+    assert rows[2][0] == r"\texttt{odd\_cell}" and rows[2][4] == "--"
+    assert "1 of 3 rows flagged" in text
+
+
+def test_new_tables_refuse_empty_or_incomplete_input() -> None:
+    with pytest.raises(UserError, match="no rows"):
+        latex.render_claims_table(_claims().iloc[:0])
+    with pytest.raises(UserError, match="verdict"):
+        latex.render_claims_table(_claims().drop(columns="verdict"))
+    with pytest.raises(UserError, match="z"):
+        latex.render_reward_check_table(_reward_rows().drop(columns="z"))
+    with pytest.raises(UserError, match="status"):
+        latex.render_comparison_table(_comparison().drop(columns="status"))
+
+
+@needs_latexmk
+def test_report_builds_with_comparison_claims_and_reward_check(tmp_path: Path, figure_pdf: bytes) -> None:
+    root = _build_dir(tmp_path / "build", figure_pdf)
+    latex.write_tex(latex.render_comparison_table(_comparison()), root / "comparison.tex")
+    latex.write_tex(latex.render_claims_table(_claims()), root / "claims.tex")
+    latex.write_tex(latex.render_reward_check_table(_reward_rows()), root / "reward_check.tex")
+    pdf = latex.build_pdf(REPORT_TEX, root, tmp_path / "report.pdf")
+    assert pdf.read_bytes().startswith(b"%PDF")
+    log = (root / "report.log").read_text(errors="replace")
+    assert "claims.tex" in log and "reward_check.tex" in log
+    assert "Overfull \\hbox" not in log.split("comparison.tex", 1)[1].split("reward_check.tex", 1)[0]

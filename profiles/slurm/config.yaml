@@ -1,81 +1,80 @@
 # Snakemake 9 profile: run every job of bonus-her as its own SLURM job.
 #
-#   snakemake --profile profiles/slurm
+#   snakemake --profile profiles/slurm                       # paper budget
+#   snakemake --profile profiles/slurm --configfile config/quick.yaml
 #
-# Needs snakemake-executor-plugin-slurm (tested with 2.8.0, Snakemake 9.27.1,
-# SLURM 22.05). Run it on a login node, inside tmux/screen: the snakemake process
-# submits the jobs and polls them until the workflow is done. Anything given on
-# the command line overrides this file, e.g. `--jobs 20`.
+# Needs snakemake-executor-plugin-slurm (tested: plugin 2.8.0, Snakemake 9.27.1,
+# SLURM 22.05). Run it on a login node inside tmux/screen: this snakemake process
+# submits the jobs and polls them until the workflow is done. The command line
+# overrides this file (e.g. `--jobs 20`).
+#
+# Memory, time limit and threads of `train` and `evaluate` come from the
+# workflow config (`resources: train_mem_mb / train_runtime / evaluate_*`, and
+# `threads`), sized per budget: the paper budget asks 3000 MB and 600 min per
+# training cell (one cell is ~8.6 core-hours on a recent Xeon), the quick budget
+# 15 min. Change them in your config file. `set-resources` below would OVERRIDE
+# them for every budget, so use it only for what the config cannot say.
+# sbatch --cpus-per-task follows the rule's `threads`.
 #
 # WHAT TO CHANGE FOR YOUR SITE
-#  1. Partition: replace `main` below with your site's partition (`sinfo -s`).
-#  2. Account: most clusters need one. Delete the `slurm-no-account: true` line
-#     and add `slurm_account: <your-account>` under default-resources
+#  1. Partition: replace `main` below with your partition (`sinfo -s`).
+#  2. Account: most clusters need one. Delete `slurm-no-account: true` and add
+#     `slurm_account: <account>` under default-resources
 #     (`sacctmgr show assoc user=$USER format=account` lists yours).
-#  3. Accounting: if your site runs slurmdbd (`sacct` works), you may delete the
-#     `slurm-status-command: squeue` and `slurm-init-seconds-before-status-checks`
-#     lines and let the plugin use sacct (more robust on big, busy clusters).
-#     Without slurmdbd keep them: the plugin otherwise polls sacct forever.
-#     squeue only sees finished jobs for MinJobAge seconds
-#     (`scontrol show config | grep MinJobAge`); it must be well above the
-#     polling interval (3 x the init seconds; 300 s is plenty).
-#  4. GPUs: to train on GPUs, give `train` a GPU partition and a GPU request:
+#  3. Status polling: without slurmdbd (`sacct` fails) keep
+#     `slurm-status-command: squeue`, otherwise the plugin polls sacct forever.
+#     squeue sees finished jobs only for MinJobAge seconds
+#     (`scontrol show config | grep MinJobAge`): it must be >= 3 x
+#     slurm-init-seconds-before-status-checks, or the plugin switches back to sacct.
+#     If `sacct` works at your site, you may delete both lines (default: sacct,
+#     first check after 40 s).
+#  4. GPUs: set `training: {device: cuda}` in the config: `train` then requests
+#     the `gpu` resource (1), which the plugin turns into `sbatch --gpus=1`.
+#     Send it to your GPU partition:
 #         set-resources:
 #           train:
 #             slurm_partition: gpu
-#             gres: "gpu:1"        # or: gpu: 1  (-> sbatch --gpus=1); not both
-#             cpus_per_task: 4
-#     (`gpu_model: a100` together with `gpu: 1` gives --gpus=a100:1.)
-#  5. Time limits: `runtime` is in minutes. The `train` value below fits one
-#     paper-budget cell (~8.6 core-hours measured on a recent Xeon; slower cores
-#     need more). Quick/smoke budgets need minutes: lower it (e.g. 30) so the
-#     jobs start sooner. Expressions work too, e.g. runtime: "600 * attempt"
-#     doubles the limit on the retry after a TIMEOUT.
-#  6. Shared filesystem: raise `latency-wait` if outputs written on compute nodes
-#     show up late on the login node (slow NFS).
+#     Sites that want GRES syntax instead use `gres: "gpu:1"` (then set the
+#     config so that `gpu` is 0, not both); `gpu_model: a100` gives --gpus=a100:1.
+#  5. Slow compute nodes: raise `resources: train_runtime` in the config; or
+#     here, e.g. `train: {runtime: "900 * attempt"}` (minutes; the retry after a
+#     TIMEOUT gets twice as long) -- this overrides the config for all budgets.
+#  6. Shared filesystem: raise `latency-wait` if outputs written on compute
+#     nodes appear late on the login node.
 #
-# Logs: each SLURM job writes .snakemake/slurm_logs/rule_<rule>/<wildcards>/<jobid>.log
-# in the working directory; logs of successful jobs are deleted, failed ones kept
-# (add `slurm-keep-successful-logs: true` to keep all). Rule `log:` files are
-# written as usual.
+# Logs: each SLURM job writes <workdir>/.snakemake/slurm_logs/rule_<rule>/<wildcards>/<jobid>.log;
+# logs of successful jobs are deleted, failed ones kept (add
+# `slurm-keep-successful-logs: true` to keep all). Rule `log:` files as usual.
 
 executor: slurm
 jobs: 100                  # max. jobs queued/running at once
 retries: 1                 # resubmit a failed job once, then give up
 rerun-incomplete: true
 keep-going: true           # a failed cell does not stop the other cells
-latency-wait: 60           # seconds to wait for outputs to appear on the shared FS
+latency-wait: 60           # seconds to wait for outputs to show up on the shared FS
 printshellcmds: true
 
-# --- snakemake-executor-plugin-slurm settings ---
-slurm-no-account: true                        # test cluster has no accounts; see 2.
-slurm-status-command: squeue                  # no slurmdbd -> sacct fails; see 3.
-slurm-init-seconds-before-status-checks: 1    # first status check after 1 s (default 40)
+# --- snakemake-executor-plugin-slurm ---
+slurm-no-account: true                        # no accounts here; see 2.
+slurm-status-command: squeue                  # no slurmdbd -> no sacct; see 3.
+slurm-init-seconds-before-status-checks: 1    # first status check 1 s after submission
 
 default-resources:
-  slurm_partition: main
-  mem_mb: 1000
+  slurm_partition: main    # see 1.
+  mem_mb: 1000             # rules without their own value
   runtime: 30              # minutes
-  cpus_per_task: 1
 
 set-resources:
-  train:                   # one training cell: one thread, torch CPU
-    cpus_per_task: 1
-    mem_mb: 4000
-    runtime: 600           # minutes (10 h) for a paper-budget cell; see 5.
-  evaluate:
-    cpus_per_task: 1
-    mem_mb: 2000
-    runtime: 60
+  # train / evaluate: sized by the config (see top); site overrides go here, e.g.
+  # train:
+  #   slurm_partition: gpu
+  #   runtime: 900
   aggregate:
-    cpus_per_task: 1
     mem_mb: 2000
     runtime: 30
   figures:
-    cpus_per_task: 1
     mem_mb: 2000
     runtime: 30
   paper:
-    cpus_per_task: 1
     mem_mb: 2000
     runtime: 30

@@ -56,9 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--threads", type=_positive_int, default=1)
 
     status = commands.add_parser("status", help="which cells of a pipeline run are done, running or pending")
-    status.add_argument("--run", default="paper", help="run name (results/RUN), default paper")
+    status.add_argument("--run", help="run name to check against the config (results/RUN)")
     status.add_argument("--configfile", type=Path, action="append", help="pipeline config file(s), as given to snakemake")
     status.add_argument("--root", type=Path, default=Path("."), help="the pipeline's working directory")
+    status.add_argument("--cores", type=_positive_int, default=1, help="cores for the time-left estimate")
     return parser
 
 
@@ -94,7 +95,7 @@ def _evaluate(args: argparse.Namespace) -> None:
 def _status(args: argparse.Namespace) -> None:
     from bonus_her.status import print_status
 
-    print_status(args.root, args.run, args.configfile)
+    print_status(args.root, args.run, args.configfile, args.cores)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import matplotlib
 import matplotlib.colors as mcolors
+import matplotlib.patches as mpatches
 import numpy as np
 import pandas as pd
 import seaborn as sns
@@ -26,6 +27,7 @@ from matplotlib.ticker import FuncFormatter
 from bonus_her.atomic import write_atomic
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
+from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
 
 ONE_COLUMN_IN = 3.4
 FULL_WIDTH_IN = 7.0
@@ -392,16 +394,6 @@ def plot_learning_curves(curves: pd.DataFrame, path: Path) -> Path:
     return _save(lambda: _learning_curves_figure(curves), path)
 
 
-FIGURE_NAMES = (
-    "rr_step.pdf",
-    "rr_rew_vs_sr_testing.pdf",
-    "rr_prob_vs_sr_1B_testing.pdf",
-    "rr_rew_vs_sr_training.pdf",
-    "rr_rew_vs_exp_testing.pdf",
-    "learning_curves.pdf",
-)
-
-
 def make_all(table: pd.DataFrame, curves: pd.DataFrame, example: pd.DataFrame, outdir: Path) -> list[Path]:
     """Write all six figures under their paper label names; returns their paths in FIGURE_NAMES order."""
     outdir = Path(outdir)
@@ -414,3 +406,179 @@ def make_all(table: pd.DataFrame, curves: pd.DataFrame, example: pd.DataFrame, o
         "learning_curves.pdf": lambda path: plot_learning_curves(curves, path),
     }
     return [writers[name](outdir / name) for name in FIGURE_NAMES]
+
+
+# ---- extra figures: interval estimates and the bonus-rule check --------------------------
+
+INTERVAL_COLUMNS = ("cell", "P", "B", "N", "test_success_iqm", "test_success_iqm_ci_low", "test_success_iqm_ci_high")
+CHECK_COLUMNS = ("cell", "stage", "expected_per_step", "measured_per_step", "z", "flagged")
+_INTERVAL_PANEL_COLUMNS = 3
+_STAGE_MARKERS = {"NG": "o", "G": "^"}
+_Z_LIMIT = 4.0
+_Z_SHOWN = 8.0  # |z| beyond this is drawn at the edge of the panel
+_FLAG_COLOUR = REFERENCE_COLOUR
+
+
+def _interval_panel(axes: Axes, rows: pd.DataFrame, colour: tuple[float, float, float], slots: int) -> None:
+    rows = rows.sort_values("P")
+    positions = np.arange(len(rows))
+    low = rows["test_success_iqm_ci_low"].to_numpy(dtype=float)
+    high = rows["test_success_iqm_ci_high"].to_numpy(dtype=float)
+    has_ci = np.isfinite(low) & np.isfinite(high)
+    axes.barh(positions[has_ci], (high - low)[has_ci], left=low[has_ci], height=0.62, color=colour, alpha=0.8,
+              edgecolor="none", zorder=3)
+    axes.vlines(rows["test_success_iqm"], positions - 0.31, positions + 0.31, color="black", linewidth=1.1, zorder=4)
+    axes.set_yticks(positions, [str(int(p)) for p in rows["P"]])
+    axes.set_ylim(slots - 0.5, -0.5)
+    axes.grid(axis="y", visible=False)
+    axes.tick_params(axis="y", length=0)
+
+
+def _interval_figure(table: pd.DataFrame) -> Figure:
+    reference = table[_is_reference(table)]
+    cells = table[~_is_reference(table)]
+    names = _series_of(cells) if len(cells) else pd.Series(dtype=str)
+    series = list(dict.fromkeys(names))
+    if not series:
+        # Only the reference: one panel with its line and band, and a note.
+        figure = _new_figure(ONE_COLUMN_IN, 1.6)
+        axes = figure.subplots()
+        ref = reference.iloc[0]
+        axes.axvspan(ref["test_success_iqm_ci_low"], ref["test_success_iqm_ci_high"], color=REFERENCE_COLOUR,
+                     alpha=0.14, linewidth=0)
+        axes.axvline(ref["test_success_iqm"], color=REFERENCE_COLOUR, linestyle="--", linewidth=1.0)
+        axes.text(0.5, 0.5, "no bonus cells in this run", transform=axes.transAxes, ha="center", va="center",
+                  color="0.4")
+        axes.set_xlim(-0.02, 1.02)
+        axes.set_yticks([])
+        axes.set_xlabel("test success, IQM")
+        return figure
+    columns = min(_INTERVAL_PANEL_COLUMNS, max(1, len(series)))
+    rows = max(1, math.ceil(len(series) / columns))
+    counts = [int((names == name).sum()) for name in series]
+    # Each row of panels is as tall as its longest series, so a bar has one height everywhere.
+    row_slots = [max(counts[row * columns:(row + 1) * columns] + [1]) for row in range(rows)]
+    figure = _new_figure(FULL_WIDTH_IN, 0.55 + sum(0.42 + 0.14 * slots for slots in row_slots))
+    grid = figure.subplots(rows, columns, sharex=True, squeeze=False,
+                           gridspec_kw={"height_ratios": [0.42 + 0.14 * slots for slots in row_slots]})
+    colours = bonus_colours(cells["B"]) if not cells.empty else {}
+    for position, (axes, name) in enumerate(zip(grid.flat, series)):
+        slots = row_slots[position // columns]
+        if not reference.empty:
+            ref = reference.iloc[0]
+            if np.isfinite(ref["test_success_iqm_ci_low"]) and np.isfinite(ref["test_success_iqm_ci_high"]):
+                axes.axvspan(ref["test_success_iqm_ci_low"], ref["test_success_iqm_ci_high"], color=REFERENCE_COLOUR,
+                             alpha=0.14, linewidth=0, zorder=1)
+            axes.axvline(ref["test_success_iqm"], color=REFERENCE_COLOUR, linestyle="--", linewidth=1.0, zorder=2)
+        members = cells[names == name]
+        if members.empty:
+            axes.set_yticks([])
+            axes.set_ylim(slots - 0.5, -0.5)
+        else:
+            _interval_panel(axes, members, colours[int(members["B"].iloc[0])], slots)
+        axes.set_title(f"[xx:{name}]")
+        axes.set_xlim(-0.02, 1.02)
+    for axes in grid.flat[len(series):]:
+        axes.set_visible(False)
+    for column in range(columns):
+        lowest = grid[(len(series) - 1 - column) // columns, column] if series else grid[0, column]
+        lowest.xaxis.set_tick_params(labelbottom=True)
+        lowest.set_xlabel("test success, IQM")
+    for axes in grid[:, 0]:
+        axes.set_ylabel("P (%)")
+    handles = [
+        mpatches.Patch(color="0.55", alpha=0.8, label="95% CI (stratified bootstrap)"),
+        Line2D([], [], color="black", linewidth=1.1, label="IQM over runs"),
+    ]
+    if not reference.empty:
+        handles += [
+            Line2D([], [], color=REFERENCE_COLOUR, linestyle="--", linewidth=1.0, label="HER reference IQM"),
+            mpatches.Patch(color=REFERENCE_COLOUR, alpha=0.14, label="its 95% CI"),
+        ]
+    figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False)
+    return figure
+
+
+def plot_interval_estimates(table: pd.DataFrame, path: Path) -> Path:
+    """Each cell's interquartile-mean test success with its 95% interval, one panel per
+    series, against the HER reference (dashed line, shaded interval): rliable's view."""
+    _require(table, INTERVAL_COLUMNS, "results table")
+    if table.empty:
+        raise UserError("results table has no rows; nothing to plot")
+    return _save(lambda: _interval_figure(table), path)
+
+
+def _reward_check_figure(check: pd.DataFrame) -> Figure:
+    rows = check[np.isfinite(check["measured_per_step"].to_numpy(dtype=float))]
+    figure = _new_figure(FULL_WIDTH_IN, 2.9)
+    left, right = figure.subplots(1, 2)
+    expected = rows["expected_per_step"].to_numpy(dtype=float)
+    measured = rows["measured_per_step"].to_numpy(dtype=float)
+    z = np.clip(np.nan_to_num(rows["z"].to_numpy(dtype=float), nan=0.0), -_Z_SHOWN, _Z_SHOWN)
+    flagged = rows["flagged"].to_numpy(dtype=bool)
+    bonuses = rows["B"].astype(int) if "B" in rows.columns else pd.Series(0, index=rows.index)
+    colours = bonus_colours(bonuses) if len(rows) else {}
+    if len(rows):
+        span = (min(expected.min(), measured.min()), max(expected.max(), measured.max()))
+        pad = 0.05 * max(span[1] - span[0], 1.0)
+        line = np.array([span[0] - pad, span[1] + pad])
+        left.plot(line, line, color="0.5", linewidth=0.8, linestyle=":", zorder=1, label="measured = expected")
+        left.set_xlim(*line)
+        left.set_ylim(*line)
+    right.axhspan(-_Z_LIMIT, _Z_LIMIT, color="0.93", linewidth=0, zorder=0)
+    for bound in (-_Z_LIMIT, _Z_LIMIT):
+        right.axhline(bound, color="0.45", linestyle="--", linewidth=0.8, zorder=1)
+    stages = rows["stage"].astype(str).to_numpy()
+    for stage, marker in _STAGE_MARKERS.items():
+        chosen = stages == stage
+        if not chosen.any():
+            continue
+        fill = [colours[int(b)] for b in bonuses[chosen]]
+        for axes, y in ((left, measured), (right, z)):
+            axes.scatter(expected[chosen], y[chosen], marker=marker, s=18, c=fill, edgecolors="0.25",
+                         linewidths=0.4, zorder=3)
+    for axes, y in ((left, measured), (right, z)):
+        axes.scatter(expected[flagged], y[flagged], marker="o", s=70, facecolors="none", edgecolors=_FLAG_COLOUR,
+                     linewidths=1.2, zorder=4)
+    labels = rows["cell"].astype(str).to_numpy()
+    for x, y, label in list(zip(expected[flagged], z[flagged], labels[flagged]))[:12]:
+        right.annotate(label, (x, y), xytext=(4, 3), textcoords="offset points", fontsize=6, color=_FLAG_COLOUR)
+    left.set_xlabel("expected reward per step")
+    left.set_ylabel("measured reward per step")
+    left.set_title("training reward per step, by cell and stage")
+    right.set_xlabel("expected reward per step")
+    right.set_ylabel("deviation (binomial standard errors)")
+    right.set_title(f"z score; |z| > {_Z_SHOWN:g} drawn at the edge")
+    right.set_ylim(-_Z_SHOWN - 0.8, _Z_SHOWN + 0.8)
+    handles = [
+        Line2D([], [], linestyle="none", marker=marker, markersize=4.5, markerfacecolor="0.8",
+               markeredgecolor="0.25", markeredgewidth=0.4, label=f"stage {stage}")
+        for stage, marker in _STAGE_MARKERS.items()
+    ]
+    handles += [
+        Line2D([], [], linestyle="none", marker="o", markersize=7, markerfacecolor="none",
+               markeredgecolor=_FLAG_COLOUR, markeredgewidth=1.2, label=f"flagged ({int(flagged.sum())})"),
+        Line2D([], [], color="0.5", linewidth=0.8, linestyle=":", label="measured = expected"),
+        mpatches.Patch(color="0.93", label=f"|z| <= {_Z_LIMIT:g}"),
+    ]
+    figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False)
+    return figure
+
+
+def plot_reward_check(check: pd.DataFrame, path: Path) -> Path:
+    """Measured against expected training reward per step, one point per (cell, stage),
+    with the deviation in standard errors beside it; flagged rows are ringed in red."""
+    _require(check, CHECK_COLUMNS, "reward check")
+    if check.empty:
+        raise UserError("reward check has no rows; nothing to plot")
+    return _save(lambda: _reward_check_figure(check), path)
+
+
+def make_extra(table: pd.DataFrame, check: pd.DataFrame, outdir: Path) -> list[Path]:
+    """Write the two figures beyond the paper's; returns their paths in EXTRA_FIGURE_NAMES order."""
+    outdir = Path(outdir)
+    writers: dict[str, Callable[[Path], Path]] = {
+        "interval_estimates.pdf": lambda path: plot_interval_estimates(table, path),
+        "reward_check.pdf": lambda path: plot_reward_check(check, path),
+    }
+    return [writers[name](outdir / name) for name in EXTRA_FIGURE_NAMES]

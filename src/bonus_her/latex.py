@@ -200,3 +200,132 @@ def build_pdf(report_tex: Path, build_dir: Path, out_pdf: Path) -> Path:
         raise LatexError(f"LaTeX failed on {build_dir / report_tex.name} (latexmk exit {result.returncode}):\n{tail}")
     write_bytes_atomic(out_pdf, built.read_bytes())
     return out_pdf
+
+
+# ---- comparison with the paper, claims, reward check -------------------------------------
+
+COMPARISON_METRICS = (
+    ("test_reward", "Test reward", 2),
+    ("test_success", "Test success", 3),
+    ("train_reward", "Train reward", 2),
+    ("train_success", "Train success", 3),
+)
+# Status of a comparison row -> its mark after the cell name, and the legend text.
+STATUS_MARKS = {
+    "suspicious": ("*", "the paper's row repeats the test numbers and train success of another row"),
+    "not reported": (r"\dagger", "the paper reports no result for this cell"),
+    "not reproduced": (r"\ddagger", "this run did not train this cell"),
+}
+CLAIM_TABLE_COLUMNS = ("claim", "statement", "test", "estimate", "ci_low", "ci_high", "n", "n_unit", "verdict")
+REWARD_CHECK_COLUMNS = (
+    "cell", "stage", "steps", "expected_per_step", "measured_per_step", "deviation", "bonus_rate",
+    "expected_bonus_rate", "z", "flagged",
+)
+
+
+def _require_columns(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
+    missing = [column for column in columns if column not in frame.columns]
+    if missing:
+        raise UserError(f"{what} lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, frame.columns))}")
+
+
+def _fixed(value: object, decimals: int, plus: bool = False) -> str:
+    """A number with a typeset minus (and '+' on request, for differences); '--' if missing;
+    infinities as a signed infinity sign."""
+    if value is None or pd.isna(value):
+        return MISSING
+    number = float(value)
+    if math.isinf(number):
+        return "$-\\infty$" if number < 0 else ("$+\\infty$" if plus else "$\\infty$")
+    number = round(number, decimals) + 0.0
+    text = f"{number:+.{decimals}f}" if plus and number != 0 else f"{number:.{decimals}f}"
+    return _tex_minus(text)
+
+
+def _cell_name(label: object) -> str:
+    return rf"\texttt{{{tex_escape(label)}}}"
+
+
+def _comparison_marks(row: Mapping[str, object]) -> str:
+    marks = [STATUS_MARKS[str(row["status"])][0]] if str(row["status"]) in STATUS_MARKS else []
+    if bool(row.get("paper_suspicious", False)) and str(row["status"]) != "suspicious":
+        marks.insert(0, STATUS_MARKS["suspicious"][0])
+    return f"$^{{{''.join(marks)}}}$" if marks else ""
+
+
+def render_comparison_table(comparison: pd.DataFrame) -> str:
+    """This run beside the paper's Table SI-1: one longtable row per comparison row (in its
+    order), paper value, reproduced value and their difference for each metric, with marks
+    for suspicious, not reported and not reproduced rows explained under the table."""
+    needed = ["cell", "paper_id", "status"] + [
+        f"{metric}_{part}" for metric, _, _ in COMPARISON_METRICS for part in ("paper", "reproduced", "difference")
+    ]
+    _require_columns(comparison, needed, "comparison")
+    if comparison.empty:
+        raise UserError("comparison has no rows; there is nothing to tabulate")
+    rows = []
+    for _, row in comparison.iterrows():
+        cells = [MISSING if pd.isna(row["paper_id"]) else str(int(row["paper_id"])),
+                 _cell_name(row["cell"]) + _comparison_marks(row)]
+        for metric, _, decimals in COMPARISON_METRICS:
+            cells += [_fixed(row[f"{metric}_paper"], decimals), _fixed(row[f"{metric}_reproduced"], decimals),
+                      _fixed(row[f"{metric}_difference"], decimals, plus=True)]
+        rows.append(cells)
+    statuses = comparison["status"].astype(str)
+    counts = {status: int((statuses == status).sum()) for status in ("reported", *STATUS_MARKS)}
+    if "paper_suspicious" in comparison.columns:
+        counts["suspicious"] = int(comparison["paper_suspicious"].astype(bool).sum())
+    legend = "; ".join(f"$^{{{mark}}}$ {text} ({counts[status]})" for status, (mark, text) in STATUS_MARKS.items())
+    groups = " & ".join(rf"\multicolumn{{3}}{{c}}{{{title}}}" for _, title, _ in COMPARISON_METRICS)
+    rules = "".join(rf"\cmidrule(lr){{{3 * i + 3}-{3 * i + 5}}}" for i in range(len(COMPARISON_METRICS)))
+    parts = " & ".join([r"paper & ours & $\Delta$"] * len(COMPARISON_METRICS))
+    header = "\n".join([rf" & & {groups} \\", rules, rf"Id & Cell & {parts} \\"])
+    columns = 2 + 3 * len(COMPARISON_METRICS)
+    return _render("comparison_table.tex.j2", spec="@{}rl" + "rrr" * len(COMPARISON_METRICS) + "@{}",
+                   header=header, columns=columns, rows=rows, legend=legend)
+
+
+def _interval_text(low: object, high: object) -> str:
+    if pd.isna(low) or pd.isna(high):
+        return MISSING
+    return f"[{_fixed(low, DECIMALS)}, {_fixed(high, DECIMALS)}]"
+
+
+def render_claims_table(claims: pd.DataFrame) -> str:
+    """The five claims: statement, test, estimate with its 95% interval, n and verdict (with
+    its note, when there is one), one longtable row per claim row; long text wraps."""
+    _require_columns(claims, CLAIM_TABLE_COLUMNS, "claims")
+    if claims.empty:
+        raise UserError("claims table has no rows; there is nothing to tabulate")
+    rows = []
+    for _, row in claims.iterrows():
+        note = str(row.get("note", "") or "") if not pd.isna(row.get("note", "")) else ""
+        verdict = rf"\textbf{{{tex_escape(row['verdict'])}}}"
+        if note:
+            verdict += rf"\newline{{\footnotesize {tex_escape(note)}}}"
+        rows.append([
+            str(int(row["claim"])), tex_escape(row["statement"]), tex_escape(row["test"]),
+            rf"{_fixed(row['estimate'], DECIMALS)}\newline {_interval_text(row['ci_low'], row['ci_high'])}",
+            rf"{int(row['n'])}\newline {tex_escape(row['n_unit'])}", verdict,
+        ])
+    return _render("claims_table.tex.j2", rows=rows)
+
+
+def render_reward_check_table(check: pd.DataFrame) -> str:
+    """The bonus-rule check: one longtable row per (cell, stage) row of the check, expected
+    against measured reward per step and bonus rate, the z score and the flag."""
+    _require_columns(check, REWARD_CHECK_COLUMNS, "reward check")
+    if check.empty:
+        raise UserError("reward check has no rows; there is nothing to tabulate")
+    rows = []
+    for _, row in check.iterrows():
+        flagged = bool(row["flagged"])
+        rows.append([
+            _cell_name(row["cell"]), tex_escape(row["stage"]), str(int(row["steps"])),
+            _fixed(row["expected_per_step"], 4), _fixed(row["measured_per_step"], 4),
+            _fixed(row["deviation"], 4, plus=True),
+            _fixed(row["expected_bonus_rate"], 3), _fixed(row["bonus_rate"], 4), _fixed(row["z"], 2, plus=True),
+            r"\textbf{yes}" if flagged else "",
+        ])
+    flagged_count = int(check["flagged"].astype(bool).sum())
+    return _render("reward_check_table.tex.j2", rows=rows, flagged=flagged_count, total=len(check))

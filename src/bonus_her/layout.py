@@ -6,6 +6,18 @@ from pathlib import Path
 
 from bonus_her.cells import Cell
 
+# The paper's figures, named after its LaTeX labels, then the learning curves.
+FIGURE_NAMES = (
+    "rr_step.pdf",
+    "rr_rew_vs_sr_testing.pdf",
+    "rr_prob_vs_sr_1B_testing.pdf",
+    "rr_rew_vs_sr_training.pdf",
+    "rr_rew_vs_exp_testing.pdf",
+    "learning_curves.pdf",
+)
+# Beyond the paper: rliable interval estimates and the analytic check of the bonus rule.
+EXTRA_FIGURE_NAMES = ("interval_estimates.pdf", "reward_check.pdf")
+
 
 def results_dir(run: str) -> Path:
     return Path("results") / run

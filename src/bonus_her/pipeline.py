@@ -1,4 +1,8 @@
-"""What the Snakemake `script:` files call: one function per rule, plus logging to the rule's log."""
+"""What the Snakemake `script:` files call: one function per rule, plus logging to the rule's log.
+
+Each function imports what its rule needs, so a train or evaluate job, of which a grid has
+hundreds, does not pay for importing the plotting and LaTeX stack.
+"""
 
 from __future__ import annotations
 
@@ -9,16 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, TextIO
 
-import pandas as pd
-
-from bonus_her import aggregate, figures, latex
-from bonus_her.atomic import write_json_atomic
-from bonus_her.cells import Cell
-from bonus_her.config import config_from_mapping
-from bonus_her.evaluate import evaluate_model
-from bonus_her.example import episode_example
 from bonus_her.study import Study, load_study
-from bonus_her.train import train_cell
 
 
 @contextlib.contextmanager
@@ -34,6 +29,10 @@ def study_of(smk) -> Study:
 
 
 def run_train(smk) -> None:
+    from bonus_her.cells import Cell
+    from bonus_her.config import config_from_mapping
+    from bonus_her.train import train_cell
+
     with job_log(smk) as log:
         train_cell(
             Cell.from_dirname(smk.wildcards.cell),
@@ -47,6 +46,9 @@ def run_train(smk) -> None:
 
 
 def run_evaluate(smk) -> None:
+    from bonus_her.atomic import write_json_atomic
+    from bonus_her.evaluate import evaluate_model
+
     with job_log(smk):
         result = evaluate_model(Path(smk.input.model), int(smk.wildcards.test_seed), smk.params.episodes, threads=smk.threads)
         write_json_atomic(Path(smk.output[0]), result)
@@ -54,30 +56,70 @@ def run_evaluate(smk) -> None:
 
 
 def run_aggregate(smk) -> None:
+    from bonus_her import aggregate
+
     with job_log(smk):
         study = study_of(smk)
         results = Path(smk.output.table).parent
         curves = aggregate.collect_curves(study, results)
+        evaluations = aggregate.collect_evaluations(study, results)
         aggregate.write_csv(curves, Path(smk.output.curves))
-        aggregate.write_csv(aggregate.build_table(study, results, curves), Path(smk.output.table))
+        aggregate.write_csv(evaluations, Path(smk.output.evaluations))
+        aggregate.write_csv(aggregate.collect_stage_rewards(study, results), Path(smk.output.stage_rewards))
+        aggregate.write_csv(aggregate.build_table(study, results, curves, evaluations), Path(smk.output.table))
         aggregate.write_csv(aggregate.collect_timing(study, results), Path(smk.output.timing))
 
 
-def run_episode_example(smk) -> None:
+def run_analysis(smk) -> None:
+    """Paper vs reproduction, the abstract's claims, and the analytic check of the bonus rule."""
+    import pandas as pd
+
+    from bonus_her import latex
+    from bonus_her.aggregate import write_csv
+    from bonus_her.claims import check_claims
+    from bonus_her.compare import build_comparison
+    from bonus_her.reward_check import build_reward_check
+
     with job_log(smk):
-        aggregate.write_csv(episode_example(Path(smk.input.model), smk.params.seed), Path(smk.output[0]))
+        table = pd.read_csv(smk.input.table)
+        comparison = build_comparison(table)
+        claims = check_claims(table, pd.read_csv(smk.input.evaluations), pd.read_csv(smk.input.curves))
+        check = build_reward_check(pd.read_csv(smk.input.stage_rewards))
+        for frame, name, render in (
+            (comparison, "comparison", latex.render_comparison_table),
+            (claims, "claims", latex.render_claims_table),
+            (check, "reward_check", latex.render_reward_check_table),
+        ):
+            write_csv(frame, Path(getattr(smk.output, name)))
+            latex.write_tex(render(frame), Path(getattr(smk.output, f"{name}_tex")))
+        flagged = check[check["flagged"]]
+        print(f"reward check: {len(flagged)} of {len(check)} (cell, stage) rows flagged")
+
+
+def run_episode_example(smk) -> None:
+    from bonus_her.aggregate import write_csv
+    from bonus_her.example import episode_example
+
+    with job_log(smk):
+        write_csv(episode_example(Path(smk.input.model), smk.params.seed), Path(smk.output[0]))
 
 
 def run_figures(smk) -> None:
+    import pandas as pd
+
+    from bonus_her import figures
+
     with job_log(smk):
         outdir = Path(smk.output[0]).parent
-        figures.make_all(
-            pd.read_csv(smk.input.table), pd.read_csv(smk.input.curves), pd.read_csv(smk.input.example), outdir
-        )
+        table = pd.read_csv(smk.input.table)
+        figures.make_all(table, pd.read_csv(smk.input.curves), pd.read_csv(smk.input.example), outdir)
+        figures.make_extra(table, pd.read_csv(smk.input.reward_check), outdir)
 
 
 def run_macros(params: Any) -> str:
     """run.tex: what was run, for the report's text."""
+    from bonus_her import latex
+
     values = {
         "RunName": params.run,
         "EnvId": params.env_id,
@@ -91,6 +133,10 @@ def run_macros(params: Any) -> str:
 
 
 def run_tables(smk) -> None:
+    import pandas as pd
+
+    from bonus_her import latex
+
     with job_log(smk):
         table = pd.read_csv(smk.input.table)
         latex.write_tex(latex.render_results_table(table), Path(smk.output.table))
@@ -99,12 +145,14 @@ def run_tables(smk) -> None:
 
 
 def run_paper(smk) -> None:
+    from bonus_her import latex
+
     with job_log(smk):
         build = Path(smk.params.build_dir)
         if build.exists():
             shutil.rmtree(build)
         (build / "figures").mkdir(parents=True)
-        for name in ("table", "experiments", "run"):
+        for name in ("table", "experiments", "run", "comparison", "claims", "reward_check"):
             shutil.copy(getattr(smk.input, name), build)
         for path in smk.input.figures:
             shutil.copy(path, build / "figures")

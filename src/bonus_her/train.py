@@ -24,7 +24,7 @@ import io
 import json
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TextIO
 
@@ -40,7 +40,7 @@ from bonus_her.ddpg import DDPG
 from bonus_her.envs import EPOCH_TEST_STREAM, TRAIN_STREAM, env_dimensions, episode_seed, make_env
 from bonus_her.her import future_probability
 from bonus_her.replay import Episodes, ReplayBuffer, sample_episodes
-from bonus_her.reward import bonus_reward, draw_bonus
+from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
 from bonus_her.rollout import run_episodes
 
 MODEL_FORMAT = "bonus-her-model/1"
@@ -75,11 +75,26 @@ class EpochTotals:
 
 
 @dataclass
+class StageTotals:
+    """Training steps per stage of the original reward, for the analytic check of the bonus rule."""
+
+    steps: int = 0
+    reward_sum: float = 0.0  # training reward, bonuses included
+    bonus_steps: int = 0  # steps where the bonus was applied
+
+    def add(self, in_stage: np.ndarray, training_reward: np.ndarray, applied: np.ndarray) -> None:
+        self.steps += int(in_stage.sum())
+        self.reward_sum += float(training_reward[in_stage].sum(dtype=np.float64))
+        self.bonus_steps += int((applied & in_stage).sum())
+
+
+@dataclass
 class Progress:
     cycle: int = 0
     updates: int = 0
     epoch: EpochTotals = field(default_factory=EpochTotals)
     run: EpochTotals = field(default_factory=EpochTotals)
+    stages: dict[str, StageTotals] = field(default_factory=lambda: {"NG": StageTotals(), "G": StageTotals()})
     curve: list[dict] = field(default_factory=list)
     timings: list[float] = field(default_factory=list)
     seconds: float = 0.0
@@ -89,10 +104,22 @@ def checkpoint_name(cell: Cell, seed: int, config: TrainConfig) -> str:
     return f"{cell.dirname}-seed{seed}-{config.sha256()[:16]}.ckpt"
 
 
+def progress_path(checkpoint_path: Path) -> Path:
+    """A small file beside the checkpoint, so that `bonus-her status` need not load the checkpoint."""
+    return checkpoint_path.with_suffix(".progress.json")
+
+
 def episode_statistics(episodes: Episodes, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
     """Per episode: the return including bonuses, and success at the final step."""
     returns = bonus_reward(episodes.reward, episodes.bonus_drawn, cell).sum(axis=1, dtype=np.float64)
     return returns, episodes.success[:, -1]
+
+
+def add_stage_totals(stages: dict[str, StageTotals], episodes: Episodes, cell: Cell) -> None:
+    training_reward = bonus_reward(episodes.reward, episodes.bonus_drawn, cell)
+    applied = episodes.bonus_drawn & stage_matches(episodes.reward, cell.stage)
+    stages["NG"].add(episodes.reward < 0, training_reward, applied)
+    stages["G"].add(episodes.reward >= 0, training_reward, applied)
 
 
 def split_workers(episodes: Episodes, n_workers: int) -> list[Episodes]:
@@ -157,6 +184,7 @@ class Trainer:
         returns, successes = episode_statistics(episodes, self.cell)
         progress.epoch.add(returns, successes)
         progress.run.add(returns, successes)
+        add_stage_totals(progress.stages, episodes, self.cell)
         for buffer, worker_episodes in zip(self.buffers, split_workers(episodes, config.n_workers)):
             buffer.store(worker_episodes, self.rngs["storage"])
             normalizing = sample_episodes(
@@ -226,6 +254,11 @@ class Trainer:
                 segment_start = epoch_start = now
                 if checkpoint_path is not None:
                     save_checkpoint(checkpoint_path, self.state_dict())
+                    write_json_atomic(
+                        progress_path(checkpoint_path),
+                        {"epoch": len(progress.curve), "episodes": progress.run.episodes,
+                         "seconds": round(progress.seconds, 3)},
+                    )
 
     # --- outputs ----------------------------------------------------------------------
     def write_outputs(self, out_dir: Path) -> dict:
@@ -258,6 +291,7 @@ class Trainer:
             "episodes": progress.run.episodes,
             "updates": progress.updates,
             "epochs": len(progress.curve),
+            "stage_rewards": {stage: asdict(totals) for stage, totals in progress.stages.items()},
             "seconds": round(progress.seconds, 3),
             "device": str(self.agent.device),
             "config": self.config.to_dict(),
@@ -300,4 +334,5 @@ def train_cell(
     summary = trainer.write_outputs(Path(out_dir))
     if checkpoint_path is not None:
         checkpoint_path.unlink(missing_ok=True)
+        progress_path(checkpoint_path).unlink(missing_ok=True)
     return summary

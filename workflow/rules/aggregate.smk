@@ -5,22 +5,26 @@ rule aggregate:
         evaluations=evaluation_files(),
     output:
         table=report(
-            RESULTS + "/table.csv",
+            f"{RESULTS}/table.csv",
             caption="../report/table.rst",
             category="Results",
         ),
-        curves=RESULTS + "/curves.csv",
-        timing=RESULTS + "/timing.csv",
-    params:
-        cells=[cell.label for cell in STUDY.cells],
+        curves=f"{RESULTS}/curves.csv",
+        evaluations=f"{RESULTS}/evaluations.csv",
+        stage_rewards=f"{RESULTS}/stage_rewards.csv",
+        timing=f"{RESULTS}/timing.csv",
     log:
-        RESULTS + "/logs/aggregate.log",
+        f"{RESULTS}/logs/aggregate.log",
     benchmark:
-        RESULTS + "/benchmarks/aggregate.tsv"
+        f"{RESULTS}/benchmarks/aggregate.tsv"
+    conda:
+        "../../envs/bonus-her.yaml"
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
+    params:
+        cells=[cell.label for cell in STUDY.cells],
     script:
         "../scripts/aggregate.py"
 
@@ -29,16 +33,18 @@ rule episode_example:
     input:
         model=example_model(),
     output:
-        RESULTS + "/episode_example.csv",
-    params:
-        seed=STUDY.test_seeds[0],
+        f"{RESULTS}/episode_example.csv",
     log:
-        RESULTS + "/logs/episode_example.log",
+        f"{RESULTS}/logs/episode_example.log",
     benchmark:
-        RESULTS + "/benchmarks/episode_example.tsv"
+        f"{RESULTS}/benchmarks/episode_example.tsv"
+    conda:
+        "../../envs/bonus-her.yaml"
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
+    params:
+        seed=STUDY.test_seeds[0],
     script:
         "../scripts/episode_example.py"

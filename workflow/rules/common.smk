@@ -1,11 +1,16 @@
 import sys
 from pathlib import Path
 
-import bonus_her.figures
-import bonus_her.latex
-from bonus_her.cells import REFERENCE, Cell
+from importlib.util import find_spec
+
+from bonus_her.cells import REFERENCE
 from bonus_her.errors import UserError
-from bonus_her.layout import checkpoint_dir, results_dir
+from bonus_her.layout import (
+    EXTRA_FIGURE_NAMES,
+    FIGURE_NAMES,
+    checkpoint_dir,
+    results_dir,
+)
 from bonus_her.study import load_study
 
 SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
@@ -16,10 +21,20 @@ except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
 RESULTS = str(results_dir(STUDY.run))
-CELL_DIR = RESULTS + "/cells/{cell}/seed{seed}"
-FIGURES = [f"{RESULTS}/figures/{name}" for name in bonus_her.figures.FIGURE_NAMES]
-PLOTTING_CODE = bonus_her.figures.__file__
-LATEX_CODE = bonus_her.latex.__file__
+CELL_DIR = f"{RESULTS}/cells/{{cell}}/seed{{seed}}"
+FIGURES = [f"{RESULTS}/figures/{name}" for name in FIGURE_NAMES + EXTRA_FIGURE_NAMES]
+ANALYSES = ("comparison", "claims", "reward_check")
+
+
+def module_file(name):
+    """The source file of a bonus_her module (found without importing it)."""
+    return find_spec(f"bonus_her.{name}").origin
+
+
+def figure_caption(path):
+    return f"../report/figures/{Path(path).stem}.rst"
+
+
 RESOURCES = config.get("resources", {})
 
 
@@ -62,6 +77,7 @@ def final_outputs():
         f"{RESULTS}/table.csv",
         f"{RESULTS}/table.tex",
         f"{RESULTS}/experiments.tex",
+        *(f"{RESULTS}/{name}.{ext}" for name in ANALYSES for ext in ("csv", "tex")),
         *FIGURES,
         f"{RESULTS}/paper.pdf",
     ]

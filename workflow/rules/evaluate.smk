@@ -1,17 +1,19 @@
 rule evaluate:
     input:
-        model=CELL_DIR + "/model.pt",
+        model=f"{CELL_DIR}/model.pt",
     output:
-        CELL_DIR + "/eval/test-seed{test_seed}.json",
-    params:
-        episodes=STUDY.test_episodes,
+        f"{CELL_DIR}/eval/test-seed{{test_seed}}.json",
     log:
-        RESULTS + "/logs/evaluate/{cell}/seed{seed}-test{test_seed}.log",
+        f"{RESULTS}/logs/evaluate/{{cell}}/seed{{seed}}-test{{test_seed}}.log",
     benchmark:
-        RESULTS + "/benchmarks/evaluate/{cell}/seed{seed}-test{test_seed}.tsv"
+        f"{RESULTS}/benchmarks/evaluate/{{cell}}/seed{{seed}}-test{{test_seed}}.tsv"
+    conda:
+        "../../envs/bonus-her.yaml"
     threads: STUDY.threads
     resources:
         mem_mb=RESOURCES.get("evaluate_mem_mb", 1000),
         runtime=RESOURCES.get("evaluate_runtime", 30),
+    params:
+        episodes=STUDY.test_episodes,
     script:
         "../scripts/evaluate.py"

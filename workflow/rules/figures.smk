@@ -1,19 +1,22 @@
 rule figures:
     input:
-        table=RESULTS + "/table.csv",
-        curves=RESULTS + "/curves.csv",
-        example=RESULTS + "/episode_example.csv",
+        table=f"{RESULTS}/table.csv",
+        curves=f"{RESULTS}/curves.csv",
+        example=f"{RESULTS}/episode_example.csv",
+        reward_check=f"{RESULTS}/reward_check.csv",
         # The plotting code is an input, so editing it redraws the figures (and only them).
-        code=PLOTTING_CODE,
+        code=module_file("figures"),
     output:
         [
-            report(path, caption="../report/figure.rst", category="Figures")
+            report(path, caption=figure_caption(path), category="Figures")
             for path in FIGURES
         ],
     log:
-        RESULTS + "/logs/figures.log",
+        f"{RESULTS}/logs/figures.log",
     benchmark:
-        RESULTS + "/benchmarks/figures.tsv"
+        f"{RESULTS}/benchmarks/figures.tsv"
+    conda:
+        "../../envs/bonus-her.yaml"
     threads: 1
     resources:
         mem_mb=2000,

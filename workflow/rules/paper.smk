@@ -1,15 +1,25 @@
 rule tables:
     input:
-        table=RESULTS + "/table.csv",
-        code=LATEX_CODE,
+        table=f"{RESULTS}/table.csv",
+        code=module_file("latex"),
     output:
         table=report(
-            RESULTS + "/table.tex",
+            f"{RESULTS}/table.tex",
             caption="../report/table_tex.rst",
             category="Results",
         ),
-        experiments=RESULTS + "/experiments.tex",
-        run=RESULTS + "/run.tex",
+        experiments=f"{RESULTS}/experiments.tex",
+        run=f"{RESULTS}/run.tex",
+    log:
+        f"{RESULTS}/logs/tables.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/tables.tsv"
+    conda:
+        "../../envs/bonus-her.yaml"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
     params:
         series=list(STUDY.series),
         run=STUDY.run,
@@ -18,14 +28,6 @@ rule tables:
         train_seeds=list(STUDY.train_seeds),
         test_seeds=list(STUDY.test_seeds),
         test_episodes=STUDY.test_episodes,
-    log:
-        RESULTS + "/logs/tables.log",
-    benchmark:
-        RESULTS + "/benchmarks/tables.tsv"
-    threads: 1
-    resources:
-        mem_mb=500,
-        runtime=5,
     script:
         "../scripts/tables.py"
 
@@ -33,21 +35,26 @@ rule tables:
 rule paper:
     input:
         report_tex="paper/report.tex",
-        table=RESULTS + "/table.tex",
-        experiments=RESULTS + "/experiments.tex",
-        run=RESULTS + "/run.tex",
+        table=f"{RESULTS}/table.tex",
+        experiments=f"{RESULTS}/experiments.tex",
+        run=f"{RESULTS}/run.tex",
+        comparison=f"{RESULTS}/comparison.tex",
+        claims=f"{RESULTS}/claims.tex",
+        reward_check=f"{RESULTS}/reward_check.tex",
         figures=FIGURES,
     output:
-        report(RESULTS + "/paper.pdf", caption="../report/paper.rst", category="Report"),
-    params:
-        build_dir=RESULTS + "/paper_build",
+        report(f"{RESULTS}/paper.pdf", caption="../report/paper.rst", category="Report"),
     log:
-        RESULTS + "/logs/paper.log",
+        f"{RESULTS}/logs/paper.log",
     benchmark:
-        RESULTS + "/benchmarks/paper.tsv"
+        f"{RESULTS}/benchmarks/paper.tsv"
+    conda:
+        "../../envs/bonus-her.yaml"
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
+    params:
+        build_dir=f"{RESULTS}/paper_build",
     script:
         "../scripts/paper.py"

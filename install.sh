@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Installs everything bonus-her needs on a fresh Debian machine, idempotently:
+# the LaTeX packages for the report (apt) and a virtual environment .venv with the
+# package, the pipeline and the test tools (pip, exact pins from pyproject.toml).
+set -euo pipefail
+cd "$(dirname "$0")"
+
+latex_packages=(latexmk texlive-latex-base texlive-latex-recommended texlive-latex-extra texlive-fonts-recommended lmodern poppler-utils)
+if ! dpkg -s "${latex_packages[@]}" >/dev/null 2>&1; then
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends "${latex_packages[@]}" >/dev/null
+fi
+
+python=${PYTHON:-python3.11}
+if [[ ! -x .venv/bin/python ]]; then
+  "$python" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q -e ".[pipeline,dev]"
+echo "installed: $(.venv/bin/python -c 'import bonus_her, torch, mujoco; print("bonus-her", bonus_her.__version__, "torch", torch.__version__, "mujoco", mujoco.__version__)')"

@@ -1,0 +1,92 @@
+"""`bonus-her status`: which cells of a pipeline run are finished, in progress or pending.
+
+A cell (and training seed) is finished when its train.json and every evaluation exist, in
+progress when its checkpoint exists (the epoch comes from the checkpoint's progress file),
+pending otherwise. Time left is projected from the finished trainings' seconds per episode.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+
+from bonus_her.errors import UserError
+from bonus_her.layout import checkpoint_dir, evaluation_path, results_dir, cell_seed_dir
+from bonus_her.study import Study, load_study
+from bonus_her.train import checkpoint_name, progress_path
+
+
+def merged(base: dict, override: dict) -> dict:
+    """Snakemake's --configfile semantics: nested mappings merge, other values replace."""
+    result = dict(base)
+    for key, value in override.items():
+        result[key] = merged(result[key], value) if isinstance(value, dict) and isinstance(result.get(key), dict) else value
+    return result
+
+
+def read_study(root: Path, configfiles: list[Path] | None) -> Study:
+    config: dict = {}
+    for path in [root / "config.yaml", *(configfiles or [])]:
+        if not Path(path).is_file():
+            raise UserError(f"config file {str(path)!r} does not exist")
+        config = merged(config, yaml.safe_load(Path(path).read_text()) or {})
+    return load_study(config, root / "workflow" / "schemas" / "config.schema.yaml")
+
+
+def cell_states(root: Path, study: Study) -> list[dict]:
+    results = root / results_dir(study.run)
+    epochs = -(-study.training.total_cycles // study.training.n_cycles)
+    rows = []
+    for cell in study.cells:
+        for seed in study.train_seeds:
+            summary_path = cell_seed_dir(results, cell, seed) / "train.json"
+            checkpoint = checkpoint_dir(results) / checkpoint_name(cell, seed, study.training)
+            row = {"cell": cell.label, "seed": seed, "epochs": epochs}
+            if summary_path.exists():
+                summary = json.loads(summary_path.read_text())
+                evaluated = sum(evaluation_path(results, cell, seed, t).exists() for t in study.test_seeds)
+                row.update(state="finished" if evaluated == len(study.test_seeds) else "trained",
+                           epoch=epochs, seconds=summary["seconds"], episodes=summary["episodes"],
+                           evaluated=evaluated)
+            elif progress_path(checkpoint).exists():
+                progress = json.loads(progress_path(checkpoint).read_text())
+                row.update(state="in progress", epoch=progress["epoch"], episodes=progress["episodes"],
+                           seconds=progress["seconds"])
+            else:
+                row.update(state="pending", epoch=0, episodes=0, seconds=0.0)
+            rows.append(row)
+    return rows
+
+
+def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
+    """Training seconds still to go, from the measured seconds per episode of finished runs."""
+    done = [row for row in rows if row["state"] in ("finished", "trained", "in progress") and row["episodes"]]
+    if not done:
+        return None
+    per_episode = sum(row["seconds"] for row in done) / sum(row["episodes"] for row in done)
+    remaining = sum(max(0, episodes_per_run - row["episodes"]) for row in rows)
+    return remaining * per_episode
+
+
+def print_status(root: Path, run: str | None, configfiles: list[Path] | None, cores: int = 1) -> None:
+    study = read_study(Path(root), configfiles)
+    if run is not None and run != study.run:
+        raise UserError(f"run {run!r} does not match the config's run name {study.run!r}; pass its --configfile")
+    rows = cell_states(Path(root), study)
+    for row in rows:
+        detail = {
+            "finished": "",
+            "trained": f"  ({row.get('evaluated', 0)}/{len(study.test_seeds)} evaluations)",
+            "in progress": f"  (epoch {row['epoch']}/{row['epochs']})",
+            "pending": "",
+        }[row["state"]]
+        print(f"{row['cell']:>12s}  seed {row['seed']:<4d} {row['state']}{detail}")
+    counts = {state: sum(row["state"] == state for row in rows) for state in ("finished", "trained", "in progress", "pending")}
+    print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
+    left = seconds_left(rows, study.training.episodes)
+    if left is None:
+        print("time left: unknown until a training has reported its speed")
+    else:
+        print(f"time left: {left / 3600:.2f} core-hours of training ({left / 3600 / cores:.2f} h on {cores} cores)")

@@ -1,0 +1,59 @@
+"""Shared helpers of the pipeline tests: a copy of the workflow in a temp dir, and snakemake calls."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+import bonus_her.figures
+
+REPO = Path(__file__).resolve().parents[1]
+SNAKEMAKE = [sys.executable, "-m", "snakemake"]
+WORKFLOW_FILES = ("Snakefile", "config.yaml", "config", "workflow", "paper")
+DETERMINISTIC_OUTPUTS = (
+    "table.csv", "curves.csv", "table.tex", "experiments.tex", "run.tex", "episode_example.csv", "paper.pdf",
+    *(f"figures/{name}" for name in bonus_her.figures.FIGURE_NAMES),
+)
+
+
+def workdir(path: Path) -> Path:
+    path.mkdir(parents=True, exist_ok=True)
+    for name in WORKFLOW_FILES:
+        source = REPO / name
+        if source.is_dir():
+            shutil.copytree(source, path / name)
+        else:
+            shutil.copy(source, path / name)
+    return path
+
+
+def snakemake(cwd: Path, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*SNAKEMAKE, "--cores", "2", *args], cwd=cwd, capture_output=True, text=True, timeout=timeout
+    )
+
+
+def planned_jobs(cwd: Path, *configfiles: str) -> dict[str, int]:
+    """Rule -> job count of what `snakemake -n` would run now."""
+    args = ["-n", "--quiet", "rules"]
+    for configfile in configfiles:
+        args += ["--configfile", configfile]
+    result = snakemake(cwd, *args)
+    assert result.returncode == 0, result.stderr
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)$", result.stdout + result.stderr, re.MULTILINE))
+    counts.pop("total", None)
+    return {rule: int(count) for rule, count in counts.items()}
+
+
+def tiny_override(cwd: Path, name: str, change) -> str:
+    """A config file: the tiny preset with `change` applied to it."""
+    config = yaml.safe_load((cwd / "config" / "tiny.yaml").read_text())
+    change(config)
+    path = cwd / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    return str(path)

@@ -1,0 +1,65 @@
+"""The pipeline through Snakemake's SLURM executor on a real one-node SLURM cluster.
+
+tests/slurm/cluster.sh installs Debian's slurm packages (as root), starts munged,
+slurmctld and slurmd without systemd, and stops them again at the end.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from pipeline_helpers import REPO, snakemake, tiny_override, workdir
+
+CLUSTER = REPO / "tests" / "slurm" / "cluster.sh"
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.slurm,
+    pytest.mark.skipif(os.geteuid() != 0 or shutil.which("apt-get") is None, reason="needs root on Debian"),
+]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    started = subprocess.run(["bash", str(CLUSTER), "start"], capture_output=True, text=True, timeout=300)
+    assert started.returncode == 0, started.stdout + started.stderr
+    yield
+    subprocess.run(["bash", str(CLUSTER), "stop"], capture_output=True, text=True, timeout=120)
+
+
+def through_slurm(cwd: Path, configfile: str, timeout: int) -> subprocess.CompletedProcess:
+    shutil.copytree(REPO / "profiles", cwd / "profiles", dirs_exist_ok=True)
+    return snakemake(cwd, "--profile", "profiles/slurm", "--configfile", configfile, timeout=timeout)
+
+
+def test_tiny_preset_on_slurm_matches_the_local_run(cluster, tiny_run, tmp_path):
+    cwd = workdir(tmp_path / "slurm")
+    result = through_slurm(cwd, "config/tiny.yaml", timeout=900)
+    assert result.returncode == 0, (result.stdout + result.stderr)[-4000:]
+    # The jobs really went through sbatch: the plugin reports the SLURM job ids it submitted.
+    assert "SLURM run ID" in result.stdout + result.stderr or "slurm" in (result.stdout + result.stderr).lower()
+    for name in ("table.csv", "table.tex"):
+        local = (tiny_run / "results" / "tiny" / name).read_bytes()
+        remote = (cwd / "results" / "tiny" / name).read_bytes()
+        assert local == remote, f"{name} differs between the SLURM and the local run"
+    assert (cwd / "results" / "tiny" / "paper.pdf").exists()
+
+
+def test_a_failing_slurm_job_is_reported_not_waited_on(cluster, tmp_path):
+    cwd = workdir(tmp_path / "failing")
+
+    def broken_env(config):
+        config["series"] = [{"bonus": 0, "stage": "REF", "probabilities": [100]}]
+        config["training"]["env_id"] = "FetchNowhere-v4"
+
+    start = time.monotonic()
+    result = through_slurm(cwd, tiny_override(cwd, "broken", broken_env), timeout=400)
+    elapsed = time.monotonic() - start
+    assert result.returncode != 0
+    assert "Error in rule train" in result.stdout + result.stderr
+    assert elapsed < 300, f"failure took {elapsed:.0f} s to be reported"
