@@ -15,6 +15,10 @@ include: "workflow/rules/figures.smk"
 include: "workflow/rules/paper.smk"
 
 
+localrules:
+    all,
+
+
 rule all:
     default_target: True
     input:

@@ -5,11 +5,16 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pytest
-from pipeline_helpers import DETERMINISTIC_OUTPUTS, SNAKEMAKE, planned_jobs, snakemake, tiny_override, workdir
+from pipeline_helpers import (
+    DETERMINISTIC_OUTPUTS, REPO, SNAKEMAKE, planned_jobs, snakemake, tiny_override, workdir,
+)
+
+from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
 
 import bonus_her.figures
 
@@ -41,7 +46,7 @@ def test_two_runs_from_scratch_are_byte_identical(tiny_run, tmp_path):
         assert first == second, f"{name} differs between two runs"
 
 
-DOWNSTREAM = {"aggregate": 1, "figures": 1, "tables": 1, "paper": 1, "all": 1}
+DOWNSTREAM = {"aggregate": 1, "analysis": 1, "figures": 1, "tables": 1, "paper": 1, "all": 1}
 
 
 def test_adding_a_cell_runs_only_that_cell(tiny_run):
@@ -79,13 +84,15 @@ def test_changing_the_test_budget_re_evaluates_without_retraining(tiny_run):
 
 
 def test_editing_plot_code_redraws_figures_only(tiny_run):
+    """Snakemake compares input checksums, so the edit must change the file's content."""
     code = Path(bonus_her.figures.__file__)
-    before = code.stat()
+    original, stat = code.read_bytes(), code.stat()
     try:
-        os.utime(code, (before.st_atime, time.time() + 5))
+        code.write_bytes(original + b"\n# an edit of the plotting code\n")
         assert planned_jobs(tiny_run, "config/tiny.yaml") == {"figures": 1, "paper": 1, "all": 1}
     finally:
-        os.utime(code, (before.st_atime, before.st_mtime))
+        code.write_bytes(original)
+        os.utime(code, ns=(stat.st_atime_ns, stat.st_mtime_ns))
 
 
 def test_interrupted_training_resumes_from_its_checkpoint(tmp_path):
@@ -98,20 +105,53 @@ def test_interrupted_training_resumes_from_its_checkpoint(tmp_path):
     configfile = tiny_override(cwd, "long", long_training)
     target = "results/tiny/cells/P100_B0_REF/seed0/model.pt"
     process = subprocess.Popen(
-        [*SNAKEMAKE, "--cores", "1", "--configfile", configfile, target], cwd=cwd,
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [*SNAKEMAKE, "--cores", "1", target, "--configfile", configfile], cwd=cwd,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )
     checkpoints = cwd / "results" / "tiny" / "checkpoints"
     deadline = time.monotonic() + 120
     while not list(checkpoints.glob("*.ckpt")) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert process.poll() is None, "training ended before it could be interrupted"
-    process.send_signal(signal.SIGINT)  # what Ctrl-C sends
+    os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C sends: to snakemake and its running job
     process.wait(timeout=60)
     assert not (cwd / target).exists()
     assert list(checkpoints.glob("*.ckpt")), "the checkpoint must survive the interruption"
-    result = snakemake(cwd, "--configfile", configfile, target)
+    status = subprocess.run(
+        [sys.executable, "-m", "bonus_her.cli", "status", "--root", str(cwd), "--configfile", configfile],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert "in progress  (epoch" in status.stdout, status.stdout + status.stderr
+    result = snakemake(cwd, target, "--configfile", configfile)
     assert result.returncode == 0, result.stderr[-3000:]
     log = (cwd / "results/tiny/logs/train/P100_B0_REF/seed0.log").read_text()
     assert "resuming 100:0:REF seed 0" in log
     assert not list(checkpoints.glob("*.ckpt"))
+
+
+def test_status_reports_finished_cells(tiny_run):
+    result = subprocess.run(
+        [sys.executable, "-m", "bonus_her.cli", "status", "--root", str(tiny_run), "--configfile", "config/tiny.yaml"],
+        cwd=tiny_run, capture_output=True, text=True, timeout=60,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "3 finished, 0 trained, 0 in progress, 0 pending of 3 trainings" in result.stdout
+    assert "time left: 0.00 core-hours" in result.stdout
+
+
+def test_html_report_holds_every_figure_and_table(tiny_run):
+    result = snakemake(tiny_run, "--configfile", "config/tiny.yaml", "--report", "report.html")
+    assert result.returncode == 0, result.stderr[-3000:]
+    html = (tiny_run / "report.html").read_text(errors="replace")
+    for name in (*FIGURE_NAMES, *EXTRA_FIGURE_NAMES, "table.csv", "claims.csv", "comparison.csv", "paper.pdf"):
+        assert name in html, name
+
+
+def test_workflow_is_lint_and_format_clean():
+    lint = subprocess.run([*SNAKEMAKE, "--lint", "--configfile", "config/tiny.yaml"], cwd=REPO,
+                          capture_output=True, text=True, timeout=120)
+    assert lint.returncode == 0 and "Lints for" not in lint.stdout + lint.stderr, lint.stdout + lint.stderr
+    assert "your workflow is in a good condition" in lint.stdout + lint.stderr
+    formatted = subprocess.run([sys.executable, "-m", "snakefmt", "--check", "Snakefile", "workflow"], cwd=REPO,
+                               capture_output=True, text=True, timeout=120)
+    assert formatted.returncode == 0, formatted.stderr

@@ -7,6 +7,7 @@ slurmctld and slurmd without systemd, and stops them again at the end.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import time
@@ -33,7 +34,6 @@ def cluster():
 
 
 def through_slurm(cwd: Path, configfile: str, timeout: int) -> subprocess.CompletedProcess:
-    shutil.copytree(REPO / "profiles", cwd / "profiles", dirs_exist_ok=True)
     return snakemake(cwd, "--profile", "profiles/slurm", "--configfile", configfile, timeout=timeout)
 
 
@@ -41,8 +41,9 @@ def test_tiny_preset_on_slurm_matches_the_local_run(cluster, tiny_run, tmp_path)
     cwd = workdir(tmp_path / "slurm")
     result = through_slurm(cwd, "config/tiny.yaml", timeout=900)
     assert result.returncode == 0, (result.stdout + result.stderr)[-4000:]
-    # The jobs really went through sbatch: the plugin reports the SLURM job ids it submitted.
-    assert "SLURM run ID" in result.stdout + result.stderr or "slurm" in (result.stdout + result.stderr).lower()
+    # Every job went through sbatch: the plugin reports the SLURM job id of each submission.
+    submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", result.stdout + result.stderr)
+    assert len(set(submitted)) == 15, submitted  # all jobs of the tiny preset but `all`
     for name in ("table.csv", "table.tex"):
         local = (tiny_run / "results" / "tiny" / name).read_bytes()
         remote = (cwd / "results" / "tiny" / name).read_bytes()
