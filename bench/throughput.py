@@ -51,6 +51,24 @@ def raw_env_steps_per_s(env_id: str, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def replayed_env_steps_per_s(agent, config: TrainConfig, seed: int, episodes: int) -> float:
+    """The env alone, stepping the evaluation's own actions from the same initial states."""
+    envs = [make_env(config.env_id, config.horizon) for _ in range(10)]
+    seeds = [episode_seed(seed, EVALUATION_STREAM, index) for index in range(episodes)]
+    recorded = [
+        run_episodes(envs, seeds[start : start + len(envs)], config.horizon, agent.act).action
+        for start in range(0, episodes, len(envs))
+    ]
+    env = envs[0]
+    start = time.perf_counter()
+    for batch, actions in enumerate(recorded):
+        for offset, episode_actions in enumerate(actions):
+            env.reset(seed=seeds[batch * len(envs) + offset])
+            for action in episode_actions:
+                env.step(action)
+    return episodes * config.horizon / (time.perf_counter() - start)
+
+
 def matmul_gflops(dtype: torch.dtype) -> float:
     a = torch.randn(256, 256).to(dtype)
     b = torch.randn(256, 256).to(dtype)
@@ -105,11 +123,15 @@ def measure(precision: str, epochs: int) -> dict:
     results["whole_loop_floor_episodes_per_s"] = 1 / floor_episode_seconds
     results["whole_loop_vs_floor"] = results["whole_loop_episodes_per_s"] * floor_episode_seconds
 
-    agent = fresh.agent
-    episodes = 100
+    # Evaluation against the env stepping the very same actions: the policy's actions move the
+    # arm and puck more than random ones (more contacts, slower physics), so the random-action
+    # rate above is not the right denominator for the evaluator's own overhead.
+    episodes = 200
     start = time.perf_counter()
-    evaluate_policy(agent, config.env_id, config.horizon, seed=5, episodes=episodes)
+    evaluate_policy(fresh.agent, config.env_id, config.horizon, seed=5, episodes=episodes)
     results["evaluation_steps_per_s"] = episodes * config.horizon / (time.perf_counter() - start)
+    results["replayed_env_steps_per_s"] = replayed_env_steps_per_s(fresh.agent, config, seed=5, episodes=episodes)
+    results["evaluation_vs_replayed_env"] = results["evaluation_steps_per_s"] / results["replayed_env_steps_per_s"]
     results["evaluation_vs_raw_env"] = results["evaluation_steps_per_s"] / results["raw_env_steps_per_s"]
     results["paper_cell_core_hours"] = 96_000 / results["whole_loop_episodes_per_s"] / 3600
     return results

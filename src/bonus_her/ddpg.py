@@ -13,6 +13,7 @@ from contextlib import nullcontext
 
 import numpy as np
 import torch
+from torch.func import functional_call
 from torch.nn import functional
 
 from bonus_her.config import TrainConfig
@@ -50,8 +51,9 @@ class DDPG:
         self.critic.to(self.device)
         self.target_actor = copy.deepcopy(self.actor)
         self.target_critic = copy.deepcopy(self.critic)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        # The fused kernel runs the whole Adam step in one pass per parameter (same maths).
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, fused=True)
         # Rollouts run on the CPU; when training on a GPU they use this copy, refreshed per cycle.
         self.rollout_actor = self.actor if self.device.type == "cpu" else copy.deepcopy(self.actor).cpu()
 
@@ -92,8 +94,8 @@ class DDPG:
         }
         return {name: torch.from_numpy(value).to(self.device) for name, value in tensors.items()}
 
-    def update(self, worker_batches: list[Transitions]) -> tuple[float, float]:
-        """One gradient step on every worker's batch; returns (critic loss, actor loss) per worker."""
+    def update(self, worker_batches: list[Transitions]) -> None:
+        """One gradient step of actor and critic on every worker's batch."""
         batch = self._batch(worker_batches)
         n_workers = len(worker_batches)
         autocast = (
@@ -101,6 +103,11 @@ class DDPG:
             if self.config.precision == "bf16"
             else nullcontext()
         )
+        # Both gradients at the same parameters, as baselines computes them in one session run.
+        # The actor's loss sees the critic through detached weights, so one backward pass
+        # gives the critic its loss's gradient only and skips the critic weight gradients
+        # of the actor's path.
+        frozen_critic = {name: value.detach() for name, value in self.critic.named_parameters()}
         with autocast:
             with torch.no_grad():
                 next_q = self.target_critic(batch["next_inputs"], self.target_actor(batch["next_inputs"]))
@@ -108,20 +115,13 @@ class DDPG:
             q = self.critic(batch["inputs"], batch["action"])
             critic_loss = n_workers * functional.mse_loss(q.float(), target)
             pi = self.actor(batch["inputs"])
-            actor_objective = n_workers * actor_loss(
-                self.critic(batch["inputs"], pi).float(), pi.float(), self.config.max_u, self.config.action_l2
-            )
-        # Both gradients at the same parameters, as baselines computes them in one session run;
-        # autograd.grad skips the critic's weight gradients in the actor's backward pass.
-        critic_grads = torch.autograd.grad(critic_loss, list(self.critic.parameters()))
-        actor_grads = torch.autograd.grad(actor_objective, list(self.actor.parameters()))
-        for parameter, grad in zip(self.critic.parameters(), critic_grads):
-            parameter.grad = grad
-        for parameter, grad in zip(self.actor.parameters(), actor_grads):
-            parameter.grad = grad
+            q_of_pi = functional_call(self.critic, frozen_critic, (batch["inputs"], pi))
+            actor_objective = n_workers * actor_loss(q_of_pi.float(), pi.float(), self.config.max_u, self.config.action_l2)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        (critic_loss + actor_objective).backward()
         self.critic_optimizer.step()
         self.actor_optimizer.step()
-        return critic_loss.item() / n_workers, actor_objective.item() / n_workers
 
     @torch.no_grad()
     def update_targets(self) -> None:
