@@ -8,7 +8,6 @@ comparable even on a shared, noisy machine.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time

@@ -84,3 +84,23 @@ def test_train_then_evaluate_smoke(tmp_path):
     evaluation = json.loads((tmp_path / "e.json").read_text())
     assert evaluation["episodes"] == 3 and len(evaluation["returns"]) == 3 and evaluation["seed"] == 11
     assert -60 <= evaluation["test_reward"] <= 0 and evaluation["env"] == "FetchSlide-v4"
+
+
+def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a GPU")
+    result = bonus_her("train", "--cell", "100:0:REF", "--out", str(tmp_path / "o"), "--episodes", "1", "--device", "cuda")
+    assert_one_line_error(result, "device 'cuda'", "no CUDA device")
+
+
+def test_auto_device_trains_on_the_cpu_here_and_records_it(tmp_path):
+    import torch
+
+    out = tmp_path / "cell"
+    result = bonus_her("train", "--cell", "100:0:REF", "--out", str(out), "--episodes", "1", "--device", "auto")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "train.json").read_text())
+    assert summary["device"] == ("cuda" if torch.cuda.is_available() else "cpu")
+    assert summary["config"]["device"] == "auto"

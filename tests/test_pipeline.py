@@ -11,12 +11,17 @@ from pathlib import Path
 
 import pytest
 from pipeline_helpers import (
-    DETERMINISTIC_OUTPUTS, REPO, SNAKEMAKE, planned_jobs, snakemake, tiny_override, workdir,
+    DETERMINISTIC_OUTPUTS,
+    REPO,
+    SNAKEMAKE,
+    planned_jobs,
+    snakemake,
+    tiny_override,
+    workdir,
 )
 
-from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
-
 import bonus_her.figures
+from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
 
 pytestmark = pytest.mark.slow
 

@@ -18,7 +18,6 @@ says so.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +26,7 @@ from scipy.stats import rankdata
 
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
+from bonus_her.frames import require_columns
 
 N_BOOT = 2000
 CONFIDENCE = 0.95
@@ -102,11 +102,6 @@ CLAIMS = (
     ),
 )
 
-
-def _require(frame: pd.DataFrame, columns: Sequence[str], what: str) -> None:
-    missing = [column for column in columns if column not in frame.columns]
-    if missing:
-        raise UserError(f"{what} lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, frame.columns))}")
 
 
 def verdict(ci_low: float, ci_high: float, direction: int, enough_data: bool = True) -> str:
@@ -223,11 +218,11 @@ def _auc_by_cell(table: pd.DataFrame, curves: pd.DataFrame | None) -> dict[Cell,
     """Normalised area under the test-success curve: from the curves when given (mean over
     epochs of the mean over training seeds), else the table's auc_test_success."""
     if curves is not None and len(curves):
-        _require(curves, CURVE_COLUMNS, "learning curves")
+        require_columns(curves, CURVE_COLUMNS, "learning curves")
         by_epoch = curves.groupby(["cell", "epoch"], sort=True)["test_success_rate"].mean()
         auc = by_epoch.groupby(level="cell").mean()
     else:
-        _require(table, ("cell", "auc_test_success"), "results table")
+        require_columns(table, ("cell", "auc_test_success"), "results table")
         auc = table.set_index("cell")["auc_test_success"]
     values = {Cell.parse(str(label)): float(value) for label, value in auc.items() if np.isfinite(value)}
     return dict(sorted(values.items()))
@@ -359,7 +354,7 @@ def check_claims(table: pd.DataFrame, evaluations: pd.DataFrame, curves: pd.Data
     it used (n, n_unit) and the verdict; see the module docstring for the rule."""
     if n_boot < 1:
         raise UserError(f"n_boot must be a positive number of resamples; got {n_boot}")
-    _require(evaluations, EVALUATION_COLUMNS, "evaluations")
+    require_columns(evaluations, EVALUATION_COLUMNS, "evaluations")
     samples = _samples(evaluations)
     auc = _auc_by_cell(table, curves)
     tests = {

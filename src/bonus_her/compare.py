@@ -17,6 +17,7 @@ import pandas as pd
 
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
+from bonus_her.frames import require_columns
 
 PAPER_COLUMNS = (
     "id", "probability", "bonus", "stage", "test_reward", "test_success_rate", "train_reward", "train_success_rate",
@@ -45,17 +46,12 @@ COMPARISON_COLUMNS = (
 )
 
 
-def _require(frame: pd.DataFrame, columns: tuple[str, ...] | list[str], what: str) -> None:
-    missing = [column for column in columns if column not in frame.columns]
-    if missing:
-        raise UserError(f"{what} lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, frame.columns))}")
-
 
 def load_paper_results() -> pd.DataFrame:
     """The paper's Table SI-1 (package data), with a 'cell' label column such as '0:+1:B'."""
     text = resources.files("bonus_her").joinpath("data/paper_results.csv").read_text()
     paper = pd.read_csv(io.StringIO(text))
-    _require(paper, PAPER_COLUMNS, "paper results")
+    require_columns(paper, PAPER_COLUMNS, "paper results")
     paper.insert(1, "cell", [
         Cell(int(p), int(b), str(n)).label
         for p, b, n in zip(paper["probability"], paper["bonus"], paper["stage"])
@@ -66,7 +62,7 @@ def load_paper_results() -> pd.DataFrame:
 def suspicious_rows(paper: pd.DataFrame) -> pd.Series:
     """True for paper rows that share (test reward, test success, train success) with another
     row: distinct cells with identical numbers are most likely a copying slip."""
-    _require(paper, DUPLICATE_KEY, "paper results")
+    require_columns(paper, DUPLICATE_KEY, "paper results")
     key = paper[list(DUPLICATE_KEY)].astype(float).round(_KEY_DECIMALS)
     return key.duplicated(keep=False)
 
@@ -101,8 +97,8 @@ def build_comparison(table: pd.DataFrame, paper: pd.DataFrame | None = None) -> 
     keeps the duplicate flag also for cells this run lacks.
     """
     paper = load_paper_results() if paper is None else paper.copy()
-    _require(table, ["cell", *(run for run, _ in METRICS.values())], "results table")
-    _require(paper, ["cell", "id", *(theirs for _, theirs in METRICS.values())], "paper results")
+    require_columns(table, ["cell", *(run for run, _ in METRICS.values())], "results table")
+    require_columns(paper, ["cell", "id", *(theirs for _, theirs in METRICS.values())], "paper results")
     ours = table.copy()
     ours["cell"] = _normalised_labels(ours["cell"], "results table").to_numpy()
     paper["cell"] = _normalised_labels(paper["cell"], "paper results").to_numpy()

@@ -68,7 +68,7 @@ class DDPG:
         self.obs_normalizer.update(np.clip(transitions.obs, -clip, clip))
         self.goal_normalizer.update(np.clip(transitions.goal, -clip, clip))
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The deterministic policy's actions for a batch of (o, g)."""
         inputs = torch.from_numpy(self.normalized_inputs(obs, goal))

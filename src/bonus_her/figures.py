@@ -27,6 +27,7 @@ from matplotlib.ticker import FuncFormatter
 from bonus_her.atomic import write_atomic
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
+from bonus_her.frames import require_columns
 from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
 
 ONE_COLUMN_IN = 3.4
@@ -79,12 +80,6 @@ CURVE_COLUMNS = ("P", "B", "N", "train_seed", "episodes", "test_success_rate")
 EXAMPLE_COLUMNS = ("step", "reward", "bonus_drawn", "reward_with_bonus")
 PAPER_PANEL_SERIES = ("-1:B", "+1:B", "-5:NG", "-10:NG")
 
-
-def _require(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
-    """Fail with the missing column names rather than a KeyError deep inside plotting."""
-    missing = [column for column in columns if column not in frame.columns]
-    if missing:
-        raise UserError(f"{what} lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, frame.columns))}")
 
 
 def _new_figure(width: float, height: float) -> Figure:
@@ -200,7 +195,7 @@ def _step_rewards_figure(example: pd.DataFrame) -> Figure:
 
 def plot_step_rewards(example: pd.DataFrame, path: Path) -> Path:
     """Fig. 1: how a 50% +1 bonus turns the -1/0 rewards of one real episode around."""
-    _require(example, EXAMPLE_COLUMNS, "episode example")
+    require_columns(example, EXAMPLE_COLUMNS, "episode example")
     return _save(lambda: _step_rewards_figure(example), path)
 
 
@@ -215,7 +210,7 @@ def _test_scatter_figure(table: pd.DataFrame) -> Figure:
 
 def plot_test_scatter(table: pd.DataFrame, path: Path) -> Path:
     """Fig. 2: do cells that test with a higher reward also succeed more often?"""
-    _require(table, TABLE_COLUMNS, "results table")
+    require_columns(table, TABLE_COLUMNS, "results table")
     return _save(lambda: _test_scatter_figure(table), path)
 
 
@@ -260,7 +255,7 @@ def _probability_figure(table: pd.DataFrame, series: Sequence[str]) -> Figure:
 
 def plot_probability_panels(table: pd.DataFrame, path: Path, series: Sequence[str] = PAPER_PANEL_SERIES) -> Path:
     """Fig. 3: how test success moves with P inside four series, against plain HER."""
-    _require(table, TABLE_COLUMNS, "results table")
+    require_columns(table, TABLE_COLUMNS, "results table")
     return _save(lambda: _probability_figure(table, tuple(series)), path)
 
 
@@ -291,7 +286,7 @@ def _train_scatter_figure(table: pd.DataFrame) -> Figure:
 def plot_train_scatter(table: pd.DataFrame, path: Path) -> Path:
     """Fig. 4: training reward against training success; the dotted line through the
     reference shows which cells gain more success than reward relative to plain HER."""
-    _require(table, TABLE_COLUMNS, "results table")
+    require_columns(table, TABLE_COLUMNS, "results table")
     return _save(lambda: _train_scatter_figure(table), path)
 
 
@@ -322,7 +317,7 @@ def _test_reward_bars_figure(table: pd.DataFrame) -> Figure:
 
 def plot_test_reward_bars(table: pd.DataFrame, path: Path) -> Path:
     """Fig. SI-1: every cell's test reward side by side, with the spread over test seeds."""
-    _require(table, TABLE_COLUMNS, "results table")
+    require_columns(table, TABLE_COLUMNS, "results table")
     return _save(lambda: _test_reward_bars_figure(table), path)
 
 
@@ -388,7 +383,7 @@ def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
 
 def plot_learning_curves(curves: pd.DataFrame, path: Path) -> Path:
     """Learning speed, which the paper's title is about but its tables do not show."""
-    _require(curves, CURVE_COLUMNS, "learning curves")
+    require_columns(curves, CURVE_COLUMNS, "learning curves")
     if curves.empty:
         raise UserError("learning curves table has no rows; nothing to plot")
     return _save(lambda: _learning_curves_figure(curves), path)
@@ -502,7 +497,7 @@ def _interval_figure(table: pd.DataFrame) -> Figure:
 def plot_interval_estimates(table: pd.DataFrame, path: Path) -> Path:
     """Each cell's interquartile-mean test success with its 95% interval, one panel per
     series, against the HER reference (dashed line, shaded interval): rliable's view."""
-    _require(table, INTERVAL_COLUMNS, "results table")
+    require_columns(table, INTERVAL_COLUMNS, "results table")
     if table.empty:
         raise UserError("results table has no rows; nothing to plot")
     return _save(lambda: _interval_figure(table), path)
@@ -568,7 +563,7 @@ def _reward_check_figure(check: pd.DataFrame) -> Figure:
 def plot_reward_check(check: pd.DataFrame, path: Path) -> Path:
     """Measured against expected training reward per step, one point per (cell, stage),
     with the deviation in standard errors beside it; flagged rows are ringed in red."""
-    _require(check, CHECK_COLUMNS, "reward check")
+    require_columns(check, CHECK_COLUMNS, "reward check")
     if check.empty:
         raise UserError("reward check has no rows; nothing to plot")
     return _save(lambda: _reward_check_figure(check), path)

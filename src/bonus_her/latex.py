@@ -12,7 +12,7 @@ import os
 import re
 import shutil
 import subprocess
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from functools import cache
 from pathlib import Path
 
@@ -21,6 +21,7 @@ import pandas as pd
 
 from bonus_her.atomic import write_bytes_atomic, write_text_atomic
 from bonus_her.errors import UserError
+from bonus_her.frames import require_columns
 
 DECIMALS = 3
 MISSING = "--"
@@ -100,11 +101,6 @@ def _best_mask(values: pd.Series) -> pd.Series:
     return printed == printed.max()
 
 
-def _require(table: pd.DataFrame, columns: Iterable[str]) -> None:
-    missing = [column for column in columns if column not in table.columns]
-    if missing:
-        raise UserError(f"results table lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, table.columns))}")
-
 
 def _results_row(row: Mapping[str, object], bold: Mapping[str, bool]) -> list[str]:
     def spread(mean: str, std: str) -> str:
@@ -123,7 +119,7 @@ def _results_row(row: Mapping[str, object], bold: Mapping[str, bool]) -> list[st
 
 def render_results_table(table: pd.DataFrame) -> str:
     """Table SI-1 as a longtable, one row per cell in the table's order."""
-    _require(table, RESULT_COLUMNS)
+    require_columns(table, RESULT_COLUMNS, "results table")
     if table.empty:
         raise UserError("results table has no rows; there is nothing to tabulate")
     masks = {column: _best_mask(table[column]) for column in BEST_IS_HIGHEST}
@@ -223,11 +219,6 @@ REWARD_CHECK_COLUMNS = (
 )
 
 
-def _require_columns(frame: pd.DataFrame, columns: Iterable[str], what: str) -> None:
-    missing = [column for column in columns if column not in frame.columns]
-    if missing:
-        raise UserError(f"{what} lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, frame.columns))}")
-
 
 def _fixed(value: object, decimals: int, plus: bool = False) -> str:
     """A number with a typeset minus (and '+' on request, for differences); '--' if missing;
@@ -260,7 +251,7 @@ def render_comparison_table(comparison: pd.DataFrame) -> str:
     needed = ["cell", "paper_id", "status"] + [
         f"{metric}_{part}" for metric, _, _ in COMPARISON_METRICS for part in ("paper", "reproduced", "difference")
     ]
-    _require_columns(comparison, needed, "comparison")
+    require_columns(comparison, needed, "comparison")
     if comparison.empty:
         raise UserError("comparison has no rows; there is nothing to tabulate")
     rows = []
@@ -294,7 +285,7 @@ def _interval_text(low: object, high: object) -> str:
 def render_claims_table(claims: pd.DataFrame) -> str:
     """The five claims: statement, test, estimate with its 95% interval, n and verdict (with
     its note, when there is one), one longtable row per claim row; long text wraps."""
-    _require_columns(claims, CLAIM_TABLE_COLUMNS, "claims")
+    require_columns(claims, CLAIM_TABLE_COLUMNS, "claims")
     if claims.empty:
         raise UserError("claims table has no rows; there is nothing to tabulate")
     rows = []
@@ -314,7 +305,7 @@ def render_claims_table(claims: pd.DataFrame) -> str:
 def render_reward_check_table(check: pd.DataFrame) -> str:
     """The bonus-rule check: one longtable row per (cell, stage) row of the check, expected
     against measured reward per step and bonus rate, the z score and the flag."""
-    _require_columns(check, REWARD_CHECK_COLUMNS, "reward check")
+    require_columns(check, REWARD_CHECK_COLUMNS, "reward check")
     if check.empty:
         raise UserError("reward check has no rows; there is nothing to tabulate")
     rows = []

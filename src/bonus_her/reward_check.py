@@ -17,13 +17,12 @@ the rewards happen to match.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 import pandas as pd
 
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
+from bonus_her.frames import require_columns
 
 STAGE_REWARD = {"NG": -1.0, "G": 0.0}
 STAGE_ORDER = ("NG", "G")
@@ -36,11 +35,6 @@ CHECK_COLUMNS = (
     "bonus_rate", "expected_bonus_rate", "z", "rate_z", "flagged",
 )
 
-
-def _require(frame: pd.DataFrame, columns: Sequence[str], what: str) -> None:
-    missing = [column for column in columns if column not in frame.columns]
-    if missing:
-        raise UserError(f"{what} lacks column(s) {', '.join(missing)}; it has {', '.join(map(str, frame.columns))}")
 
 
 def bonus_may_apply(cell: Cell, stage: str) -> bool:
@@ -77,7 +71,7 @@ def build_reward_check(stage_rewards: pd.DataFrame) -> pd.DataFrame:
     """One row per (cell, stage), pooled over training seeds: expected against measured
     reward per step and bonus rate, their z scores and the flag (see the module docstring).
     A stage with no steps has NaN measured values and is never flagged."""
-    _require(stage_rewards, STAGE_REWARD_COLUMNS, "stage rewards")
+    require_columns(stage_rewards, STAGE_REWARD_COLUMNS, "stage rewards")
     frame = stage_rewards.copy()
     unknown = sorted(set(frame["stage"].astype(str)) - set(STAGE_ORDER))
     if unknown:

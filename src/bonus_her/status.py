@@ -13,7 +13,7 @@ from pathlib import Path
 import yaml
 
 from bonus_her.errors import UserError
-from bonus_her.layout import checkpoint_dir, evaluation_path, results_dir, cell_seed_dir
+from bonus_her.layout import cell_seed_dir, checkpoint_dir, evaluation_path, results_dir
 from bonus_her.study import Study, load_study
 from bonus_her.train import checkpoint_name, progress_path
 
