@@ -113,8 +113,9 @@ class ReplayBuffer:
         return her_transitions(self.storage, indices, reward_function, cell)
 
     def state_dict(self) -> dict:
+        """The filled part of the buffer; views, since pickling a view stores just its data."""
         used = slice(0, self.size)
-        return {"size": self.size, **{name: getattr(self.storage, name)[used].copy() for name in Episodes.__dataclass_fields__}}
+        return {"size": self.size, **{name: getattr(self.storage, name)[used] for name in Episodes.__dataclass_fields__}}
 
     def load_state_dict(self, state: dict) -> None:
         self.size = int(state["size"])
