@@ -112,6 +112,9 @@ def test_interrupted_training_resumes_from_its_checkpoint(tmp_path):
     process = subprocess.Popen(
         [*SNAKEMAKE, "--cores", "1", target, "--configfile", configfile], cwd=cwd,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+        # A shell that runs commands in the background hands them SIGINT ignored; restore the
+        # default so that snakemake and its job react to Ctrl-C as in a terminal.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     checkpoints = cwd / "results" / "tiny" / "checkpoints"
     deadline = time.monotonic() + 120

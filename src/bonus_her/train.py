@@ -203,12 +203,16 @@ class Trainer:
         progress.cycle += 1
         return episodes
 
-    def test_epoch(self, epoch: int) -> tuple[float, float]:
-        """Deterministic test rollouts in the unmodified env: (mean return, success rate)."""
+    def test_epoch(self) -> tuple[float, float]:
+        """Deterministic test rollouts in the unmodified env: (mean return, success rate).
+
+        Every epoch tests on the same fixed set of episodes (initial states and goals), so
+        the points of a learning curve differ by the policy alone.
+        """
         config = self.config
         returns, successes = [], []
         for rollout in range(config.n_test_rollouts):
-            seeds = [episode_seed(self.seed, EPOCH_TEST_STREAM, epoch, rollout * len(self.envs) + i) for i in range(len(self.envs))]
+            seeds = [episode_seed(self.seed, EPOCH_TEST_STREAM, rollout * len(self.envs) + i) for i in range(len(self.envs))]
             episodes = run_episodes(self.envs, seeds, config.horizon, self.agent.act)
             returns.append(episodes.reward.sum(axis=1, dtype=np.float64))
             successes.append(episodes.success[:, -1])
@@ -217,7 +221,7 @@ class Trainer:
     def finish_epoch(self, log: TextIO) -> None:
         progress = self.progress
         epoch = len(progress.curve)
-        test_reward, test_success = self.test_epoch(epoch)
+        test_reward, test_success = self.test_epoch()
         progress.curve.append(
             {
                 "epoch": epoch,
