@@ -63,16 +63,6 @@ PLOTTERS: dict[str, Callable[[Path], Path]] = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(PLOTTERS))
-def test_each_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name: str) -> None:
-    path = tmp_path / "out" / name
-    first = PLOTTERS[name](path).read_bytes()
-    second = PLOTTERS[name](path).read_bytes()
-    assert first.startswith(b"%PDF") and len(first) > 1000
-    assert first == second
-    assert [p.name for p in path.parent.iterdir()] == [name], "a temp file was left behind"
-
-
 def test_make_all_writes_the_six_paper_names(tmp_path: Path) -> None:
     paths = figures.make_all(_table(), _curves(), _example(), tmp_path)
     assert [p.name for p in paths] == list(figures.FIGURE_NAMES)
@@ -151,11 +141,12 @@ EXTRA_PLOTTERS: dict[str, Callable[[Path], Path]] = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(EXTRA_PLOTTERS))
-def test_each_extra_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name: str) -> None:
+@pytest.mark.parametrize("name", sorted(PLOTTERS) + sorted(EXTRA_PLOTTERS))
+def test_each_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name: str) -> None:
+    plot = {**PLOTTERS, **EXTRA_PLOTTERS}[name]
     path = tmp_path / "out" / name
-    first = EXTRA_PLOTTERS[name](path).read_bytes()
-    second = EXTRA_PLOTTERS[name](path).read_bytes()
+    first = plot(path).read_bytes()
+    second = plot(path).read_bytes()
     assert first.startswith(b"%PDF") and len(first) > 1000
     assert first == second
     assert [p.name for p in path.parent.iterdir()] == [name], "a temp file was left behind"
