@@ -74,6 +74,14 @@ def test_bad_config_values(path, value, fragments):
         assert fragment in message, message
 
 
+def test_integer_valued_floats_hash_like_floats():
+    from bonus_her.config import TrainConfig
+
+    assert TrainConfig(polyak=1, actor_lr=1).sha256() == TrainConfig(polyak=1.0, actor_lr=1.0).sha256()
+    with pytest.raises(UserError, match="actor_lr = '1e-3' is not allowed; it must be a number"):
+        TrainConfig(actor_lr="1e-3")
+
+
 @pytest.mark.slow
 def test_snakemake_refuses_a_bad_config_in_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"

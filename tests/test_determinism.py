@@ -111,5 +111,5 @@ def test_checkpoint_of_another_config_is_not_loaded(tmp_path):
     config = TrainConfig(**TINY)
     state = Trainer(Cell.parse("50:-1:B"), config, seed=7).state_dict()
     other = Trainer(Cell.parse("50:-1:B"), config.with_overrides(polyak=0.9), seed=7)
-    with pytest.raises(CorruptCheckpoint, match="another cell, seed or configuration"):
+    with pytest.raises(CorruptCheckpoint, match="another cell, seed, configuration or device"):
         other.load_state_dict(state)

@@ -67,6 +67,13 @@ class TrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise UserError(f"{name} = {value!r} is not allowed; it must be a positive integer")
+        for spec in fields(self):
+            if spec.type == "float":
+                value = getattr(self, spec.name)
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise UserError(f"{spec.name} = {value!r} is not allowed; it must be a number")
+                # 1 and 1.0 are one setting: store floats, so the config hash cannot tell them apart.
+                object.__setattr__(self, spec.name, float(value))
         if self.replay_k < 0:
             raise UserError(f"replay_k = {self.replay_k!r} is not allowed; it must be >= 0")
         if not 0.0 <= self.polyak <= 1.0:
@@ -94,6 +101,10 @@ class TrainConfig:
     def total_cycles(self) -> int:
         """Cycles that cover the episode budget (the last epoch may be partial)."""
         return -(-self.episodes // self.episodes_per_cycle)
+
+    @property
+    def total_epochs(self) -> int:
+        return -(-self.total_cycles // self.n_cycles)
 
     def with_overrides(self, **overrides: Any) -> "TrainConfig":
         return dataclasses.replace(self, **{k: v for k, v in overrides.items() if v is not None})

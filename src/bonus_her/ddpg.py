@@ -9,6 +9,7 @@ per-worker mean, which gives the same summed gradient in one pass.
 from __future__ import annotations
 
 import copy
+import os
 from contextlib import nullcontext
 
 import numpy as np
@@ -57,11 +58,17 @@ class DDPG:
         # Rollouts run on the CPU; when training on a GPU they use this copy, refreshed per cycle.
         self.rollout_actor = self.actor if self.device.type == "cpu" else copy.deepcopy(self.actor).cpu()
 
-    def normalized_inputs(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def normalized_obs(self, obs: np.ndarray) -> np.ndarray:
         clip = self.config.clip_obs
-        obs = self.obs_normalizer.normalize(np.clip(obs, -clip, clip))
-        goal = self.goal_normalizer.normalize(np.clip(goal, -clip, clip))
-        return np.concatenate([obs, goal], axis=-1).astype(np.float32)
+        return self.obs_normalizer.normalize(np.clip(obs, -clip, clip))
+
+    def normalized_goal(self, goal: np.ndarray) -> np.ndarray:
+        clip = self.config.clip_obs
+        return self.goal_normalizer.normalize(np.clip(goal, -clip, clip))
+
+    def normalized_inputs(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The networks' input [norm(clip(o)), norm(clip(g))] as float32."""
+        return np.concatenate([self.normalized_obs(obs), self.normalized_goal(goal)], axis=-1).astype(np.float32)
 
     def update_normalizers(self, transitions: Transitions) -> None:
         clip = self.config.clip_obs
@@ -86,9 +93,10 @@ class DDPG:
         def stacked(name: str) -> np.ndarray:
             return np.concatenate([getattr(batch, name) for batch in worker_batches])
 
+        goal = self.normalized_goal(stacked("goal"))
         tensors = {
-            "inputs": self.normalized_inputs(stacked("obs"), stacked("goal")),
-            "next_inputs": self.normalized_inputs(stacked("next_obs"), stacked("goal")),
+            "inputs": np.concatenate([self.normalized_obs(stacked("obs")), goal], axis=-1).astype(np.float32),
+            "next_inputs": np.concatenate([self.normalized_obs(stacked("next_obs")), goal], axis=-1).astype(np.float32),
             "action": stacked("action").astype(np.float32),
             "reward": stacked("reward").astype(np.float32)[:, None],
         }
@@ -156,7 +164,10 @@ class DDPG:
 
 def resolve_device(device: str) -> str:
     if device == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if device == "cuda" and not torch.cuda.is_available():
-        raise UserError("device 'cuda' was asked for but no CUDA device is available; allowed here: auto, cpu")
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda":
+        if not torch.cuda.is_available():
+            raise UserError("device 'cuda' was asked for but no CUDA device is available; allowed here: auto, cpu")
+        # Deterministic cuBLAS (torch.use_deterministic_algorithms) needs a fixed workspace.
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
     return device

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from bonus_her.cells import Cell
+from bonus_her.config import TrainConfig
 
 # The paper's figures, named after its LaTeX labels, then the learning curves.
 FIGURE_NAMES = (
@@ -29,6 +30,16 @@ def cell_seed_dir(results: Path, cell: Cell, seed: int) -> Path:
 
 def evaluation_path(results: Path, cell: Cell, seed: int, test_seed: int) -> Path:
     return cell_seed_dir(results, cell, seed) / "eval" / f"test-seed{test_seed}.json"
+
+
+def checkpoint_name(cell: Cell, seed: int, config: TrainConfig) -> str:
+    """Keyed by the cell, the seed and a hash of every training setting."""
+    return f"{cell.dirname}-seed{seed}-{config.sha256()[:16]}.ckpt"
+
+
+def progress_path(checkpoint_path: Path) -> Path:
+    """A small file beside the checkpoint, so that `bonus-her status` need not load the checkpoint."""
+    return checkpoint_path.with_suffix(".progress.json")
 
 
 def checkpoint_dir(results: Path) -> Path:

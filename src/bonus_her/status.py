@@ -13,9 +13,8 @@ from pathlib import Path
 import yaml
 
 from bonus_her.errors import UserError
-from bonus_her.layout import cell_seed_dir, checkpoint_dir, evaluation_path, results_dir
+from bonus_her.layout import cell_seed_dir, checkpoint_dir, checkpoint_name, evaluation_path, progress_path, results_dir
 from bonus_her.study import Study, load_study
-from bonus_her.train import checkpoint_name, progress_path
 
 
 def merged(base: dict, override: dict) -> dict:
@@ -37,7 +36,7 @@ def read_study(root: Path, configfiles: list[Path] | None) -> Study:
 
 def cell_states(root: Path, study: Study) -> list[dict]:
     results = root / results_dir(study.run)
-    epochs = -(-study.training.total_cycles // study.training.n_cycles)
+    epochs = study.training.total_epochs
     rows = []
     for cell in study.cells:
         for seed in study.train_seeds:

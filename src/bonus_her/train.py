@@ -38,6 +38,7 @@ from bonus_her.config import TrainConfig
 from bonus_her.ddpg import DDPG
 from bonus_her.envs import EPOCH_TEST_STREAM, TRAIN_STREAM, env_dimensions, episode_seed, make_env
 from bonus_her.her import future_probability
+from bonus_her.layout import checkpoint_name, progress_path
 from bonus_her.replay import Episodes, ReplayBuffer, sample_episodes
 from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
 from bonus_her.rollout import run_episodes
@@ -99,15 +100,6 @@ class Progress:
     seconds: float = 0.0
 
 
-def checkpoint_name(cell: Cell, seed: int, config: TrainConfig) -> str:
-    return f"{cell.dirname}-seed{seed}-{config.sha256()[:16]}.ckpt"
-
-
-def progress_path(checkpoint_path: Path) -> Path:
-    """A small file beside the checkpoint, so that `bonus-her status` need not load the checkpoint."""
-    return checkpoint_path.with_suffix(".progress.json")
-
-
 def episode_statistics(episodes: Episodes, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
     """Per episode: the return including bonuses, and success at the final step."""
     returns = bonus_reward(episodes.reward, episodes.bonus_drawn, cell).sum(axis=1, dtype=np.float64)
@@ -152,6 +144,7 @@ class Trainer:
             "cell": self.cell.label,
             "config": self.config.to_dict(),
             "seed": self.seed,
+            "device": str(self.agent.device),
             "agent": self.agent.state_dict(),
             "buffers": [buffer.state_dict() for buffer in self.buffers],
             "rngs": {name: rng.bit_generator.state for name, rng in self.rngs.items()},
@@ -159,8 +152,9 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        if (state["cell"], state["config"], state["seed"]) != (self.cell.label, self.config.to_dict(), self.seed):
-            raise CorruptCheckpoint("it belongs to another cell, seed or configuration")
+        identity = (state["cell"], state["config"], state["seed"], state["device"])
+        if identity != (self.cell.label, self.config.to_dict(), self.seed, str(self.agent.device)):
+            raise CorruptCheckpoint("it belongs to another cell, seed, configuration or device")
         self.agent.load_state_dict(state["agent"])
         for buffer, buffer_state in zip(self.buffers, state["buffers"]):
             buffer.load_state_dict(buffer_state)
@@ -234,9 +228,8 @@ class Trainer:
             }
         )
         progress.epoch = EpochTotals()
-        total_epochs = -(-self.config.total_cycles // self.config.n_cycles)
         print(
-            f"[{self.cell.label} seed {self.seed}] epoch {epoch + 1}/{total_epochs} "
+            f"[{self.cell.label} seed {self.seed}] epoch {epoch + 1}/{self.config.total_epochs} "
             f"episodes {progress.run.episodes} train_reward {progress.curve[-1]['train_reward']:.3f} "
             f"test_success {test_success:.3f} test_reward {test_reward:.3f}",
             file=log,
