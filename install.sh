@@ -9,7 +9,7 @@ latex_packages=(latexmk texlive-latex-base texlive-latex-recommended texlive-lat
 if ! dpkg -s "${latex_packages[@]}" >/dev/null 2>&1; then
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
-  apt-get install -y -qq --no-install-recommends "${latex_packages[@]}" >/dev/null
+  apt-get install -y -qq "${latex_packages[@]}" >/dev/null
 fi
 
 python=${PYTHON:-python3.11}
