@@ -56,13 +56,21 @@ def collect_evaluations(study: Study, results: Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(EVALUATION_COLUMNS))
 
 
-def collect_stage_rewards(study: Study, results: Path) -> pd.DataFrame:
+def read_summaries(study: Study, results: Path) -> dict[tuple[Cell, int], dict]:
+    """Every training job's train.json, keyed by (cell, training seed)."""
+    return {
+        (cell, seed): read_json(cell_seed_dir(results, cell, seed) / "train.json")
+        for cell in study.cells
+        for seed in study.train_seeds
+    }
+
+
+def collect_stage_rewards(study: Study, summaries: dict[tuple[Cell, int], dict]) -> pd.DataFrame:
     """Training steps and rewards per stage (NG, G) of each (cell, seed), for the reward check."""
     rows = []
     for cell in study.cells:
         for seed in study.train_seeds:
-            stages = read_json(cell_seed_dir(results, cell, seed) / "train.json")["stage_rewards"]
-            for stage, totals in stages.items():
+            for stage, totals in summaries[cell, seed]["stage_rewards"].items():
                 rows.append({**cell_columns(cell), "train_seed": seed, "stage": stage, **totals})
     return pd.DataFrame(rows, columns=list(STAGE_COLUMNS))
 
@@ -103,14 +111,17 @@ def success_matrix(tests: pd.DataFrame) -> np.ndarray:
     return tests.pivot(index="train_seed", columns="test_seed", values="test_success_rate").to_numpy()
 
 
-def build_table(study: Study, results: Path, curves: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
+def build_table(
+    study: Study, summaries: dict[tuple[Cell, int], dict], curves: pd.DataFrame, evaluations: pd.DataFrame
+) -> pd.DataFrame:
     reference_tests = evaluations[evaluations["cell"] == REFERENCE.label]
     reference_success = float(reference_tests["test_success_rate"].mean()) if len(reference_tests) else None
     rows = []
     for cell in study.cells:
-        runs = [read_json(cell_seed_dir(results, cell, seed) / "train.json") for seed in study.train_seeds]
+        runs = [summaries[cell, seed] for seed in study.train_seeds]
         tests = evaluations[evaluations["cell"] == cell.label]
-        intervals = interval_estimates(success_matrix(tests))
+        successes = success_matrix(tests)
+        intervals = interval_estimates(successes)
         rows.append(
             {
                 "id": study.cell_id(cell),
@@ -129,18 +140,18 @@ def build_table(study: Study, results: Path, curves: pd.DataFrame, evaluations: 
                 "test_success_iqm_ci_high": intervals["iqm_ci_high"],
                 "test_success_mean_ci_low": intervals["mean_ci_low"],
                 "test_success_mean_ci_high": intervals["mean_ci_high"],
-                "seed_spread_success": seed_spread(success_matrix(tests)),
+                "seed_spread_success": seed_spread(successes),
             }
         )
     return pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
 
 
-def collect_timing(study: Study, results: Path) -> pd.DataFrame:
+def collect_timing(study: Study, summaries: dict[tuple[Cell, int], dict]) -> pd.DataFrame:
     """Wall time per training job: kept apart from table.csv, which must be deterministic."""
     rows = []
     for cell in study.cells:
         for seed in study.train_seeds:
-            run = read_json(cell_seed_dir(results, cell, seed) / "train.json")
+            run = summaries[cell, seed]
             rows.append({"cell": cell.label, "train_seed": seed, "episodes": run["episodes"],
                          "seconds": run["seconds"], "device": run["device"]})
     return pd.DataFrame(rows)

@@ -16,7 +16,7 @@ from bonus_her.config import config_from_mapping
 from bonus_her.ddpg import DDPG
 from bonus_her.envs import EVALUATION_STREAM, env_dimensions, episode_seed, make_env
 from bonus_her.errors import UserError
-from bonus_her.rollout import run_episodes
+from bonus_her.rollout import test_episodes
 from bonus_her.train import MODEL_FORMAT
 
 
@@ -44,13 +44,8 @@ def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, dict]:
 def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes: int, parallel: int = 10) -> dict:
     """Per-episode returns and final-step successes of `episodes` test episodes."""
     envs = [make_env(env_id, horizon) for _ in range(min(parallel, episodes))]
-    returns, successes = [], []
-    for start in range(0, episodes, len(envs)):
-        batch_envs = envs[: min(len(envs), episodes - start)]
-        seeds = [episode_seed(seed, EVALUATION_STREAM, start + i) for i in range(len(batch_envs))]
-        batch = run_episodes(batch_envs, seeds, horizon, agent.act)
-        returns.extend(batch.reward.sum(axis=1, dtype=np.float64).tolist())
-        successes.extend(batch.success[:, -1].astype(int).tolist())
+    seeds = [episode_seed(seed, EVALUATION_STREAM, index) for index in range(episodes)]
+    returns, successes = test_episodes(envs, seeds, horizon, agent.act)
     return {
         "test_reward": float(np.mean(returns)),
         "test_success_rate": float(np.mean(successes)),
@@ -58,8 +53,8 @@ def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes:
         "seed": seed,
         "env": env_id,
         "horizon": horizon,
-        "returns": returns,
-        "successes": successes,
+        "returns": returns.tolist(),
+        "successes": successes.astype(int).tolist(),
     }
 
 

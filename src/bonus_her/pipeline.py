@@ -61,13 +61,14 @@ def run_aggregate(smk) -> None:
     with job_log(smk):
         study = study_of(smk)
         results = Path(smk.output.table).parent
+        summaries = aggregate.read_summaries(study, results)
         curves = aggregate.collect_curves(study, results)
         evaluations = aggregate.collect_evaluations(study, results)
         aggregate.write_csv(curves, Path(smk.output.curves))
         aggregate.write_csv(evaluations, Path(smk.output.evaluations))
-        aggregate.write_csv(aggregate.collect_stage_rewards(study, results), Path(smk.output.stage_rewards))
-        aggregate.write_csv(aggregate.build_table(study, results, curves, evaluations), Path(smk.output.table))
-        aggregate.write_csv(aggregate.collect_timing(study, results), Path(smk.output.timing))
+        aggregate.write_csv(aggregate.collect_stage_rewards(study, summaries), Path(smk.output.stage_rewards))
+        aggregate.write_csv(aggregate.build_table(study, summaries, curves, evaluations), Path(smk.output.table))
+        aggregate.write_csv(aggregate.collect_timing(study, summaries), Path(smk.output.timing))
 
 
 def run_analysis(smk) -> None:

@@ -51,3 +51,14 @@ def run_episodes(
         obs=obs, achieved_goal=achieved, goal=goal, action=actions,
         bonus_drawn=bonus_draws, success=success, reward=reward,
     )
+
+
+def test_episodes(envs: Sequence, seeds: Sequence[int], horizon: int, policy: Policy) -> tuple[np.ndarray, np.ndarray]:
+    """One episode per seed, run len(envs) at a time: (returns, final-step successes)."""
+    returns, successes = [], []
+    for start in range(0, len(seeds), len(envs)):
+        batch_seeds = seeds[start : start + len(envs)]
+        batch = run_episodes(envs[: len(batch_seeds)], batch_seeds, horizon, policy)
+        returns.append(batch.reward.sum(axis=1, dtype=np.float64))
+        successes.append(batch.success[:, -1])
+    return np.concatenate(returns), np.concatenate(successes)

@@ -41,7 +41,7 @@ from bonus_her.her import future_probability
 from bonus_her.layout import checkpoint_name, progress_path
 from bonus_her.replay import Episodes, ReplayBuffer, sample_episodes
 from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
-from bonus_her.rollout import run_episodes
+from bonus_her.rollout import run_episodes, test_episodes
 
 MODEL_FORMAT = "bonus-her-model/1"
 CURVE_COLUMNS = (
@@ -203,14 +203,10 @@ class Trainer:
         Every epoch tests on the same fixed set of episodes (initial states and goals), so
         the points of a learning curve differ by the policy alone.
         """
-        config = self.config
-        returns, successes = [], []
-        for rollout in range(config.n_test_rollouts):
-            seeds = [episode_seed(self.seed, EPOCH_TEST_STREAM, rollout * len(self.envs) + i) for i in range(len(self.envs))]
-            episodes = run_episodes(self.envs, seeds, config.horizon, self.agent.act)
-            returns.append(episodes.reward.sum(axis=1, dtype=np.float64))
-            successes.append(episodes.success[:, -1])
-        return float(np.mean(np.concatenate(returns))), float(np.mean(np.concatenate(successes)))
+        count = self.config.n_test_rollouts * len(self.envs)
+        seeds = [episode_seed(self.seed, EPOCH_TEST_STREAM, index) for index in range(count)]
+        returns, successes = test_episodes(self.envs, seeds, self.config.horizon, self.agent.act)
+        return float(np.mean(returns)), float(np.mean(successes))
 
     def finish_epoch(self, log: TextIO) -> None:
         progress = self.progress
