@@ -16,7 +16,7 @@ REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = [sys.executable, "-m", "snakemake"]
 WORKFLOW_FILES = ("Snakefile", "config.yaml", "config", "workflow", "paper", "envs", "profiles")
 DETERMINISTIC_OUTPUTS = (
-    "table.csv", "curves.csv", "evaluations.csv", "stage_rewards.csv", "episode_example.csv",
+    "table.csv", "seeds.csv", "curves.csv", "evaluations.csv", "stage_rewards.csv", "episode_example.csv",
     "table.tex", "experiments.tex", "run.tex", "paper.pdf",
     *(f"{name}.{ext}" for name in ("comparison", "claims", "reward_check") for ext in ("csv", "tex")),
     *(f"figures/{name}" for name in FIGURE_NAMES + EXTRA_FIGURE_NAMES),

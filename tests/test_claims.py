@@ -1,201 +1,312 @@
-"""The abstract's claims as tests: the shared verdict rule, and made-up runs that must come
-out supported, contradicted or inconclusive."""
+"""The abstract's claims as hypothesis tests: made-up runs that must come out supported,
+contradicted or inconclusive, the shared verdict rule, and the minimum data of each test."""
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats as scipy_stats
 
-from bonus_her import claims
+from bonus_her import claims, stats
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
 
-N_BOOT = 400
+PERMUTATIONS = 999
+TRIALS = 1000
+SPACING = 200
 
 
-def _run(success: dict[str, float], seeds: int = 1, tests: int = 5, noise: float = 0.01,
-         seed_noise: dict[str, float] | None = None, auc: dict[str, float] | None = None,
-         ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """Table, evaluations and curves of a run whose cells test at the given success rates.
-
-    seed_noise: per cell, the spread of training seeds around its rate; auc: the cell's area
-    under the learning curve (default: its success rate)."""
-    rng = np.random.default_rng(7)
-    table, evaluations, curves = [], [], []
-    for label, rate in success.items():
+def _frames(success: dict[str, Sequence[float]], time: dict[str, Sequence[float]] | None = None,
+            auc: dict[str, Sequence[float]] | None = None, trials: int = TRIALS,
+            realised: dict[str, float] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """seeds.csv and curves.csv of a run: per cell, one success rate per training seed; time
+    (episodes to reach half the reference) defaults to 2000, the area to the success rate."""
+    seeds, curves = [], []
+    for label, values in success.items():
         cell = Cell.parse(label)
-        columns = {"cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage}
-        spread = (seed_noise or {}).get(label, 0.0)
-        for train_seed in range(seeds):
-            seed_rate = rate + spread * (train_seed - (seeds - 1) / 2)
-            for test_seed in range(tests):
-                value = float(np.clip(seed_rate + rng.normal(0, noise), 0, 1))
-                evaluations.append({**columns, "train_seed": train_seed, "test_seed": 100 + test_seed,
-                                    "test_reward": -60 * (1 - value), "test_success_rate": value})
-            final = (auc or {}).get(label, rate)
-            for epoch in range(1, 5):
-                curves.append({**columns, "train_seed": train_seed, "epoch": epoch, "episodes": 200 * epoch,
-                               "test_success_rate": final})
-        table.append({**columns, "train_seeds": seeds, "test_success_mean": rate,
-                      "auc_test_success": (auc or {}).get(label, rate)})
-    return pd.DataFrame(table), pd.DataFrame(evaluations), pd.DataFrame(curves)
+        for seed, value in enumerate(values):
+            seeds.append({
+                "cell": cell.label, "train_seed": seed, "test_episodes": trials,
+                "test_successes": round(value * trials),
+                "auc_test_success": (auc or {}).get(label, values)[seed],
+                "episodes_to_50": (time or {}).get(label, [2000.0] * len(values))[seed],
+                "realised_pressure": (realised or {}).get(label, claims.pressure(cell)),
+            })
+            curves += [{"cell": cell.label, "train_seed": seed, "episodes": SPACING * epoch} for epoch in range(1, 4)]
+    return pd.DataFrame(seeds), pd.DataFrame(curves)
 
 
-def _check(success: dict[str, float], **options: object) -> pd.DataFrame:
-    table, evaluations, curves = _run(success, **options)
-    return claims.check_claims(table, evaluations, curves, seed=0, n_boot=N_BOOT).set_index("claim")
+def _check(success: dict[str, Sequence[float]], **options: object) -> pd.DataFrame:
+    seeds, curves = _frames(success, **options)
+    return claims.check_claims(seeds, curves, n_permutations=PERMUTATIONS).set_index("claim")
 
 
-# Pressure -B * (1 - P/100): 0 (REF), 0.1, 0.5, 1, 2.5, 5.
-NEGATIVE = ("100:0:REF", "90:-1:B", "50:-1:B", "0:-1:B", "50:-5:NG", "0:-5:NG")
+def _spread(centre: float, seeds: int, step: float = 0.01) -> list[float]:
+    return [centre + step * (index - (seeds - 1) / 2) for index in range(seeds)]
 
 
-@pytest.mark.parametrize(
-    ("claim", "direction", "expected"),
-    [(+1, +1, "supported"), (+1, -1, "contradicted"), (-1, -1, "supported"), (-1, +1, "contradicted")],
-)
-def test_verdict_reads_the_interval_in_the_claimed_direction(claim: int, direction: int, expected: str) -> None:
-    low, high = (0.1, 0.3) if direction > 0 else (-0.3, -0.1)
-    assert claims.verdict(low, high, claim) == expected
-
-
-def test_an_interval_touching_or_crossing_zero_is_inconclusive() -> None:
-    assert claims.verdict(-0.1, 0.2, +1) == "inconclusive"
-    assert claims.verdict(0.0, 0.2, +1) == "inconclusive"
-    assert claims.verdict(-0.2, 0.0, -1) == "inconclusive"
-
-
-def test_missing_data_or_interval_is_inconclusive() -> None:
-    assert claims.verdict(0.1, 0.2, +1, enough_data=False) == "inconclusive"
-    assert claims.verdict(math.nan, 0.2, +1) == "inconclusive"
-
-
-def test_claim_1_adversity_that_tracks_the_learning_speed_is_supported() -> None:
-    auc = dict(zip(NEGATIVE, (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)))
-    row = _check(dict.fromkeys(NEGATIVE, 0.5), auc=auc).loc[1]
-    assert row["verdict"] == "supported"
-    assert row["estimate"] == pytest.approx(1.0)
-    assert row["n"] == len(NEGATIVE) and row["n_unit"] == "cells"
-
-
-def test_claim_1_learning_slower_under_more_pressure_is_contradicted() -> None:
-    auc = dict(zip(NEGATIVE, (0.6, 0.5, 0.4, 0.3, 0.2, 0.1)))
-    row = _check(dict.fromkeys(NEGATIVE, 0.5), auc=auc).loc[1]
-    assert row["verdict"] == "contradicted" and row["estimate"] == pytest.approx(-1.0)
-
-
-def test_claim_1_ignores_positive_bonus_cells_and_needs_three_cells() -> None:
-    row = _check({"100:0:REF": 0.4, "0:-1:B": 0.6, "0:+1:B": 0.0, "50:+1:B": 0.1}).loc[1]
-    assert row["n"] == 2 and row["verdict"] == "inconclusive"
-    assert "3 or more" in row["note"]
-
-
-def test_claim_1_uses_the_table_when_there_are_no_curves() -> None:
-    table, evaluations, _ = _run(dict.fromkeys(NEGATIVE, 0.5), auc=dict(zip(NEGATIVE, (0.1, 0.2, 0.3, 0.4, 0.5, 0.6))))
-    result = claims.check_claims(table, evaluations, None, n_boot=N_BOOT).set_index("claim")
-    assert result.loc[1, "estimate"] == pytest.approx(1.0)
-
-
-def test_claim_2_a_cell_well_above_the_reference_is_supported() -> None:
-    result = _check({"100:0:REF": 0.4, "50:-5:NG": 0.8, "0:+1:B": 0.1})
-    row = result.loc[2]
-    assert row["verdict"] == "supported"
-    assert row["estimate"] == pytest.approx(0.4, abs=0.02)
-    assert row["ci_low"] <= row["estimate"] <= row["ci_high"]
-    assert row["n"] == 15 and row["n_unit"] == "evaluations"
-    assert "50:-5:NG" in row["note"] and "1 training seed" in row["note"]
-
-
-def test_claim_2_every_cell_below_the_reference_is_contradicted() -> None:
-    assert _check({"100:0:REF": 0.7, "50:-5:NG": 0.3, "0:+1:B": 0.1}).loc[2, "verdict"] == "contradicted"
-
-
-def test_claim_2_without_the_reference_is_inconclusive() -> None:
-    row = _check({"50:-5:NG": 0.3, "0:+1:B": 0.1}).loc[2]
-    assert row["verdict"] == "inconclusive" and np.isnan(row["estimate"])
-
-
-def test_claim_3_a_single_training_seed_is_inconclusive() -> None:
-    row = _check(dict.fromkeys(NEGATIVE, 0.5), seeds=1).loc[3]
-    assert row["verdict"] == "inconclusive"
-    assert np.isnan(row["estimate"]) and "training seeds" in row["note"]
-
-
-def test_claim_3_steadier_negative_cells_are_supported_and_steadier_reference_contradicted() -> None:
-    steady = {label: 0.01 for label in NEGATIVE[1:]}
-    supported = _check(dict.fromkeys(NEGATIVE, 0.5), seeds=4, noise=0.001,
-                       seed_noise={"100:0:REF": 0.2, **steady}).loc[3]
-    assert supported["verdict"] == "supported" and supported["estimate"] < 0
-    assert supported["n"] == len(NEGATIVE)
-    shaky = {label: 0.2 for label in NEGATIVE[1:]}
-    contradicted = _check(dict.fromkeys(NEGATIVE, 0.5), seeds=4, noise=0.001,
-                          seed_noise={"100:0:REF": 0.01, **shaky}).loc[3]
-    assert contradicted["verdict"] == "contradicted" and contradicted["estimate"] > 0
-
-
-def test_claim_4_a_peak_inside_each_series_is_supported() -> None:
-    success = {"100:0:REF": 0.3, "90:-1:B": 0.5, "50:-1:B": 0.7, "0:-1:B": 0.4,
-               "90:-5:NG": 0.6, "50:-5:NG": 0.8, "0:-5:NG": 0.5}
-    row = _check(success).loc[4]
-    assert row["verdict"] == "supported"
-    # Series -1:B: 0.7 - max(0.4, 0.3) = 0.3; series -5:NG: 0.8 - max(0.5, 0.3) = 0.3.
-    assert row["estimate"] == pytest.approx(0.3, abs=0.02)
-    assert row["n"] == 7 and "2 of 2 series" in row["note"]
-
-
-def test_claim_4_success_still_rising_at_the_most_adverse_setting_is_contradicted() -> None:
-    success = {"100:0:REF": 0.3, "90:-1:B": 0.4, "50:-1:B": 0.5, "0:-1:B": 0.8}
-    row = _check(success).loc[4]
-    assert row["verdict"] == "contradicted"
-    assert row["estimate"] == pytest.approx(0.5 - 0.8, abs=0.02)
-
-
-def test_claim_4_needs_a_negative_series_of_two_cells() -> None:
-    row = _check({"100:0:REF": 0.3, "0:-1:B": 0.8, "0:-5:NG": 0.4}).loc[4]
-    assert row["verdict"] == "inconclusive" and row["n"] == 0
-
-
-def test_claim_5_positive_bonuses_below_the_reference_are_supported() -> None:
-    row = _check({"100:0:REF": 0.4, "0:+1:B": 0.0, "50:+1:NG": 0.1, "0:-1:B": 0.6}).loc[5]
-    assert row["verdict"] == "supported"
-    assert row["estimate"] == pytest.approx(0.05 - 0.4, abs=0.02)
-    assert row["n"] == 15 and "2 of 2 cells below" in row["note"]
-
-
-def test_claim_5_positive_bonuses_above_the_reference_are_contradicted() -> None:
-    row = _check({"100:0:REF": 0.2, "0:+1:B": 0.6, "50:+1:NG": 0.5}).loc[5]
-    assert row["verdict"] == "contradicted"
-
-
-def test_claim_5_equal_to_the_reference_is_inconclusive() -> None:
-    row = _check({"100:0:REF": 0.4, "0:+1:B": 0.4, "50:+1:NG": 0.4}, noise=0.05).loc[5]
-    assert row["verdict"] == "inconclusive"
+# Pressure -B(1 - P/100): 0 (REF), 0.1, 0.5, 1, 2.5, 4.5, 5, 10.
+NEGATIVE = ("100:0:REF", "90:-1:B", "50:-1:B", "0:-1:B", "50:-5:NG", "10:-5:NG", "0:-5:NG", "0:-10:NG")
 
 
 def test_claims_have_five_rows_with_the_documented_columns() -> None:
-    table, evaluations, curves = _run(dict.fromkeys(NEGATIVE, 0.5))
-    result = claims.check_claims(table, evaluations, curves, n_boot=N_BOOT)
+    result = claims.check_claims(*_frames(dict.fromkeys(NEGATIVE, [0.5])), n_permutations=PERMUTATIONS)
     assert list(result.columns) == list(claims.CLAIM_COLUMNS)
     assert result["claim"].tolist() == [1, 2, 3, 4, 5]
-    assert set(result["verdict"]) <= set(claims.VERDICTS)
+    assert (result["n_unit"] == "training runs").all()
     assert result["statement"].str.len().min() > 10 and result["test"].str.len().min() > 10
 
 
+def test_the_verdict_follows_the_holm_adjusted_p_value_and_its_side() -> None:
+    shape = ()
+    results = [
+        claims.ClaimTest(np.array(0.0), np.array(0.001), np.array(0.999)),  # two-sided 0.002
+        claims.ClaimTest(np.array(0.0), np.array(0.99), np.array(0.004)),  # 0.008
+        claims.ClaimTest(np.array(0.0), np.array(0.012), np.array(0.988)),  # 0.024
+        claims._not_run(shape, 2, short=True),
+        claims.ClaimTest(np.array(0.0), np.array(0.3), np.array(0.7)),  # 0.6
+    ]
+    p_values, adjusted, codes = claims.verdict_codes(results)
+    np.testing.assert_allclose(p_values[[0, 1, 2, 4]], [0.002, 0.008, 0.024, 0.6])
+    # Four tests ran: 4 x 0.002, 3 x 0.008, 2 x 0.024, 1 x 0.6.
+    np.testing.assert_allclose(adjusted[[0, 1, 2, 4]], [0.008, 0.024, 0.048, 0.6])
+    assert np.isnan(adjusted[3])
+    assert codes.tolist() == [1, -1, 1, 0, 0]
+    assert claims.verdict_text(0, results[3]) == "inconclusive: needs 2 training seeds"
+    assert claims.verdict_text(codes[1], results[1]) == "contradicted"
+
+
+def test_claims_table_p_adjusted_is_holm_over_the_tests_that_ran() -> None:
+    success = {"100:0:REF": _spread(0.4, 3), "50:-5:NG": _spread(0.9, 3), "0:-5:NG": _spread(0.5, 3),
+               "0:+1:B": _spread(0.1, 3)}
+    result = _check(success, time={"100:0:REF": [3000.0, 3400, 3200], "50:-5:NG": [1000.0, 1200, 1100],
+                                   "0:-5:NG": [3000.0, 3200, 3400], "0:+1:B": [4000.0, 4000, 4000]})
+    ran = result["p_value"].notna()
+    np.testing.assert_allclose(result.loc[ran, "p_adjusted"], stats.holm(result.loc[ran, "p_value"].to_numpy()))
+    assert result.loc[3, "verdict"] == "inconclusive: needs 5 training seeds"
+
+
+# ---- claim 1 ---------------------------------------------------------------------------
+
+
+def test_claim_1_area_rising_with_pressure_is_supported_with_one_seed() -> None:
+    auc = {label: [0.1 * index] for index, label in enumerate(NEGATIVE)}
+    row = _check(dict.fromkeys(NEGATIVE, [0.5]), auc=auc).loc[1]
+    assert row["estimate"] == pytest.approx(1.0)
+    # Only the identity arrangement gives rho = 1: the smallest p-value the permutations allow.
+    assert row["p_support"] == pytest.approx(1 / (PERMUTATIONS + 1))
+    assert row["verdict"] == "supported" and row["n"] == len(NEGATIVE)
+
+
+def test_claim_1_area_falling_with_pressure_is_contradicted_and_positives_are_ignored() -> None:
+    auc = {label: [0.8 - 0.1 * index] for index, label in enumerate(NEGATIVE)}
+    success = {**dict.fromkeys(NEGATIVE, [0.5]), "0:+1:B": [0.0], "50:+1:B": [0.0]}
+    row = _check(success, auc={**auc, "0:+1:B": [0.99], "50:+1:B": [0.99]}).loc[1]
+    assert row["verdict"] == "contradicted" and row["estimate"] == pytest.approx(-1.0)
+    assert row["n"] == len(NEGATIVE)
+
+
+def test_claim_1_unrelated_areas_are_inconclusive() -> None:
+    auc = dict(zip(NEGATIVE, ([0.5], [0.2], [0.7], [0.4], [0.6], [0.3], [0.5], [0.45])))
+    assert _check(dict.fromkeys(NEGATIVE, [0.5]), auc=auc).loc[1, "verdict"] == "inconclusive"
+
+
+@pytest.mark.parametrize("seeds", [1, 2])
+def test_claim_1_permutation_p_values_by_brute_force(seeds: int) -> None:
+    rng = np.random.default_rng(11)
+    x = np.array([0.0, 0.5, 1.0, 2.0, 5.0])
+    owner = np.repeat(np.arange(len(x)), seeds)
+    units = rng.random((3, len(owner)))
+    rho, greater, less = claims.permutation_spearman(x, units, owner, 50, seed=4)
+    permutations = np.argsort(np.random.default_rng(4).random((50, len(owner))), axis=-1)
+    for row in range(3):
+        def statistic(values: np.ndarray) -> float:
+            return scipy_stats.spearmanr(x, [values[owner == c].mean() for c in range(len(x))]).statistic
+        observed = statistic(units[row])
+        shuffled = np.array([statistic(units[row][permutation]) for permutation in permutations])
+        assert rho[row] == pytest.approx(observed)
+        assert greater[row] == pytest.approx((1 + np.sum(shuffled >= observed - 1e-12)) / 51)
+        assert less[row] == pytest.approx((1 + np.sum(shuffled <= observed + 1e-12)) / 51)
+
+
+def test_claim_1_needs_enough_arrangements_to_reach_the_first_holm_step() -> None:
+    assert [claims.permutation_min_seeds(cells) for cells in (2, 3, 4, 6)] == [5, 3, 2, 1]
+    four = NEGATIVE[:4]
+    row = _check({label: [0.5] for label in four}, auc={label: [0.1 * i] for i, label in enumerate(four)}).loc[1]
+    assert row["verdict"] == "inconclusive: needs 2 training seeds" and np.isnan(row["p_value"])
+    assert row["min_seeds"] == 2
+
+
+def test_claim_1_reports_the_realised_pressure_as_descriptive() -> None:
+    auc = {label: [0.1 * index] for index, label in enumerate(NEGATIVE)}
+    realised = {label: -0.1 * index for index, label in enumerate(NEGATIVE)}
+    note = _check(dict.fromkeys(NEGATIVE, [0.5]), auc=auc, realised=realised).loc[1, "note"]
+    assert note == "realised pressure: rho = -1.000 (descriptive)"
+
+
+def test_claim_1_without_three_distinct_pressures_says_what_it_lacks() -> None:
+    row = _check({"100:0:REF": [0.4] * 5, "50:-1:B": [0.6] * 5, "0:+1:B": [0.0] * 5}).loc[1]
+    assert row["verdict"] == "inconclusive" and "3 or more distinct pressures" in row["note"]
+
+
+# ---- claim 2 ---------------------------------------------------------------------------
+
+FAST = [800.0, 1000, 1200]
+SLOW = [3000.0, 3400, 3200]
+
+
+def test_claim_2_a_cell_better_and_faster_is_supported() -> None:
+    success = {"100:0:REF": _spread(0.4, 3), "50:-5:NG": _spread(0.9, 3), "0:+1:B": _spread(0.3, 3)}
+    row = _check(success, time={"100:0:REF": SLOW, "50:-5:NG": FAST, "0:+1:B": SLOW}).loc[2]
+    assert row["verdict"] == "supported"
+    assert row["estimate"] == pytest.approx(0.5)
+    assert row["n"] == 9 and "strongest cell 50:-5:NG" in row["note"]
+
+
+def test_claim_2_better_but_not_faster_is_not_supported() -> None:
+    success = {"100:0:REF": _spread(0.4, 3), "50:-5:NG": _spread(0.9, 3), "0:+1:B": _spread(0.3, 3)}
+    row = _check(success, time={"100:0:REF": FAST, "50:-5:NG": FAST, "0:+1:B": SLOW}).loc[2]
+    assert row["verdict"] == "inconclusive" and row["p_support"] > 0.3
+
+
+def test_claim_2_every_cell_worse_is_contradicted() -> None:
+    success = {"100:0:REF": _spread(0.8, 3), "50:-5:NG": _spread(0.3, 3), "0:+1:B": _spread(0.1, 3)}
+    assert _check(success).loc[2, "verdict"] == "contradicted"
+
+
+def test_claim_2_with_one_training_seed_needs_two() -> None:
+    row = _check({"100:0:REF": [0.4], "50:-5:NG": [0.9], "0:+1:B": [0.1]}).loc[2]
+    assert row["verdict"] == "inconclusive: needs 2 training seeds"
+    assert np.isnan(row["p_value"]) and "this run has 1" in row["note"]
+
+
+def test_claim_2_without_the_reference_says_so() -> None:
+    row = _check({"50:-5:NG": _spread(0.3, 3), "0:+1:B": _spread(0.1, 3)}).loc[2]
+    assert row["verdict"] == "inconclusive" and "the reference" in row["note"]
+
+
+# ---- claim 3 ---------------------------------------------------------------------------
+
+
+def test_claim_3_steadier_negative_cells_are_supported_and_shakier_ones_contradicted() -> None:
+    steady = {label: _spread(0.5, 5, 0.005) for label in NEGATIVE[1:]}
+    supported = _check({"100:0:REF": _spread(0.5, 5, 0.15), **steady}).loc[3]
+    assert supported["verdict"] == "supported" and supported["estimate"] < 0
+    # To show the reverse, the reference's own variance must be known well: 10 seeds.
+    shaky = {label: _spread(0.5, 10, 0.05) for label in NEGATIVE[1:]}
+    contradicted = _check({"100:0:REF": _spread(0.5, 10, 0.002), **shaky}).loc[3]
+    assert contradicted["verdict"] == "contradicted" and contradicted["estimate"] > 0
+
+
+def test_claim_3_evaluation_noise_alone_is_not_steadiness() -> None:
+    """No seed varies: only binomial noise, small at 0.98 success and large at 0.5. The raw
+    variances differ sixfold; after the evaluation variance is taken out, nothing is left."""
+    rng = np.random.default_rng(5)
+    success = {"100:0:REF": list(rng.binomial(100, 0.5, 5) / 100)}
+    success |= {label: list(rng.binomial(100, 0.98, 5) / 100) for label in NEGATIVE[1:]}
+    row = _check(success, trials=100).loc[3]
+    assert row["verdict"] == "inconclusive" and row["p_support"] > 0.05
+
+
+def test_claim_3_needs_five_training_seeds() -> None:
+    row = _check({label: _spread(0.5, 4) for label in NEGATIVE}).loc[3]
+    assert row["verdict"] == "inconclusive: needs 5 training seeds" and row["min_seeds"] == 5
+
+
+# ---- claim 4 ---------------------------------------------------------------------------
+
+PEAKED = {"100:0:REF": _spread(0.3, 3), "90:-1:B": _spread(0.5, 3), "50:-1:B": _spread(0.7, 3),
+          "0:-1:B": _spread(0.4, 3), "90:-5:NG": _spread(0.6, 3), "50:-5:NG": _spread(0.8, 3),
+          "0:-5:NG": _spread(0.5, 3)}
+
+
+def test_claim_4_a_peak_inside_every_series_is_supported() -> None:
+    row = _check(PEAKED).loc[4]
+    assert row["verdict"] == "supported"
+    # Series -1:B: 0.7 - 0.4; series -5:NG: 0.8 - 0.5.
+    assert row["estimate"] == pytest.approx(0.3)
+    assert row["n"] == 21 and row["note"].startswith("p per series: ")
+    assert "-1:B " in row["note"] and "-5:NG " in row["note"]
+
+
+def test_claim_4_a_plateau_within_the_margin_counts() -> None:
+    # Showing "no better by the margin" takes precision: many test episodes, steady seeds.
+    plateau = {**PEAKED, "0:-1:B": _spread(0.7, 3), "0:-5:NG": _spread(0.8, 3)}
+    assert _check(plateau, trials=20_000).loc[4, "verdict"] == "supported"
+    # Twice the margin above the peak makes the most adverse cell its series' best: still rising.
+    beyond = {**PEAKED, "0:-5:NG": _spread(0.8 + 2 * claims.PLATEAU_MARGIN, 3)}
+    row = _check(beyond, trials=20_000).loc[4]
+    assert row["verdict"] == "contradicted" and row["p_support"] == 1.0
+
+
+def test_claim_4_success_still_rising_at_the_most_adverse_setting_is_contradicted() -> None:
+    rising = {**PEAKED, "0:-5:NG": _spread(0.95, 3)}
+    row = _check(rising).loc[4]
+    assert row["verdict"] == "contradicted"
+
+
+def test_claim_4_needs_a_negative_series_of_two_cells() -> None:
+    row = _check({"100:0:REF": _spread(0.3, 3), "0:-1:B": _spread(0.8, 3), "0:-5:NG": _spread(0.4, 3)}).loc[4]
+    assert row["verdict"] == "inconclusive" and "series of 2+ cells" in row["note"]
+
+
+# ---- claim 5 ---------------------------------------------------------------------------
+
+
+def test_claim_5_positive_bonuses_worse_and_slower_are_supported() -> None:
+    success = {"100:0:REF": _spread(0.6, 3), "0:+1:B": _spread(0.1, 3), "50:+1:NG": _spread(0.2, 3),
+               "0:-1:B": _spread(0.6, 3)}
+    row = _check(success, time={"100:0:REF": FAST, "0:+1:B": SLOW, "50:+1:NG": SLOW}).loc[5]
+    assert row["verdict"] == "supported"
+    assert row["estimate"] == pytest.approx(0.15 - 0.6)
+    assert "2 of 2 positive cells below" in row["note"]
+
+
+def test_claim_5_needs_every_positive_cell_slower_too() -> None:
+    success = {"100:0:REF": _spread(0.6, 3), "0:+1:B": _spread(0.1, 3), "50:+1:NG": _spread(0.2, 3)}
+    row = _check(success, time={"100:0:REF": FAST, "0:+1:B": SLOW, "50:+1:NG": FAST}).loc[5]
+    assert row["verdict"] == "inconclusive"
+
+
+def test_claim_5_seeds_tied_at_the_ceiling_are_no_evidence() -> None:
+    """Every reference seed 250 of 250, every positive seed 249 of 250: no sample variance at
+    all, so only the binomial floor keeps one episode from counting as a certain loss."""
+    success = {"100:0:REF": [1.0] * 3, "0:+1:B": [0.996] * 3, "50:+1:B": [0.996] * 3}
+    slow = [3000.0] * 3
+    row = _check(success, trials=250, time={"100:0:REF": FAST, "0:+1:B": slow, "50:+1:B": slow}).loc[5]
+    assert row["verdict"] == "inconclusive" and 0.01 < row["p_support"] < 0.5
+
+
+def test_claim_5_a_positive_cell_above_the_reference_is_contradicted() -> None:
+    success = {"100:0:REF": _spread(0.2, 3), "0:+1:B": _spread(0.7, 3), "50:+1:NG": _spread(0.1, 3)}
+    assert _check(success).loc[5, "verdict"] == "contradicted"
+
+
+# ---- data handling -----------------------------------------------------------------------
+
+
 def test_claims_are_the_same_for_the_same_seed_whatever_the_row_order() -> None:
-    success = {"100:0:REF": 0.4, "90:-1:B": 0.5, "50:-1:B": 0.7, "0:-1:B": 0.4, "0:+1:B": 0.1}
-    table, evaluations, curves = _run(success, seeds=2)
-    first = claims.check_claims(table, evaluations, curves, seed=3, n_boot=N_BOOT)
-    again = claims.check_claims(table, evaluations.iloc[::-1], curves, seed=3, n_boot=N_BOOT)
+    seeds, curves = _frames(PEAKED)
+    first = claims.check_claims(seeds, curves, seed=3, n_permutations=PERMUTATIONS)
+    again = claims.check_claims(seeds.iloc[::-1], curves.iloc[::-1], seed=3, n_permutations=PERMUTATIONS)
     pd.testing.assert_frame_equal(first, again)
-    other = claims.check_claims(table, evaluations, curves, seed=4, n_boot=N_BOOT)
-    pd.testing.assert_series_equal(first["estimate"], other["estimate"])
-    assert not first[["ci_low", "ci_high"]].equals(other[["ci_low", "ci_high"]])
 
 
-def test_missing_evaluation_columns_are_named() -> None:
-    table, evaluations, curves = _run(dict.fromkeys(NEGATIVE, 0.5))
-    with pytest.raises(UserError, match="test_success_rate"):
-        claims.check_claims(table, evaluations.drop(columns="test_success_rate"), curves)
+def test_the_speed_resolution_is_the_widest_gap_between_evaluation_points() -> None:
+    seeds, curves = _frames({"100:0:REF": [0.5, 0.6]})
+    assert claims.study_arrays(seeds, curves).resolution == SPACING
+
+
+def test_bad_input_is_refused_with_its_reason() -> None:
+    seeds, curves = _frames(PEAKED)
+    with pytest.raises(UserError, match="test_successes"):
+        claims.check_claims(seeds.drop(columns="test_successes"), curves)
+    with pytest.raises(UserError, match="test_successes <= test_episodes"):
+        claims.check_claims(seeds.assign(test_successes=TRIALS + 1), curves)
+    with pytest.raises(UserError, match="more than one row"):
+        claims.check_claims(pd.concat([seeds, seeds.iloc[:1]]), curves)
+    with pytest.raises(UserError, match="n_permutations"):
+        claims.check_claims(seeds, curves, n_permutations=0)

@@ -50,9 +50,13 @@ def test_missing_model(tmp_path):
     assert_one_line_error(result, "none.pt", "does not exist")
 
 
-@pytest.mark.parametrize("content", [b"not a model at all", None])
-def test_foreign_model(tmp_path, content):
-    model = tmp_path / "model.pt"
+@pytest.mark.parametrize(
+    ("content", "complaint"),
+    [(b"not a model at all", "not a usable bonus-her model"), (None, "pickle-based format")],
+    ids=["garbage", "torch-pickle"],
+)
+def test_foreign_model(tmp_path, content, complaint):
+    model = tmp_path / "model.safetensors"
     if content is None:
         import torch
 
@@ -60,7 +64,7 @@ def test_foreign_model(tmp_path, content):
     else:
         model.write_bytes(content)
     result = bonus_her("evaluate", "--model", str(model), "--seed", "1", "--episodes", "2", "--out", str(tmp_path / "e.json"))
-    assert_one_line_error(result, "model.pt", "not a bonus-her model")
+    assert_one_line_error(result, "model.safetensors", complaint)
     assert not (tmp_path / "e.json").exists()
 
 
@@ -79,7 +83,7 @@ def test_train_then_evaluate_smoke(tmp_path):
     for key in ("cell", "train_reward", "train_success_rate", "episodes", "updates", "seconds", "config_sha256", "versions"):
         assert key in summary
     assert "epoch 1/1" in train.stderr
-    result = bonus_her("evaluate", "--model", str(out / "model.pt"), "--seed", "11", "--episodes", "3", "--out", str(tmp_path / "e.json"))
+    result = bonus_her("evaluate", "--model", str(out / "model.safetensors"), "--seed", "11", "--episodes", "3", "--out", str(tmp_path / "e.json"))
     assert result.returncode == 0, result.stderr
     evaluation = json.loads((tmp_path / "e.json").read_text())
     assert evaluation["episodes"] == 3 and len(evaluation["returns"]) == 3 and evaluation["seed"] == 11

@@ -20,20 +20,37 @@ def _grid_cells() -> list[Cell]:
             for row in csv.DictReader(text.splitlines()) for p in row["probabilities"].split()]
 
 
-def _table(cells: list[Cell], offset: float = 0.0) -> pd.DataFrame:
-    """A run table whose metrics are the paper's plus offset (made up where the paper has none)."""
+def _table(cells: list[Cell], offset: float = 0.0, **protocol: object) -> pd.DataFrame:
+    """A run table whose metrics are the paper's plus offset (made up where the paper has none),
+    trained as the paper was unless protocol says otherwise."""
     paper = compare.load_paper_results().set_index("cell")
     rows = []
     for index, cell in enumerate(cells, start=1):
         known = cell.label in paper.index
         rows.append({
             "id": index, "cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+            **compare.PAPER_PROTOCOL, **protocol,
             "test_reward_mean": (paper.loc[cell.label, "test_reward"] if known else -40.0) + offset,
             "test_success_mean": (paper.loc[cell.label, "test_success_rate"] if known else 0.5) + offset,
             "train_reward": (paper.loc[cell.label, "train_reward"] if known else -90.0) + offset,
             "train_success": (paper.loc[cell.label, "train_success_rate"] if known else 0.2) + offset,
         })
     return pd.DataFrame(rows)
+
+
+def _seeds(table: pd.DataFrame, count: int = 1, spread: float = 0.0) -> pd.DataFrame:
+    """Per-seed results whose mean over seeds is the table's, spaced by `spread`."""
+    rows = []
+    for _, row in table.iterrows():
+        for seed in range(count):
+            shift = spread * (seed - (count - 1) / 2)
+            rows.append({"cell": row["cell"], "train_seed": seed,
+                         **{column: row[table_column] + shift for table_column, _, column in compare.METRICS.values()}})
+    return pd.DataFrame(rows)
+
+
+def _compare(table: pd.DataFrame, paper: pd.DataFrame | None = None, **seeds: float) -> pd.DataFrame:
+    return compare.build_comparison(table, _seeds(table, **seeds), paper)
 
 
 def test_paper_results_load_with_cell_labels() -> None:
@@ -59,7 +76,7 @@ def test_rows_sharing_only_part_of_the_key_are_not_suspicious() -> None:
 
 
 def test_full_grid_comparison_statuses() -> None:
-    comparison = compare.build_comparison(_table(_grid_cells()), compare.load_paper_results())
+    comparison = _compare(_table(_grid_cells()), compare.load_paper_results())
     assert len(comparison) == 76
     assert list(comparison.columns) == list(compare.COMPARISON_COLUMNS)
     assert comparison["status"].value_counts().to_dict() == {"reported": 70, "suspicious": 5, "not reported": 1}
@@ -73,7 +90,7 @@ def test_full_grid_comparison_statuses() -> None:
 
 
 def test_differences_are_reproduced_minus_paper() -> None:
-    comparison = compare.build_comparison(_table(_grid_cells(), offset=0.25), compare.load_paper_results())
+    comparison = _compare(_table(_grid_cells(), offset=0.25), compare.load_paper_results())
     reported = comparison[comparison["status"] != "not reported"]
     for metric in compare.METRICS:
         assert np.allclose(reported[f"{metric}_difference"], 0.25)
@@ -85,7 +102,7 @@ def test_differences_are_reproduced_minus_paper() -> None:
 
 def test_a_partial_run_leaves_the_other_paper_cells_not_reproduced() -> None:
     cells = [Cell.parse(label) for label in ("0:+1:B", "90:-1:B", "100:0:REF", "50:-15:NG")]
-    comparison = compare.build_comparison(_table(cells))
+    comparison = _compare(_table(cells))
     status = comparison.set_index("cell")["status"]
     assert status["0:+1:B"] == "reported" and status["90:-1:B"] == "not reported"
     assert status["50:-15:NG"] == "suspicious"
@@ -99,22 +116,56 @@ def test_a_partial_run_leaves_the_other_paper_cells_not_reproduced() -> None:
 def test_labels_are_matched_in_any_spelling() -> None:
     table = _table([Cell.parse("0:+1:B")])
     table["cell"] = ["0:1:B"]
-    comparison = compare.build_comparison(table)
+    comparison = _compare(table)
     assert comparison.set_index("cell").loc["0:+1:B", "status"] == "reported"
     assert len(comparison) == 75
 
 
 def test_the_comparison_is_the_same_twice() -> None:
     table = _table(_grid_cells(), offset=0.1)
-    pd.testing.assert_frame_equal(compare.build_comparison(table), compare.build_comparison(table))
+    pd.testing.assert_frame_equal(_compare(table), _compare(table))
 
 
 def test_a_cell_twice_in_the_run_is_refused() -> None:
     table = _table([Cell.parse("0:+1:B")] * 2)
     with pytest.raises(UserError, match=r"0:\+1:B"):
-        compare.build_comparison(table)
+        _compare(table)
 
 
 def test_a_missing_metric_column_is_named() -> None:
     with pytest.raises(UserError, match="train_success"):
-        compare.build_comparison(_table(_grid_cells()).drop(columns="train_success"))
+        table = _table(_grid_cells())
+        compare.build_comparison(table.drop(columns="train_success"), _seeds(table))
+
+
+def test_a_run_of_another_env_horizon_or_budget_is_not_comparable() -> None:
+    table = _table(_grid_cells(), offset=0.1, env="FetchReach-v4", horizon=50, episodes=120)
+    comparison = _compare(table)
+    reported = comparison[comparison["status"] == "reported"]
+    assert (reported["basis"] == "not comparable").all()
+    for metric in compare.METRICS:
+        assert reported[f"{metric}_difference"].isna().all() and reported[f"{metric}_reproduced"].notna().all()
+    assert compare.protocol_differences(table) == [
+        "env FetchReach-v4 (paper: FetchSlide-v4)", "horizon 50 (paper: 60)", "episodes 120 (paper: 96000)"]
+    assert compare.protocol_differences(_table(_grid_cells(), horizon=50)) == ["horizon 50 (paper: 60)"]
+
+
+def test_with_fewer_than_five_seeds_the_differences_are_descriptive() -> None:
+    comparison = _compare(_table(_grid_cells(), offset=0.1), count=4, spread=0.02)
+    reported = comparison[comparison["status"] == "reported"]
+    assert (reported["basis"] == "descriptive").all() and (reported["train_seeds"] == 4).all()
+    assert reported["test_success_pi_low"].isna().all() and reported["test_success_paper_in_pi"].isna().all()
+    assert np.allclose(reported["test_success_difference"], 0.1)
+
+
+def test_with_five_seeds_a_prediction_interval_decides_whether_the_paper_fits() -> None:
+    # Seeds 0.02 apart around paper + 0.03: sd 0.0316, interval +- 2.776 x 0.0316 x sqrt(1.2) = +- 0.096.
+    near = _compare(_table(_grid_cells(), offset=0.03), count=5, spread=0.02)
+    reported = near[near["status"] == "reported"]
+    assert (reported["basis"] == "prediction interval").all()
+    half = 2.7764451 * np.std([-0.04, -0.02, 0, 0.02, 0.04], ddof=1) * np.sqrt(1.2)
+    np.testing.assert_allclose(reported["test_success_pi_high"] - reported["test_success_reproduced"], half, rtol=1e-6)
+    assert reported["test_success_paper_in_pi"].all()
+    far = _compare(_table(_grid_cells(), offset=0.2), count=5, spread=0.02)
+    assert not far.loc[far["status"] == "reported", "test_success_paper_in_pi"].any()
+    assert far.loc[far["status"] == "not reported", "test_success_paper_in_pi"].isna().all()

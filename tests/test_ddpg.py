@@ -54,6 +54,9 @@ def random_batch(rng, n: int) -> Transitions:
         action=rng.uniform(-1, 1, (n, 2)).astype(np.float32),
         reward=-rng.integers(0, 2, n).astype(np.float32),
         relabelled=np.zeros(n, bool),
+        original_reward=np.zeros(n, np.float32),
+        episode=np.zeros(n, int),
+        t=np.arange(n),
     )
 
 

@@ -12,6 +12,8 @@ import pytest
 import torch
 import yaml
 
+from bonus_her.model import load_model
+
 TINY = {
     "episodes": 40, "n_cycles": 2, "n_batches": 4, "batch_size": 32, "n_test_rollouts": 1,
     "hidden_units": 32, "buffer_size": 60 * 8,
@@ -34,11 +36,11 @@ def run(command) -> subprocess.CompletedProcess:
 def deterministic_outputs(out: Path) -> dict:
     summary = json.loads((out / "train.json").read_text())
     del summary["seconds"]  # wall time is the one field that may differ
-    model = torch.load(out / "model.pt", weights_only=False)
+    model = load_model(out / "model.safetensors")
     return {
-        "model_bytes": (out / "model.pt").read_bytes(),
-        "actor": model["actor"],
-        "critic": model["critic"],
+        "model_bytes": (out / "model.safetensors").read_bytes(),
+        "actor": model.actor,
+        "critic": model.critic,
         "curve": (out / "curve.csv").read_text(),
         "summary": summary,
     }
@@ -78,7 +80,7 @@ def kill_after_first_checkpoint(tmp_path: Path, out: Path) -> Path:
     assert checkpoints and process.poll() is None, "the run ended before it could be killed"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
-    assert not (out / "model.pt").exists()
+    assert not (out / "model.safetensors").exists()
     return checkpoints[0]
 
 
@@ -90,14 +92,21 @@ def test_sigkill_then_rerun_resumes_bit_identical(tmp_path, uninterrupted):
     assert_identical(deterministic_outputs(out), uninterrupted)
 
 
-def test_corrupt_checkpoint_is_reported_and_training_starts_over(tmp_path, uninterrupted):
+@pytest.mark.parametrize(
+    ("damage", "complaint"),
+    [
+        (lambda data: data[: len(data) // 2], "cut short"),
+        (lambda data: data[:-100] + bytes([data[-100] ^ 1]) + data[-99:], "checksum mismatch"),
+    ],
+    ids=["truncated", "one-bit-flipped"],
+)
+def test_damaged_checkpoint_is_reported_and_training_starts_over(tmp_path, uninterrupted, damage, complaint):
     out = tmp_path / "out"
     checkpoint = kill_after_first_checkpoint(tmp_path, out)
-    data = checkpoint.read_bytes()
-    checkpoint.write_bytes(data[: len(data) // 2])
+    checkpoint.write_bytes(damage(checkpoint.read_bytes()))
     rerun = run(train_command(tmp_path, out))
     complaints = [line for line in rerun.stderr.splitlines() if "unusable" in line]
-    assert len(complaints) == 1 and "checksum mismatch" in complaints[0]
+    assert len(complaints) == 1 and complaint in complaints[0], rerun.stderr
     assert "Traceback" not in rerun.stderr
     assert_identical(deterministic_outputs(out), uninterrupted)
 

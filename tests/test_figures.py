@@ -111,11 +111,12 @@ def test_a_missing_column_is_named(tmp_path: Path) -> None:
 
 
 def _interval_table() -> pd.DataFrame:
-    table = _table()
-    table["test_success_iqm"] = table["test_success_mean"]
-    table["test_success_iqm_ci_low"] = table["test_success_mean"] - 0.05
-    table["test_success_iqm_ci_high"] = table["test_success_mean"] + 0.04
-    table.loc[table["cell"] == "50:+1:B", ["test_success_iqm_ci_low", "test_success_iqm_ci_high"]] = np.nan
+    table = _table().assign(train_seeds=3)
+    table["test_success_ci_low"] = table["test_success_mean"] - 0.05
+    table["test_success_ci_high"] = table["test_success_mean"] + 0.04
+    table["test_success_wilson_low"] = table["test_success_mean"] - 0.01
+    table["test_success_wilson_high"] = table["test_success_mean"] + 0.01
+    table.loc[table["cell"] == "50:+1:B", ["test_success_ci_low", "test_success_ci_high"]] = np.nan
     return table
 
 
@@ -126,12 +127,13 @@ def _check() -> pd.DataFrame:
         for stage, reward in (("NG", -1.0), ("G", 0.0)):
             applies = cell.stage in (stage, "B")
             expected = reward + (cell.bonus * (1 - cell.probability / 100) if applies else 0.0)
-            rows.append({"cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
-                         "stage": stage, "expected_per_step": expected, "measured_per_step": expected + 0.001,
-                         "z": 0.5, "flagged": False})
+            for source in ("rollout", "replay"):
+                rows.append({"cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+                             "source": source, "stage": stage, "expected_per_step": expected,
+                             "measured_per_step": expected + 0.001, "rate_z": 0.5, "flagged": False})
     check = pd.DataFrame(rows)
-    check.loc[2, ["measured_per_step", "z", "flagged"]] = [check.loc[2, "expected_per_step"] + 1, np.inf, True]
-    check.loc[3, ["measured_per_step", "z"]] = [np.nan, np.nan]
+    check.loc[4, ["measured_per_step", "rate_z", "flagged"]] = [check.loc[4, "expected_per_step"] + 1, np.inf, True]
+    check.loc[6, ["measured_per_step", "rate_z"]] = [np.nan, np.nan]
     return check
 
 
@@ -165,8 +167,14 @@ def test_interval_panels_follow_the_series_and_show_the_reference() -> None:
     assert titles == ["[xx:-1:B]", "[xx:+1:B]", "[xx:-5:NG]"]
     first = figure.axes[0]
     assert [tick.get_text() for tick in first.get_yticklabels()] == ["0", "50"]
-    reference_iqm = float(_interval_table().query("N == 'REF'")["test_success_iqm"].iloc[0])
-    assert any(np.allclose(line.get_xdata(), reference_iqm) for line in first.get_lines())
+    reference_mean = float(_interval_table().query("N == 'REF'")["test_success_mean"].iloc[0])
+    assert any(np.allclose(line.get_xdata(), reference_mean) for line in first.get_lines())
+    # One seed-level bar per cell with an interval (50:+1:B has none), a Wilson line for every cell.
+    assert sum(len(bars) for axes in figure.axes for bars in axes.containers) == len(CELLS) - 2
+    wilson = [collection for axes in figure.axes for collection in axes.collections if collection.get_linewidth()[0] == 2.4]
+    assert sum(len(collection.get_segments()) for collection in wilson) == len(CELLS) - 1
+    labels = [text.get_text() for text in figure.legends[0].get_texts()]
+    assert "95% t interval over training seeds (3)" in labels and "95% Wilson: evaluation noise only" in labels
 
 
 def test_reward_check_rings_the_flagged_rows() -> None:
@@ -177,8 +185,8 @@ def test_reward_check_rings_the_flagged_rows() -> None:
 
 
 def test_extra_figures_name_missing_columns(tmp_path: Path) -> None:
-    with pytest.raises(UserError, match="test_success_iqm_ci_low"):
-        figures.plot_interval_estimates(_interval_table().drop(columns="test_success_iqm_ci_low"), tmp_path / "i.pdf")
+    with pytest.raises(UserError, match="test_success_ci_low"):
+        figures.plot_interval_estimates(_interval_table().drop(columns="test_success_ci_low"), tmp_path / "i.pdf")
     with pytest.raises(UserError, match="flagged"):
         figures.plot_reward_check(_check().drop(columns="flagged"), tmp_path / "r.pdf")
     assert not list(tmp_path.iterdir())

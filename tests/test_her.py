@@ -33,8 +33,9 @@ def test_relabelled_fraction_and_future_index_range(rng):
 
 
 def episodes_far_from_goal(rng, count: int, drawn: np.ndarray) -> Episodes:
-    """Episodes whose original goal is never reached, so r = -1 on every original-goal step."""
-    achieved = rng.uniform(0, 0.01, (count, T + 1, 3)).astype(np.float32)
+    """Episodes whose original goal is never reached, so r = -1 on every original-goal step.
+    The achieved goals wander over 0.2, so a relabelled goal is reached (r = 0) or not (r = -1)."""
+    achieved = rng.uniform(0, 0.2, (count, T + 1, 3)).astype(np.float32)
     return Episodes(
         obs=rng.standard_normal((count, T + 1, 5)).astype(np.float32),
         achieved_goal=achieved,
@@ -53,8 +54,11 @@ def test_bonus_only_on_original_goal_transitions(rng):
     cell = Cell(50, -5, "NG")
     batch = buffer.sample(rng, 20_000, 0.8, fake_reward, cell)
     relabelled = batch.relabelled
-    # Relabelled goals are achieved goals within 0.01 of each other: reward 0, never a bonus.
-    assert (batch.reward[relabelled] == 0).all()
+    # Relabelled transitions carry the plain reward of (ag', new goal), never a bonus, though
+    # many of them are NG steps where this NG cell's bonus would apply.
+    plain = fake_reward(buffer.storage.achieved_goal[batch.episode, batch.t + 1], batch.goal, None)
+    np.testing.assert_array_equal(batch.reward[relabelled], plain[relabelled])
+    assert set(np.unique(batch.reward[relabelled])) == {-1.0, 0.0}
     # Original-goal transitions: -1 - 5 exactly where the stored draw says, else -1.
     original = batch.reward[~relabelled]
     assert set(np.unique(original)) == {-6.0, -1.0}

@@ -172,16 +172,21 @@ def _longtable_rows(text: str) -> list[list[str]]:
     return [line.removesuffix(r" \\").split(" & ") for line in lines]
 
 
-def _comparison() -> pd.DataFrame:
-    from bonus_her.compare import build_comparison, load_paper_results
+def _comparison(seeds: int = 1, spread: float = 0.0, **protocol: object) -> pd.DataFrame:
+    from bonus_her.compare import METRICS, PAPER_PROTOCOL, build_comparison, load_paper_results
 
     paper = load_paper_results()
     table = pd.DataFrame({
         "cell": ["0:+1:B", "90:-1:B", "50:-15:NG"], "test_reward_mean": [-59.0, -30.0, -35.0],
         "test_success_mean": [0.01, 0.7, 0.6], "train_reward": [1.0, -100.0, -440.0],
-        "train_success": [0.01, 0.2, 0.18],
+        "train_success": [0.01, 0.2, 0.18], **{**PAPER_PROTOCOL, **protocol},
     })
-    return build_comparison(table, paper[paper["cell"].isin(["0:+1:B", "50:-15:NG", "70:-15:NG", "0:+1:NG"])])
+    per_seed = pd.DataFrame([
+        {"cell": row["cell"], "train_seed": seed,
+         **{column: row[table_column] + spread * (seed - (seeds - 1) / 2) for table_column, _, column in METRICS.values()}}
+        for _, row in table.iterrows() for seed in range(seeds)
+    ])
+    return build_comparison(table, per_seed, paper[paper["cell"].isin(["0:+1:B", "50:-15:NG", "70:-15:NG", "0:+1:NG"])])
 
 
 def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
@@ -201,50 +206,75 @@ def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
 def test_comparison_table_explains_its_marks_and_has_no_sectioning() -> None:
     text = latex.render_comparison_table(_comparison())
     assert r"\caption{" in text and "did not train" in text and "no result" in text
+    assert r"\emph{descriptive}" in text and "final weights" in text
     assert r"\section" not in text and r"\subsection" not in text
     assert latex.render_comparison_table(_comparison()) == text
+
+
+def test_comparison_table_of_another_protocol_prints_no_differences() -> None:
+    from bonus_her.compare import protocol_differences
+
+    comparison = _comparison(env="FetchReach-v4", horizon=50, episodes=120)
+    differences = protocol_differences(pd.DataFrame({"env": ["FetchReach-v4"], "horizon": [50], "episodes": [120]}))
+    text = latex.render_comparison_table(comparison, differences)
+    rows = {row[1].split("}")[0].removeprefix(r"\texttt{"): row for row in _longtable_rows(text)}
+    assert rows["0:+1:B"][2:5] == ["$-$59.84", "$-$59.00", "--"]
+    assert r"\emph{not comparable}" in text and "env FetchReach-v4 (paper: FetchSlide-v4)" in text
+
+
+def test_comparison_table_marks_paper_values_outside_the_prediction_interval() -> None:
+    text = latex.render_comparison_table(_comparison(seeds=5, spread=0.01))
+    rows = {row[1].split("}")[0].removeprefix(r"\texttt{"): row for row in _longtable_rows(text)}
+    # 0:+1:B, seeds 0.01 apart: ours -59.00 +- 0.05 against the paper's -59.84 (outside, marked);
+    # success 0.010 +- 0.05 against the paper's 0.003 (inside).
+    assert rows["0:+1:B"][4] == "+0.84$^{\\circ}$" and rows["0:+1:B"][7] == "+0.007"
+    assert "prediction interval for one new training seed (5 seeds)" in text
 
 
 def _claims() -> pd.DataFrame:
     return pd.DataFrame({
         "claim": [1, 2], "statement": ["Pressure & speed rise 50% together", "Best_cell wins"],
         "test": ["rho > 0 over #cells", "max - ref ~ 0"], "estimate": [0.5, np.nan],
-        "ci_low": [0.2, np.nan], "ci_high": [0.8, np.nan], "n": [40, 0], "n_unit": ["cells", "evaluations"],
-        "verdict": ["supported", "inconclusive"], "note": ["", "needs the reference_cell"],
+        "p_value": [0.0004, np.nan], "p_adjusted": [0.0123, np.nan], "n": [40, 0],
+        "n_unit": ["training runs", "training runs"],
+        "verdict": ["supported", "inconclusive: needs 2 training seeds"], "note": ["", "needs the reference_cell"],
     })
 
 
 def test_claims_table_has_one_row_per_claim_and_escapes_text() -> None:
     text = latex.render_claims_table(_claims())
     rows = _longtable_rows(text)
-    assert len(rows) == 2 and all(len(row) == 6 for row in rows)
+    assert len(rows) == 2 and all(len(row) == 7 for row in rows)
     first, second = rows
     assert first[1] == r"Pressure \& speed rise 50\% together"
     assert first[2] == r"rho \textgreater{} 0 over \#cells"
-    assert first[3] == r"0.500\newline [0.200, 0.800]" and first[4] == r"40\newline cells"
-    assert first[5] == r"\textbf{supported}"
-    assert second[1] == r"Best\_cell wins" and second[3] == r"--\newline --"
-    assert second[5] == r"\textbf{inconclusive}\newline{\footnotesize needs the reference\_cell}"
-    assert r"p{" in text and r"\section" not in text
+    assert first[3] == "0.500" and first[4] == r"$<$0.001\newline 0.012" and first[5] == r"40\newline training runs"
+    assert first[6] == r"\textbf{supported}"
+    assert second[1] == r"Best\_cell wins" and second[3] == "--" and second[4] == r"--\newline --"
+    assert second[6] == r"\textbf{inconclusive: needs 2 training seeds}\newline{\footnotesize needs the reference\_cell}"
+    assert r"p{" in text and r"\section" not in text and "Holm" in text
 
 
 def _reward_rows() -> pd.DataFrame:
     return pd.DataFrame({
-        "cell": ["50:-1:B", "50:-1:B", "odd_cell"], "stage": ["NG", "G", "G"], "steps": [1000, 200, 0],
-        "expected_per_step": [-1.5, -0.5, 0.0], "measured_per_step": [-1.4981, -0.5, np.nan],
-        "deviation": [0.0019, 0.0, np.nan], "bonus_rate": [0.4981, 0.5, np.nan],
-        "expected_bonus_rate": [0.5, 0.5, 0.0], "z": [0.12, -np.inf, np.nan], "flagged": [False, True, False],
+        "cell": ["50:-1:B", "50:-1:B", "odd_cell"], "source": ["rollout", "replay", "replay"],
+        "goal": ["original", "relabelled", "original"], "stage": ["NG", "G", "G"], "steps": [1000, 200, 0],
+        "expected_per_step": [-1.5, 0.0, 0.0], "measured_per_step": [-1.4981, -0.5, np.nan],
+        "expected_bonus_rate": [0.5, 0.0, 0.0], "bonus_rate": [0.4981, 0.5, np.nan],
+        "expected_bonus_steps": [np.nan, 0.0, np.nan], "bonus_steps": [498, 100, 0],
+        "rate_z": [-0.12, np.inf, np.nan], "flagged": [False, True, False],
     })
 
 
 def test_reward_check_table_has_one_row_per_check_row() -> None:
     text = latex.render_reward_check_table(_reward_rows())
     rows = _longtable_rows(text)
-    assert len(rows) == 3 and all(len(row) == 10 for row in rows)
-    assert rows[0] == [r"\texttt{50:-1:B}", "NG", "1000", "$-$1.5000", "$-$1.4981", "+0.0019", "0.500",
-                       "0.4981", "+0.12", ""]
-    assert rows[1][8] == r"$-\infty$" and rows[1][9] == r"\textbf{yes}"
-    assert rows[2][0] == r"\texttt{odd\_cell}" and rows[2][4] == "--"
+    assert len(rows) == 3 and all(len(row) == 11 for row in rows)
+    assert rows[0] == [r"\texttt{50:-1:B}", "rollout", "NG", "1000", "$-$1.5000", "$-$1.4981", "0.500", "0.4981",
+                       "498", "$-$0.12", ""]
+    assert rows[1][1] == "replay, relabelled" and rows[1][8] == "100 / 0"
+    assert rows[1][9] == r"$+\infty$" and rows[1][10] == r"\textbf{yes}"
+    assert rows[2][0] == r"\texttt{odd\_cell}" and rows[2][1] == "replay, goal kept" and rows[2][5] == "--"
     assert "1 of 3 rows flagged" in text
 
 
@@ -253,8 +283,8 @@ def test_new_tables_refuse_empty_or_incomplete_input() -> None:
         latex.render_claims_table(_claims().iloc[:0])
     with pytest.raises(UserError, match="verdict"):
         latex.render_claims_table(_claims().drop(columns="verdict"))
-    with pytest.raises(UserError, match="z"):
-        latex.render_reward_check_table(_reward_rows().drop(columns="z"))
+    with pytest.raises(UserError, match="rate_z"):
+        latex.render_reward_check_table(_reward_rows().drop(columns="rate_z"))
     with pytest.raises(UserError, match="status"):
         latex.render_comparison_table(_comparison().drop(columns="status"))
 

@@ -13,7 +13,7 @@ from bonus_her.train import train_cell
 def test_fetch_reach_is_learned(tmp_path, precision):
     config = TrainConfig(env_id="FetchReach-v4", horizon=50, n_cycles=10, episodes=120, precision=precision)
     summary = train_cell(REFERENCE, config, seed=0, out_dir=tmp_path, checkpoint_dir=None)
-    result = evaluate_model(tmp_path / "model.pt", seed=2024, episodes=100)
+    result = evaluate_model(tmp_path / "model.safetensors", seed=2024, episodes=100)
     print(f"{precision}: FetchReach test success {result['test_success_rate']:.3f} after 120 episodes")
     assert result["test_success_rate"] >= 0.9, result["test_success_rate"]
     # A random policy almost never ends within 5 cm of a random goal: training must have moved it.

@@ -108,7 +108,7 @@ def test_interrupted_training_resumes_from_its_checkpoint(tmp_path):
         config["training"].update(episodes=80, n_cycles=1, n_batches=20)
 
     configfile = tiny_override(cwd, "long", long_training)
-    target = "results/tiny/cells/P100_B0_REF/seed0/model.pt"
+    target = "results/tiny/cells/P100_B0_REF/seed0/model.safetensors"
     process = subprocess.Popen(
         [*SNAKEMAKE, "--cores", "1", target, "--configfile", configfile], cwd=cwd,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,

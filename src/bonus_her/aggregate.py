@@ -1,8 +1,11 @@
-"""Collect a run's per-cell outputs into the results table and the learning curves.
+"""Collect a run's per-cell outputs into the results tables and the learning curves.
 
-Every number is computed from the files the train and evaluate jobs wrote. The std columns
-are population std (ddof = 0) over the evaluations of a cell, one per (test seed, training
-seed), as the paper's std over its 5 test seeds; intervals are rliable's (bonus_her.stats).
+Every number is computed from the files the train and evaluate jobs wrote. The unit of
+replication is the training seed: seeds.csv has one row per (cell, training seed), its test
+success pooled over all of its test episodes, and table.csv's intervals run over those rows
+(bonus_her.stats). The std columns of table.csv are population std (ddof = 0) over the
+evaluations of a cell, one per (test seed, training seed), as the paper's std over its 5 test
+seeds: a measure of evaluation spread, not an interval.
 """
 
 from __future__ import annotations
@@ -13,21 +16,34 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bonus_her import stats
 from bonus_her.atomic import write_text_atomic
 from bonus_her.cells import REFERENCE, Cell
 from bonus_her.layout import cell_seed_dir, evaluation_path
-from bonus_her.stats import interval_estimates, seed_spread
+from bonus_her.reward_check import STAGE_REWARD
 from bonus_her.study import Study
 
 FLOAT_FORMAT = "%.6f"
-TABLE_COLUMNS = (
-    "id", "cell", "P", "B", "N", "train_seeds", "test_reward_mean", "test_reward_std", "test_success_mean",
-    "test_success_std", "train_reward", "train_success", "episodes", "auc_test_success",
-    "episodes_to_50", "episodes_to_90", "test_success_iqm", "test_success_iqm_ci_low", "test_success_iqm_ci_high",
-    "test_success_mean_ci_low", "test_success_mean_ci_high", "seed_spread_success",
+SPEED_COLUMNS = tuple(f"{name}_{round(100 * fraction)}" for fraction in stats.REACH_FRACTIONS
+                      for name in ("episodes_to", "reached"))
+SEED_COLUMNS = (
+    "cell", "P", "B", "N", "train_seed", "test_episodes", "test_successes", "test_success", "test_reward",
+    "train_reward", "train_success", "episodes", "auc_test_success", *SPEED_COLUMNS, "realised_pressure",
 )
-EVALUATION_COLUMNS = ("cell", "P", "B", "N", "train_seed", "test_seed", "test_reward", "test_success_rate")
-STAGE_COLUMNS = ("cell", "P", "B", "N", "train_seed", "stage", "steps", "reward_sum", "bonus_steps")
+TABLE_COLUMNS = (
+    "id", "cell", "P", "B", "N", "env", "horizon", "episodes", "train_seeds", "test_episodes",
+    "test_reward_mean", "test_reward_std", "test_success_mean", "test_success_std",
+    "test_success_ci_low", "test_success_ci_high", "test_success_wilson_low", "test_success_wilson_high",
+    "seed_sd_success", "train_reward", "train_success", "auc_test_success", *SPEED_COLUMNS,
+)
+EVALUATION_COLUMNS = (
+    "cell", "P", "B", "N", "train_seed", "test_seed", "test_episodes", "test_successes", "test_reward",
+    "test_success_rate",
+)
+STAGE_COLUMNS = (
+    "cell", "P", "B", "N", "train_seed", "source", "goal", "stage", "steps", "reward_sum", "bonus_steps",
+    "drawn_steps",
+)
 CURVE_COLUMNS = (
     "cell", "P", "B", "N", "train_seed", "epoch", "episodes", "updates", "train_reward", "train_success_rate",
     "test_reward", "test_success_rate",
@@ -43,16 +59,18 @@ def cell_columns(cell: Cell) -> dict:
 
 
 def collect_evaluations(study: Study, results: Path) -> pd.DataFrame:
-    """One row per (cell, training seed, test seed): that evaluation's mean reward and success."""
+    """One row per (cell, training seed, test seed): that evaluation's episodes, successes,
+    mean reward and success rate."""
     rows = []
     for cell in study.cells:
         for seed in study.train_seeds:
             for test_seed in study.test_seeds:
                 result = read_json(evaluation_path(results, cell, seed, test_seed))
-                rows.append(
-                    {**cell_columns(cell), "train_seed": seed, "test_seed": test_seed,
-                     "test_reward": result["test_reward"], "test_success_rate": result["test_success_rate"]}
-                )
+                rows.append({
+                    **cell_columns(cell), "train_seed": seed, "test_seed": test_seed,
+                    "test_episodes": len(result["successes"]), "test_successes": int(sum(result["successes"])),
+                    "test_reward": result["test_reward"], "test_success_rate": result["test_success_rate"],
+                })
     return pd.DataFrame(rows, columns=list(EVALUATION_COLUMNS))
 
 
@@ -66,12 +84,25 @@ def read_summaries(study: Study, results: Path) -> dict[tuple[Cell, int], dict]:
 
 
 def collect_stage_rewards(study: Study, summaries: dict[tuple[Cell, int], dict]) -> pd.DataFrame:
-    """Training steps and rewards per stage (NG, G) of each (cell, seed), for the reward check."""
+    """Per (cell, seed), training steps and rewards per stage (NG, G) as the rollouts drew
+    them, and the replayed transitions the critic learned from, per goal and stage: the
+    inputs of the reward check. drawn_steps is known for replayed transitions only (the
+    rollout totals record applied bonuses); train.json files written before the replay
+    totals existed give rollout rows only."""
     rows = []
     for cell in study.cells:
         for seed in study.train_seeds:
-            for stage, totals in summaries[cell, seed]["stage_rewards"].items():
-                rows.append({**cell_columns(cell), "train_seed": seed, "stage": stage, **totals})
+            summary, columns = summaries[cell, seed], {**cell_columns(cell), "train_seed": seed}
+            for stage, totals in summary["stage_rewards"].items():
+                rows.append({**columns, "source": "rollout", "goal": "original", "stage": stage, **totals,
+                             "drawn_steps": np.nan})
+            for key, totals in summary.get("replay_rewards", {}).items():
+                goal, stage = key.split("/")
+                rows.append({
+                    **columns, "source": "replay", "goal": goal, "stage": stage, "steps": totals["transitions"],
+                    "reward_sum": totals["reward_sum"], "bonus_steps": totals["bonus_transitions"],
+                    "drawn_steps": totals["drawn_transitions"],
+                })
     return pd.DataFrame(rows, columns=list(STAGE_COLUMNS))
 
 
@@ -87,62 +118,89 @@ def collect_curves(study: Study, results: Path) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)[list(CURVE_COLUMNS)]
 
 
-def episodes_to_reach(curve: pd.DataFrame, threshold: float) -> float:
-    """Training episodes at the first epoch whose seed-mean test success reaches threshold."""
-    reached = curve[curve["test_success_rate"] >= threshold]
-    return float(reached["episodes"].iloc[0]) if len(reached) else float("nan")
+def realised_pressure(stage_rewards: dict[str, dict]) -> float:
+    """Minus the bonus a run actually received per training step, over all its steps: the
+    nominal pressure -B(1 - P/100) counts only steps of the cell's stage."""
+    steps = sum(totals["steps"] for totals in stage_rewards.values())
+    bonus = sum(totals["reward_sum"] - STAGE_REWARD[stage] * totals["steps"] for stage, totals in stage_rewards.items())
+    return -bonus / steps if steps else float("nan")
 
 
-def sample_efficiency(curve: pd.DataFrame, reference_success: float | None) -> dict[str, float]:
-    """Normalised area under the test-success curve, and episodes to 50% / 90% of the reference."""
-    mean_curve = curve.groupby("epoch", sort=True)[["episodes", "test_success_rate"]].mean()
-    metrics = {"auc_test_success": float(mean_curve["test_success_rate"].mean())}
-    for percent in (50, 90):
-        metrics[f"episodes_to_{percent}"] = (
-            episodes_to_reach(mean_curve, percent / 100 * reference_success)
-            if reference_success
-            else float("nan")
+def speed(curve: pd.DataFrame, reference_success: float) -> dict[str, float]:
+    """Episodes to reach each fraction of the reference's final success (censored at the
+    budget) and whether it was reached, for one run's learning curve."""
+    ordered = curve.sort_values("epoch")
+    values = {}
+    for fraction in stats.REACH_FRACTIONS:
+        time, reached = stats.episodes_to_reach(
+            ordered["test_success_rate"].to_numpy(float), ordered["episodes"].to_numpy(float),
+            fraction * reference_success, stats.RUNNING_WINDOW,
         )
-    return metrics
+        known = np.isfinite(reference_success)
+        values[f"episodes_to_{round(100 * fraction)}"] = float(time) if known else np.nan
+        values[f"reached_{round(100 * fraction)}"] = float(reached) if known else np.nan
+    return values
 
 
-def success_matrix(tests: pd.DataFrame) -> np.ndarray:
-    """Test success as a (training seeds x test seeds) matrix: rliable's (runs x tasks)."""
-    return tests.pivot(index="train_seed", columns="test_seed", values="test_success_rate").to_numpy()
-
-
-def build_table(
-    study: Study, summaries: dict[tuple[Cell, int], dict], curves: pd.DataFrame, evaluations: pd.DataFrame
-) -> pd.DataFrame:
-    reference_tests = evaluations[evaluations["cell"] == REFERENCE.label]
-    reference_success = float(reference_tests["test_success_rate"].mean()) if len(reference_tests) else None
+def build_seeds(study: Study, summaries: dict[tuple[Cell, int], dict], curves: pd.DataFrame,
+                evaluations: pd.DataFrame) -> pd.DataFrame:
+    """One row per (cell, training seed): the run's pooled test results, train results,
+    learning speed and realised pressure (see SEED_COLUMNS)."""
+    tests = evaluations.assign(reward_total=evaluations["test_reward"] * evaluations["test_episodes"])
+    pooled = tests.groupby(["cell", "train_seed"])[["test_episodes", "test_successes", "reward_total"]].sum()
+    reference = pooled.loc[REFERENCE.label] if REFERENCE.label in pooled.index.get_level_values(0) else None
+    reference_success = (float((reference["test_successes"] / reference["test_episodes"]).mean())
+                         if reference is not None else float("nan"))
     rows = []
     for cell in study.cells:
-        runs = [summaries[cell, seed] for seed in study.train_seeds]
+        for seed in study.train_seeds:
+            run, totals = summaries[cell, seed], pooled.loc[(cell.label, seed)]
+            curve = curves[(curves["cell"] == cell.label) & (curves["train_seed"] == seed)]
+            rows.append({
+                **cell_columns(cell), "train_seed": seed,
+                "test_episodes": int(totals["test_episodes"]), "test_successes": int(totals["test_successes"]),
+                "test_success": totals["test_successes"] / totals["test_episodes"],
+                "test_reward": totals["reward_total"] / totals["test_episodes"],
+                "train_reward": run["train_reward"], "train_success": run["train_success_rate"],
+                "episodes": int(run["episodes"]), "auc_test_success": float(curve["test_success_rate"].mean()),
+                **speed(curve, reference_success), "realised_pressure": realised_pressure(run["stage_rewards"]),
+            })
+    return pd.DataFrame(rows, columns=list(SEED_COLUMNS))
+
+
+def build_table(study: Study, summaries: dict[tuple[Cell, int], dict], seeds: pd.DataFrame,
+                evaluations: pd.DataFrame) -> pd.DataFrame:
+    """One row per cell, in the study's order (see TABLE_COLUMNS)."""
+    rows = []
+    for cell in study.cells:
+        runs = seeds[seeds["cell"] == cell.label]
         tests = evaluations[evaluations["cell"] == cell.label]
-        successes = success_matrix(tests)
-        intervals = interval_estimates(successes)
-        rows.append(
-            {
-                "id": study.cell_id(cell),
-                **cell_columns(cell),
-                "train_seeds": len(runs),
-                "test_reward_mean": tests["test_reward"].mean(),
-                "test_reward_std": tests["test_reward"].std(ddof=0),
-                "test_success_mean": tests["test_success_rate"].mean(),
-                "test_success_std": tests["test_success_rate"].std(ddof=0),
-                "train_reward": float(np.mean([run["train_reward"] for run in runs])),
-                "train_success": float(np.mean([run["train_success_rate"] for run in runs])),
-                "episodes": int(runs[0]["episodes"]),
-                **sample_efficiency(curves[curves["cell"] == cell.label], reference_success),
-                "test_success_iqm": intervals["iqm"],
-                "test_success_iqm_ci_low": intervals["iqm_ci_low"],
-                "test_success_iqm_ci_high": intervals["iqm_ci_high"],
-                "test_success_mean_ci_low": intervals["mean_ci_low"],
-                "test_success_mean_ci_high": intervals["mean_ci_high"],
-                "seed_spread_success": seed_spread(successes),
-            }
-        )
+        success = runs["test_success"].to_numpy(float)
+        floor = float(np.mean(stats.evaluation_variance(runs["test_successes"], runs["test_episodes"])))
+        low, high = stats.t_interval(success, floor)
+        wilson_low, wilson_high = stats.wilson_interval(runs["test_successes"].sum(), runs["test_episodes"].sum())
+        summary = summaries[cell, study.train_seeds[0]]
+        speeds = {}
+        for fraction in stats.REACH_FRACTIONS:
+            percent = round(100 * fraction)
+            times, reached = runs[f"episodes_to_{percent}"].to_numpy(float), runs[f"reached_{percent}"].to_numpy(float)
+            known = np.all(np.isfinite(reached))
+            speeds[f"episodes_to_{percent}"] = stats.km_median(times, reached.astype(bool)) if known else np.nan
+            speeds[f"reached_{percent}"] = float(reached.mean()) if known else np.nan
+        rows.append({
+            "id": study.cell_id(cell), **cell_columns(cell), "env": summary["env"],
+            "horizon": int(summary["config"]["horizon"]), "episodes": int(runs["episodes"].iloc[0]),
+            "train_seeds": len(runs), "test_episodes": int(runs["test_episodes"].sum()),
+            "test_reward_mean": float(runs["test_reward"].mean()),
+            "test_reward_std": tests["test_reward"].std(ddof=0),
+            "test_success_mean": float(success.mean()),
+            "test_success_std": tests["test_success_rate"].std(ddof=0),
+            "test_success_ci_low": float(low), "test_success_ci_high": float(high),
+            "test_success_wilson_low": float(wilson_low), "test_success_wilson_high": float(wilson_high),
+            "seed_sd_success": float(stats.seed_sd(success)),
+            "train_reward": float(runs["train_reward"].mean()), "train_success": float(runs["train_success"].mean()),
+            "auc_test_success": float(runs["auc_test_success"].mean()), **speeds,
+        })
     return pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
 
 

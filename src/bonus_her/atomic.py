@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import tempfile
@@ -17,11 +18,23 @@ def _default_file_mode() -> int:
     return 0o666 & ~umask
 
 
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}."
+
+
+def remove_stale_temps(path: Path) -> None:
+    """Delete the temp files an interrupted earlier write of `path` left behind (a SIGKILL or
+    a power cut skips the cleanup below); one writer per path is assumed, as in the pipeline."""
+    for stale in Path(path).parent.glob(f"{glob.escape(_temp_prefix(Path(path)))}*.tmp"):
+        stale.unlink(missing_ok=True)
+
+
 def write_atomic(path: Path, write: Callable[[Any], None], mode: str = "w") -> None:
     """Call write(file) on a temp file and rename it over path only once it is complete."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    remove_stale_temps(path)
+    handle, temp_name = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(handle, mode) as file:
             write(file)

@@ -12,6 +12,9 @@ from dataclasses import dataclass
 from bonus_her.errors import UserError
 
 STAGES = ("NG", "G", "B", "REF")
+# Rewards are float32: beyond this a bonus would swamp the -1/0 reward and lose precision in
+# sums over an episode (the paper's bonuses lie in -15..10).
+MAX_BONUS = 1000
 _CELL_PATTERN = re.compile(r"^(?P<p>[^:]+):(?P<b>[^:]+):(?P<n>[^:]+)$")
 _DIRNAME_PATTERN = re.compile(r"^P(?P<p>\d+)_B(?P<b>-?\d+)_(?P<n>[A-Z]+)$")
 
@@ -29,6 +32,8 @@ class Cell:
             raise UserError(f"probability {self.probability} is out of range; allowed: 0..100")
         if isinstance(self.bonus, bool) or not isinstance(self.bonus, int):
             raise UserError(f"bonus {self.bonus!r} is not an integer")
+        if abs(self.bonus) > MAX_BONUS:
+            raise UserError(f"bonus {self.bonus} is out of range; allowed: -{MAX_BONUS}..{MAX_BONUS}")
         if self.stage not in STAGES:
             raise UserError(f"stage {self.stage!r} is unknown; allowed: {', '.join(STAGES)}")
         if self.stage == "REF" and (self.probability, self.bonus) != (100, 0):

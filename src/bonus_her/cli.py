@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
-from bonus_her.errors import UserError
+from bonus_her.errors import MAX_SEED, UserError
 
 
 def _positive_int(text: str) -> int:
@@ -24,16 +25,23 @@ def _seed(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"seed {text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"seed {value} is not allowed; it must be >= 0")
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"seed {value} is not allowed; it must be in 0..{MAX_SEED}")
     return value
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors in one line, like every other error of the command."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bonus-her", description=__doc__)
+    parser = _OneLineParser(prog="bonus-her", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
 
-    train = commands.add_parser("train", help="train one cell P:B:N and write model.pt, curve.csv, train.json")
+    train = commands.add_parser("train", help="train one cell P:B:N and write model.safetensors, curve.csv, train.json")
     train.add_argument("--cell", required=True, help="P:B:N, e.g. 50:-5:NG, 0:+1:B or 100:0:REF")
     train.add_argument("--out", required=True, type=Path, help="output directory")
     train.add_argument("--config", type=Path, help="YAML file of training settings (defaults: the paper's)")
@@ -42,13 +50,14 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=_seed, default=0, help="training seed (default 0)")
     train.add_argument("--device", help="auto, cpu or cuda (overrides the config)")
     train.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
+    train.add_argument("--force", action="store_true", help="train even if OUT holds finished outputs (they are replaced)")
     train.add_argument(
         "--checkpoint-dir", type=Path,
         help="where the resumable checkpoint lives (default: OUT/.checkpoint); deleted when training ends",
     )
 
     evaluate = commands.add_parser("evaluate", help="test a trained model with the deterministic policy")
-    evaluate.add_argument("--model", required=True, type=Path, help="a model.pt written by `bonus-her train`")
+    evaluate.add_argument("--model", required=True, type=Path, help="a model.safetensors written by `bonus-her train`")
     evaluate.add_argument("--seed", required=True, type=_seed, help="test seed: seeds initial states and goals")
     evaluate.add_argument("--episodes", required=True, type=_positive_int, help="number of test episodes")
     evaluate.add_argument("--out", required=True, type=Path, help="output JSON file")
@@ -66,10 +75,16 @@ def build_parser() -> argparse.ArgumentParser:
 def _train(args: argparse.Namespace) -> None:
     from bonus_her.cells import Cell
     from bonus_her.config import load_config
-    from bonus_her.train import train_cell
+    from bonus_her.envs import check_env_id
+    from bonus_her.train import finished_training, train_cell
 
     cell = Cell.parse(args.cell)
     config = load_config(args.config).with_overrides(episodes=args.episodes, env_id=args.env, device=args.device)
+    check_env_id(config.env_id)
+    if not args.force and finished_training(args.out, cell, args.seed, config):
+        print(f"{cell.label} seed {args.seed}: {args.out} already holds this finished training; nothing to do "
+              "(--force trains it again)", file=sys.stderr)
+        return
     checkpoint_dir = args.checkpoint_dir or args.out / ".checkpoint"
     summary = train_cell(cell, config, args.seed, args.out, checkpoint_dir, threads=args.threads)
     print(
@@ -79,11 +94,43 @@ def _train(args: argparse.Namespace) -> None:
     )
 
 
+def check_evaluation_out(out: Path, model: Path) -> None:
+    """The result file may replace an earlier result, never the model or anything else."""
+    if out.is_dir():
+        raise UserError(f"--out {str(out)!r} is a directory; pass the path of the JSON file to write")
+    if out.exists() and model.exists() and out.resolve() == model.resolve():
+        raise UserError(f"--out {str(out)!r} is the model file itself; pass another path for the result")
+    if out.exists():
+        try:
+            earlier = json.loads(out.read_text())
+            is_result = isinstance(earlier, dict) and {"test_success_rate", "successes"} <= set(earlier)
+        except (OSError, UnicodeDecodeError, ValueError):
+            is_result = False
+        if not is_result:
+            raise UserError(f"--out {str(out)!r} exists and is not an evaluation result; it is left alone: pass another path")
+
+
+def _retrain_hint(model: Path) -> str:
+    """The command that rebuilds a damaged model, from the train.json beside it when readable."""
+    try:
+        summary = json.loads((model.parent / "train.json").read_text())
+        cell, seed = summary["cell"], summary["seed"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "retrain its cell with `bonus-her train ... --force`"
+    return (f"retrain that cell: bonus-her train --cell {cell} --seed {seed} --out {model.parent} --force "
+            "(and the --config it was trained with)")
+
+
 def _evaluate(args: argparse.Namespace) -> None:
     from bonus_her.atomic import write_json_atomic
     from bonus_her.evaluate import evaluate_model
+    from bonus_her.model import ModelFileError
 
-    result = evaluate_model(args.model, args.seed, args.episodes, args.env, args.threads)
+    check_evaluation_out(args.out, args.model)
+    try:
+        result = evaluate_model(args.model, args.seed, args.episodes, args.env, args.threads)
+    except ModelFileError as error:
+        raise error.with_remedy(_retrain_hint(error.path)) from None
     write_json_atomic(args.out, result)
     print(
         f"{result['cell']} seed {args.seed}: test_reward {result['test_reward']:.3f} "
@@ -99,13 +146,21 @@ def _status(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as stop:  # --help, or a usage error already printed in one line
+        return int(stop.code or 0)
     handlers = {"train": _train, "evaluate": _evaluate, "status": _status}
     try:
         handlers[args.command](args)
     except UserError as error:
         print(f"bonus-her {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except OSError as error:
+        # A full disk, a read-only directory, a vanished file: the system's own words, one line.
+        where = f"cannot use {str(error.filename)!r}: " if error.filename else ""
+        print(f"bonus-her {args.command}: error: {where}{error.strerror or error}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"bonus-her {args.command}: interrupted", file=sys.stderr)
         return 130

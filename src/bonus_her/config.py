@@ -1,8 +1,13 @@
-"""Every hyperparameter of a training run, named and documented in one place.
+"""Every hyperparameter of a training run, named, documented and range-checked in one place.
 
 Defaults are OpenAI baselines' `her` defaults (baselines/her/experiment/config.py) with the
 study's protocol of SPEC sections 2 and 4: FetchSlide-v4, T = 60, 2 workers x 2 parallel
 episodes, 96,000 training episodes.
+
+Each field carries its description and its allowed values; the JSON schema of the
+pipeline's `training:` block is generated from them (`training_schema`), so names,
+defaults, types and ranges have this one definition. Every number is checked finite and in
+range when a TrainConfig is made, before any work starts.
 """
 
 from __future__ import annotations
@@ -10,7 +15,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from dataclasses import dataclass, fields
+import math
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -23,67 +29,110 @@ PRECISIONS = ("fp32", "bf16")
 
 
 @dataclass(frozen=True)
+class Allowed:
+    """The values a setting may take: a closed or half-open interval, or a list of choices."""
+
+    low: float | None = None
+    high: float | None = None
+    low_excluded: bool = False
+    choices: tuple[str, ...] | None = None
+
+    def admits(self, value: Any) -> bool:
+        if self.choices is not None:
+            return value in self.choices
+        if not math.isfinite(value):
+            return False
+        above = self.low is None or (value > self.low if self.low_excluded else value >= self.low)
+        return above and (self.high is None or value <= self.high)
+
+    def describe(self) -> str:
+        if self.choices is not None:
+            return ", ".join(self.choices)
+        low = "" if self.low is None else f"{'>' if self.low_excluded else '>='} {self.low:g}"
+        high = "" if self.high is None else f"<= {self.high:g}"
+        return " and ".join(part for part in (low, high) if part) or "any finite number"
+
+    def schema(self) -> dict[str, Any]:
+        if self.choices is not None:
+            return {"enum": list(self.choices)}
+        bounds: dict[str, Any] = {}
+        if self.low is not None:
+            bounds["exclusiveMinimum" if self.low_excluded else "minimum"] = self.low
+        if self.high is not None:
+            bounds["maximum"] = self.high
+        return bounds
+
+
+def setting(default: Any, doc: str, **allowed: Any) -> Any:
+    return field(default=default, metadata={"doc": doc, "allowed": Allowed(**allowed)})
+
+
+# Upper bounds keep a typo (an extra zero, an exponent) from turning into an allocation of
+# terabytes or a run of centuries; they are far above anything baselines or the paper use.
+_MANY = 1_000_000_000
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     # Task and budget.
-    env_id: str = "FetchSlide-v4"  # gymnasium-robotics id, real MuJoCo physics
-    horizon: int = 60  # T: steps per episode (the env's default of 50 is overridden)
-    episodes: int = 96_000  # training episodes over all workers
+    env_id: str = setting("FetchSlide-v4", "gymnasium-robotics id of a sparse-reward Fetch task, real MuJoCo physics")
+    horizon: int = setting(60, "T: steps per episode (the env's default of 50 is overridden)", low=1, high=10_000)
+    episodes: int = setting(96_000, "training episodes over all workers", low=1, high=_MANY)
     # Parallelism of baselines' MPI setup, emulated in one process.
-    n_workers: int = 2  # MPI ranks: each has its own replay buffer; gradients are summed
-    rollouts_per_worker: int = 2  # rollout_batch_size: parallel episodes per worker per cycle
-    n_cycles: int = 50  # cycles per epoch
-    n_batches: int = 40  # gradient steps per cycle
-    batch_size: int = 256  # transitions per worker per gradient step
-    n_test_rollouts: int = 10  # deterministic test rollouts per worker after each epoch
+    n_workers: int = setting(2, "MPI ranks: each has its own replay buffer; gradients are summed", low=1, high=1024)
+    rollouts_per_worker: int = setting(2, "rollout_batch_size: parallel episodes per worker per cycle", low=1, high=1024)
+    n_cycles: int = setting(50, "cycles per epoch", low=1, high=1_000_000)
+    n_batches: int = setting(40, "gradient steps per cycle", low=1, high=1_000_000)
+    batch_size: int = setting(256, "transitions per worker per gradient step", low=1, high=1_000_000)
+    n_test_rollouts: int = setting(10, "deterministic test rollouts per worker after each epoch", low=1, high=1_000_000)
     # Networks and optimisation.
-    hidden_layers: int = 3
-    hidden_units: int = 256
-    actor_lr: float = 0.001
-    critic_lr: float = 0.001
-    polyak: float = 0.95  # target <- polyak * target + (1 - polyak) * main, once per cycle
-    action_l2: float = 1.0  # weight of mean((pi / max_u)^2) in the actor loss
-    max_u: float = 1.0
-    clip_target: bool = True  # clip y to [-1/(1-gamma), 0] as baselines does (clip_pos_returns)
+    hidden_layers: int = setting(3, "hidden layers of the actor and critic MLPs", low=1, high=64)
+    hidden_units: int = setting(256, "units per hidden layer", low=1, high=65_536)
+    actor_lr: float = setting(0.001, "Adam learning rate of the actor", low=0.0, low_excluded=True, high=1.0)
+    critic_lr: float = setting(0.001, "Adam learning rate of the critic", low=0.0, low_excluded=True, high=1.0)
+    polyak: float = setting(0.95, "target <- polyak * target + (1 - polyak) * main, once per cycle", low=0.0, high=1.0)
+    action_l2: float = setting(1.0, "weight of mean((pi / max_u)^2) in the actor loss", low=0.0, high=1e6)
+    max_u: float = setting(1.0, "largest action magnitude; the actor outputs max_u * tanh", low=0.0, low_excluded=True, high=1e6)
+    clip_target: bool = setting(True, "clip y to [-1/(1-gamma), 0] as baselines does (clip_pos_returns)")
     # Replay and HER.
-    buffer_size: int = 1_000_000  # transitions per worker's buffer
-    replay_k: int = 4  # HER future strategy: future_p = 1 - 1/(1 + k) = 0.8
+    buffer_size: int = setting(1_000_000, "transitions per worker's replay buffer", low=1, high=_MANY)
+    replay_k: int = setting(4, "HER future strategy: future_p = 1 - 1/(1 + k); 4 gives 0.8", low=0, high=1000)
     # Normalisation.
-    clip_obs: float = 200.0  # raw observations and goals are clipped to +-clip_obs
-    norm_eps: float = 0.01
-    norm_clip: float = 5.0
+    clip_obs: float = setting(200.0, "raw observations and goals are clipped to +-clip_obs", low=0.0, low_excluded=True, high=1e9)
+    norm_eps: float = setting(0.01, "smallest std of the normalisers", low=0.0, low_excluded=True, high=1e9)
+    norm_clip: float = setting(5.0, "normalised inputs are clipped to +-norm_clip", low=0.0, low_excluded=True, high=1e9)
     # Exploration.
-    noise_eps: float = 0.2  # std of Gaussian action noise, times max_u
-    random_eps: float = 0.3  # probability of replacing the action with a uniform random one
+    noise_eps: float = setting(0.2, "std of the Gaussian action noise, in units of max_u", low=0.0, high=1.0)
+    random_eps: float = setting(0.3, "probability of replacing the action with a uniform random one", low=0.0, high=1.0)
     # Execution (results depend on device and precision, so both are part of the hash).
-    device: str = "cpu"  # auto | cpu | cuda: where the networks train; rollouts stay on CPU
-    precision: str = "fp32"  # fp32 | bf16 (autocast for the update's matrix products)
+    device: str = setting("cpu", "where the networks train; rollouts stay on the CPU", choices=DEVICES)
+    precision: str = setting("fp32", "fp32, or bf16 autocast for the update's matrix products", choices=PRECISIONS)
 
     def __post_init__(self) -> None:
-        positive = (
-            "horizon", "episodes", "n_workers", "rollouts_per_worker", "n_cycles", "n_batches",
-            "batch_size", "n_test_rollouts", "hidden_layers", "hidden_units", "buffer_size",
-        )
-        for name in positive:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise UserError(f"{name} = {value!r} is not allowed; it must be a positive integer")
         for spec in fields(self):
+            value = getattr(self, spec.name)
+            allowed: Allowed = spec.metadata["allowed"]
+            if spec.type == "bool":
+                if not isinstance(value, bool):
+                    raise UserError(f"{spec.name} = {value!r} is not allowed; it must be true or false")
+                continue
+            if spec.type == "str":
+                if not isinstance(value, str) or (allowed.choices is not None and not allowed.admits(value)):
+                    detail = f"allowed: {allowed.describe()}" if allowed.choices else "it must be a string"
+                    raise UserError(f"{spec.name} = {value!r} is not allowed; {detail}")
+                continue
+            if spec.type == "int" and (isinstance(value, bool) or not isinstance(value, int)):
+                raise UserError(f"{spec.name} = {value!r} is not allowed; it must be an integer {allowed.describe()}")
             if spec.type == "float":
-                value = getattr(self, spec.name)
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise UserError(f"{spec.name} = {value!r} is not allowed; it must be a number")
+                    raise UserError(f"{spec.name} = {value!r} is not allowed; it must be a number {allowed.describe()}")
                 # 1 and 1.0 are one setting: store floats, so the config hash cannot tell them apart.
-                object.__setattr__(self, spec.name, float(value))
-        if self.replay_k < 0:
-            raise UserError(f"replay_k = {self.replay_k!r} is not allowed; it must be >= 0")
-        if not 0.0 <= self.polyak <= 1.0:
-            raise UserError(f"polyak = {self.polyak!r} is not allowed; it must be in [0, 1]")
-        if self.device not in DEVICES:
-            raise UserError(f"device {self.device!r} is unknown; allowed: {', '.join(DEVICES)}")
-        if self.precision not in PRECISIONS:
-            raise UserError(f"precision {self.precision!r} is unknown; allowed: {', '.join(PRECISIONS)}")
+                value = float(value)
+                object.__setattr__(self, spec.name, value)
+            if not allowed.admits(value):
+                raise UserError(f"{spec.name} = {value!r} is not allowed; it must be {allowed.describe()}")
         if self.buffer_size < self.horizon:
-            raise UserError(f"buffer_size = {self.buffer_size} must hold at least one episode of {self.horizon} steps")
+            raise UserError(f"buffer_size = {self.buffer_size} is not allowed; it must hold one episode of {self.horizon} steps")
 
     @property
     def gamma(self) -> float:
@@ -118,9 +167,23 @@ class TrainConfig:
 
 
 FIELD_NAMES = tuple(f.name for f in fields(TrainConfig))
+_JSON_TYPES = {"int": "integer", "float": "number", "bool": "boolean", "str": "string"}
+
+
+def training_schema() -> dict[str, Any]:
+    """The JSON schema of the `training:` block: one property per field, with its range."""
+    properties = {}
+    for spec in fields(TrainConfig):
+        allowed: Allowed = spec.metadata["allowed"]
+        entry = {"description": spec.metadata["doc"], "default": spec.default}
+        entry |= allowed.schema() if allowed.choices else {"type": _JSON_TYPES[spec.type], **allowed.schema()}
+        properties[spec.name] = entry
+    return {"type": "object", "additionalProperties": False, "properties": properties}
 
 
 def config_from_mapping(mapping: dict[str, Any]) -> TrainConfig:
+    if not isinstance(mapping, dict):
+        raise UserError(f"training settings must be a mapping of setting: value, not {type(mapping).__name__}")
     unknown = sorted(set(mapping) - set(FIELD_NAMES))
     if unknown:
         raise UserError(f"unknown training setting {unknown[0]!r}; allowed: {', '.join(FIELD_NAMES)}")
@@ -131,12 +194,19 @@ def load_config(path: Path | None) -> TrainConfig:
     """Read a YAML file of TrainConfig fields; no file means the paper's defaults."""
     if path is None:
         return TrainConfig()
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"config file {str(path)!r} is a directory; expected a YAML file of training settings")
     try:
-        mapping = yaml.safe_load(Path(path).read_text()) or {}
+        mapping = yaml.safe_load(path.read_text())
     except FileNotFoundError:
         raise UserError(f"config file {str(path)!r} does not exist") from None
+    except UnicodeDecodeError:
+        raise UserError(f"config file {str(path)!r} is not text; expected a YAML file of training settings") from None
     except yaml.YAMLError as error:
-        raise UserError(f"config file {str(path)!r} is not valid YAML: {str(error).splitlines()[0]}") from None
+        raise UserError(f"config file {str(path)!r} is not valid YAML: {' '.join(str(error).split())}") from None
+    if mapping is None:
+        return TrainConfig()
     if not isinstance(mapping, dict):
         raise UserError(f"config file {str(path)!r} must hold a mapping of setting: value")
     return config_from_mapping(mapping)

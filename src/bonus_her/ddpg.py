@@ -143,23 +143,41 @@ class DDPG:
             self.rollout_actor.load_state_dict({k: v.cpu() for k, v in self.actor.state_dict().items()})
 
     def state_dict(self) -> dict:
+        """Tensors and plain data. Of each optimiser only its moments and step count are kept:
+        its settings come from the config, never from a file."""
         return {
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "target_actor": self.target_actor.state_dict(),
             "target_critic": self.target_critic.state_dict(),
-            "actor_optimizer": self.actor_optimizer.state_dict(),
-            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "actor_optimizer": _optimizer_moments(self.actor_optimizer),
+            "critic_optimizer": _optimizer_moments(self.critic_optimizer),
             "obs_normalizer": self.obs_normalizer.state_dict(),
             "goal_normalizer": self.goal_normalizer.state_dict(),
         }
 
     def load_state_dict(self, state: dict) -> None:
-        for name in ("actor", "critic", "target_actor", "target_critic", "actor_optimizer", "critic_optimizer"):
+        for name in ("actor", "critic", "target_actor", "target_critic"):
             getattr(self, name).load_state_dict(state[name])
+        for name in ("actor_optimizer", "critic_optimizer"):
+            _load_optimizer_moments(getattr(self, name), state[name])
         self.obs_normalizer.load_state_dict(state["obs_normalizer"])
         self.goal_normalizer.load_state_dict(state["goal_normalizer"])
         self.sync_rollout_actor()
+
+
+def _optimizer_moments(optimizer: torch.optim.Optimizer) -> dict:
+    """Per parameter (by its index, as a string key): Adam's step and moment tensors."""
+    return {str(index): dict(values) for index, values in optimizer.state_dict()["state"].items()}
+
+
+def _load_optimizer_moments(optimizer: torch.optim.Optimizer, moments: dict) -> None:
+    current = optimizer.state_dict()
+    expected = {str(index) for group in current["param_groups"] for index in group["params"]}
+    if set(moments) - expected:
+        raise ValueError(f"optimizer moments for unknown parameters {sorted(set(moments) - expected)}")
+    optimizer.load_state_dict({"state": {int(index): values for index, values in moments.items()},
+                               "param_groups": current["param_groups"]})
 
 
 def resolve_device(device: str) -> str:

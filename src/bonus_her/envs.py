@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import re
 import warnings
 
 import gymnasium
@@ -24,33 +25,46 @@ with contextlib.redirect_stderr(io.StringIO()):
 
 gymnasium.register_envs(gymnasium_robotics)
 
+_SUPPORTED_ID = re.compile(r"^Fetch(?!\w*Dense)\w+-v4$")
+
 TRAIN_STREAM = 1
 EPOCH_TEST_STREAM = 2
 EVALUATION_STREAM = 3
 
 
-def goal_env_ids() -> list[str]:
-    """Registered goal-conditioned Fetch ids (the ones this trainer supports)."""
-    return sorted(name for name in gymnasium.registry if name.startswith("Fetch"))
+def supported_env_ids() -> tuple[str, ...]:
+    """The sparse-reward goal-conditioned Fetch tasks of the installed gymnasium-robotics.
+
+    The study's stages need the sparse reward (0 at the goal, -1 elsewhere), so the Dense
+    variants are excluded, and the -v1 ids need mujoco-py, which is not installed.
+    """
+    return tuple(sorted(name for name in gymnasium.registry if _SUPPORTED_ID.match(name)))
+
+
+def check_env_id(env_id: object) -> str:
+    """The id itself if the trainer supports it, else a UserError naming it and the allowed ids."""
+    allowed = supported_env_ids()
+    if env_id in allowed:
+        return str(env_id)
+    if isinstance(env_id, str) and env_id in gymnasium.registry:
+        reason = "is not a sparse-reward goal-conditioned Fetch task"
+    else:
+        reason = "is unknown"
+    raise UserError(f"env id {env_id!r} {reason}; allowed: {', '.join(allowed)}")
 
 
 def make_env(env_id: str, horizon: int):
     """The unwrapped goal env; the caller runs exactly `horizon` steps per episode."""
-    if env_id not in gymnasium.registry:
-        allowed = ", ".join(i for i in goal_env_ids() if i.endswith("-v4"))
-        raise UserError(f"env id {env_id!r} is unknown; allowed: {allowed}")
+    check_env_id(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         env = gymnasium.make(env_id, max_episode_steps=horizon)
-    unwrapped = env.unwrapped
-    if not hasattr(unwrapped, "compute_reward"):
-        raise UserError(f"env id {env_id!r} is not a goal-conditioned env with compute_reward")
-    return unwrapped
+    return env.unwrapped
 
 
-def episode_seed(base_seed: int, stream: int, index: int, sub_index: int = 0) -> int:
-    """A reset seed for one episode, independent for every (base, stream, index, sub)."""
-    return int(np.random.SeedSequence([base_seed, stream, index, sub_index]).generate_state(1)[0])
+def episode_seed(base_seed: int, stream: int, index: int) -> int:
+    """A reset seed for one episode, independent for every (base, stream, index)."""
+    return int(np.random.SeedSequence([base_seed, stream, index, 0]).generate_state(1)[0])
 
 
 def env_dimensions(env) -> tuple[int, int, int]:

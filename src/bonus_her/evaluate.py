@@ -6,38 +6,32 @@ results do not depend on how many envs run in parallel.
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from bonus_her.config import config_from_mapping
 from bonus_her.ddpg import DDPG
-from bonus_her.envs import EVALUATION_STREAM, env_dimensions, episode_seed, make_env
+from bonus_her.envs import EVALUATION_STREAM, check_env_id, env_dimensions, episode_seed, make_env
 from bonus_her.errors import UserError
+from bonus_her.model import ModelFileError, SavedModel, load_model
 from bonus_her.rollout import test_episodes
-from bonus_her.train import MODEL_FORMAT
 
 
-def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, dict]:
-    """The trained agent (actor and normalisers on the CPU) and the model file's metadata."""
-    model_path = Path(model_path)
-    if not model_path.is_file():
-        raise UserError(f"model file {str(model_path)!r} does not exist; expected a model.pt written by `bonus-her train`")
-    try:
-        model = torch.load(io.BytesIO(model_path.read_bytes()), weights_only=False, map_location="cpu")
-    except Exception as error:  # noqa: BLE001 - torch.load of a foreign file fails in many ways
-        raise UserError(f"model file {str(model_path)!r} is not a bonus-her model ({type(error).__name__})") from None
-    if not isinstance(model, dict) or model.get("format") != MODEL_FORMAT:
-        raise UserError(f"model file {str(model_path)!r} is not a bonus-her model (format {MODEL_FORMAT!r} expected)")
+def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
+    """The trained agent (actor and normalisers on the CPU) and the model file's contents."""
+    model = load_model(model_path)
     torch.set_num_threads(threads)
-    config = config_from_mapping({**model["config"], "device": "cpu"})
+    config = model.config.with_overrides(device="cpu")
     env = make_env(config.env_id, config.horizon)
     agent = DDPG(config, *env_dimensions(env), generator=torch.Generator().manual_seed(0))
-    agent.actor.load_state_dict(model["actor"])
-    agent.obs_normalizer.load_state_dict(model["obs_normalizer"])
-    agent.goal_normalizer.load_state_dict(model["goal_normalizer"])
+    try:
+        agent.actor.load_state_dict(model.actor)
+        agent.obs_normalizer.load_state_dict(model.obs_normalizer)
+        agent.goal_normalizer.load_state_dict(model.goal_normalizer)
+    except (KeyError, TypeError, ValueError, RuntimeError) as error:
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise ModelFileError(model_path, f"does not fit its own settings ({reason})") from None
     return agent, model
 
 
@@ -61,12 +55,14 @@ def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes:
 def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | None = None, threads: int = 1) -> dict:
     if episodes <= 0:
         raise UserError(f"episodes = {episodes} is not allowed; it must be a positive integer")
+    if env_id is not None:
+        check_env_id(env_id)
     agent, model = load_policy(model_path, threads)
     env_id = env_id or agent.config.env_id
     trained_on = agent.config.env_id
     if env_id != trained_on and env_dimensions(make_env(env_id, 1)) != env_dimensions(make_env(trained_on, 1)):
         raise UserError(f"env id {env_id!r} has other observation/goal/action sizes than {trained_on!r}, the model's env")
     result = evaluate_policy(agent, env_id, agent.config.horizon, seed, episodes)
-    result["cell"] = model["cell"]
-    result["train_seed"] = model["seed"]
+    result["cell"] = model.cell.label
+    result["train_seed"] = model.seed
     return result

@@ -22,6 +22,7 @@ import pandas as pd
 from bonus_her.atomic import write_bytes_atomic, write_text_atomic
 from bonus_her.errors import UserError
 from bonus_her.frames import require_columns
+from bonus_her.stats import MIN_SEEDS_SHAPE
 
 DECIMALS = 3
 MISSING = "--"
@@ -212,11 +213,15 @@ STATUS_MARKS = {
     "not reported": (r"\dagger", "the paper reports no result for this cell"),
     "not reproduced": (r"\ddagger", "this run did not train this cell"),
 }
-CLAIM_TABLE_COLUMNS = ("claim", "statement", "test", "estimate", "ci_low", "ci_high", "n", "n_unit", "verdict")
+# The mark on a difference whose paper value lies outside this run's prediction interval.
+OUTSIDE_MARK = r"\circ"
+CLAIM_TABLE_COLUMNS = ("claim", "statement", "test", "estimate", "p_value", "p_adjusted", "n", "n_unit", "verdict")
 REWARD_CHECK_COLUMNS = (
-    "cell", "stage", "steps", "expected_per_step", "measured_per_step", "deviation", "bonus_rate",
-    "expected_bonus_rate", "z", "flagged",
+    "cell", "source", "goal", "stage", "steps", "expected_per_step", "measured_per_step", "expected_bonus_rate",
+    "bonus_rate", "expected_bonus_steps", "bonus_steps", "rate_z", "flagged",
 )
+_ROW_SOURCES = {("rollout", "original"): "rollout", ("replay", "original"): "replay, goal kept",
+                ("replay", "relabelled"): "replay, relabelled"}
 
 
 
@@ -244,11 +249,35 @@ def _comparison_marks(row: Mapping[str, object]) -> str:
     return f"$^{{{''.join(marks)}}}$" if marks else ""
 
 
-def render_comparison_table(comparison: pd.DataFrame) -> str:
+def _comparison_basis(comparison: pd.DataFrame, protocol_differences: Sequence[str]) -> str:
+    """One sentence for the caption: on what basis the differences are (or are not) shown."""
+    basis = comparison["basis"].astype(str)
+    seeds = comparison["train_seeds"].dropna()
+    if (basis == "not comparable").any():
+        reasons = tex_escape("; ".join(protocol_differences))
+        return (r"This run is \emph{not comparable} with the paper (" + reasons + "): its numbers are shown beside "
+                r"the paper's, but no differences.")
+    if (basis == "prediction interval").any():
+        return (rf"$\Delta$ is marked $^{{{OUTSIDE_MARK}}}$ where the paper's value (one training seed) lies "
+                rf"outside this run's 95\% prediction interval for one new training seed "
+                rf"({int(seeds.min())} seeds).")
+    return (rf"The differences are \emph{{descriptive}}: with fewer than {MIN_SEEDS_SHAPE} training seeds this "
+            r"run gives no interval for one new seed, so a difference alone says nothing about agreement.")
+
+
+def _difference(row: Mapping[str, object], metric: str, decimals: int) -> str:
+    text = _fixed(row[f"{metric}_difference"], decimals, plus=True)
+    outside = row.get(f"{metric}_paper_in_pi")
+    return f"{text}$^{{{OUTSIDE_MARK}}}$" if outside is not None and not pd.isna(outside) and not bool(outside) else text
+
+
+def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequence[str] = ()) -> str:
     """This run beside the paper's Table SI-1: one longtable row per comparison row (in its
     order), paper value, reproduced value and their difference for each metric, with marks
-    for suspicious, not reported and not reproduced rows explained under the table."""
-    needed = ["cell", "paper_id", "status"] + [
+    for suspicious, not reported and not reproduced rows and for paper values outside this
+    run's prediction interval, explained under the table with the basis of the differences
+    (protocol_differences: how the run's training differs from the paper's, if it does)."""
+    needed = ["cell", "paper_id", "status", "basis", "train_seeds"] + [
         f"{metric}_{part}" for metric, _, _ in COMPARISON_METRICS for part in ("paper", "reproduced", "difference")
     ]
     require_columns(comparison, needed, "comparison")
@@ -260,7 +289,7 @@ def render_comparison_table(comparison: pd.DataFrame) -> str:
                  _cell_name(row["cell"]) + _comparison_marks(row)]
         for metric, _, decimals in COMPARISON_METRICS:
             cells += [_fixed(row[f"{metric}_paper"], decimals), _fixed(row[f"{metric}_reproduced"], decimals),
-                      _fixed(row[f"{metric}_difference"], decimals, plus=True)]
+                      _difference(row, metric, decimals)]
         rows.append(cells)
     statuses = comparison["status"].astype(str)
     counts = {status: int((statuses == status).sum()) for status in ("reported", *STATUS_MARKS)}
@@ -273,18 +302,18 @@ def render_comparison_table(comparison: pd.DataFrame) -> str:
     header = "\n".join([rf" & & {groups} \\", rules, rf"Id & Cell & {parts} \\"])
     columns = 2 + 3 * len(COMPARISON_METRICS)
     return _render("comparison_table.tex.j2", spec="@{}rl" + "rrr" * len(COMPARISON_METRICS) + "@{}",
-                   header=header, columns=columns, rows=rows, legend=legend)
+                   header=header, columns=columns, rows=rows, legend=legend, basis=_comparison_basis(comparison, protocol_differences))
 
 
-def _interval_text(low: object, high: object) -> str:
-    if pd.isna(low) or pd.isna(high):
+def _p_value(value: object) -> str:
+    if value is None or pd.isna(value):
         return MISSING
-    return f"[{_fixed(low, DECIMALS)}, {_fixed(high, DECIMALS)}]"
+    return "$<$0.001" if float(value) < 0.001 else f"{float(value):.3f}"
 
 
 def render_claims_table(claims: pd.DataFrame) -> str:
-    """The five claims: statement, test, estimate with its 95% interval, n and verdict (with
-    its note, when there is one), one longtable row per claim row; long text wraps."""
+    """The five claims: statement, test, estimate, p-value and Holm-adjusted p-value, n and
+    verdict (with its note, when there is one), one longtable row per claim; long text wraps."""
     require_columns(claims, CLAIM_TABLE_COLUMNS, "claims")
     if claims.empty:
         raise UserError("claims table has no rows; there is nothing to tabulate")
@@ -296,27 +325,33 @@ def render_claims_table(claims: pd.DataFrame) -> str:
             verdict += rf"\newline{{\footnotesize {tex_escape(note)}}}"
         rows.append([
             str(int(row["claim"])), tex_escape(row["statement"]), tex_escape(row["test"]),
-            rf"{_fixed(row['estimate'], DECIMALS)}\newline {_interval_text(row['ci_low'], row['ci_high'])}",
+            _fixed(row["estimate"], DECIMALS),
+            rf"{_p_value(row['p_value'])}\newline {_p_value(row['p_adjusted'])}",
             rf"{int(row['n'])}\newline {tex_escape(row['n_unit'])}", verdict,
         ])
     return _render("claims_table.tex.j2", rows=rows)
 
 
 def render_reward_check_table(check: pd.DataFrame) -> str:
-    """The bonus-rule check: one longtable row per (cell, stage) row of the check, expected
-    against measured reward per step and bonus rate, the z score and the flag."""
+    """The bonus-rule check: one longtable row per row of the check (rollout steps, and
+    replayed transitions with their goal kept or relabelled, per stage), expected against
+    measured reward per step and bonus rate, the bonus count against the one the rule
+    fixes, the rate's z score and the flag."""
     require_columns(check, REWARD_CHECK_COLUMNS, "reward check")
     if check.empty:
         raise UserError("reward check has no rows; there is nothing to tabulate")
     rows = []
     for _, row in check.iterrows():
-        flagged = bool(row["flagged"])
+        expected_count = row["expected_bonus_steps"]
+        count = str(int(row["bonus_steps"]))
+        if not pd.isna(expected_count):
+            count += f" / {int(expected_count)}"
         rows.append([
-            _cell_name(row["cell"]), tex_escape(row["stage"]), str(int(row["steps"])),
+            _cell_name(row["cell"]), _ROW_SOURCES.get((str(row["source"]), str(row["goal"])), tex_escape(row["source"])),
+            tex_escape(row["stage"]), str(int(row["steps"])),
             _fixed(row["expected_per_step"], 4), _fixed(row["measured_per_step"], 4),
-            _fixed(row["deviation"], 4, plus=True),
-            _fixed(row["expected_bonus_rate"], 3), _fixed(row["bonus_rate"], 4), _fixed(row["z"], 2, plus=True),
-            r"\textbf{yes}" if flagged else "",
+            _fixed(row["expected_bonus_rate"], 3), _fixed(row["bonus_rate"], 4), count,
+            _fixed(row["rate_z"], 2, plus=True), r"\textbf{yes}" if bool(row["flagged"]) else "",
         ])
     flagged_count = int(check["flagged"].astype(bool).sum())
     return _render("reward_check_table.tex.j2", rows=rows, flagged=flagged_count, total=len(check))

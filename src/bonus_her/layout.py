@@ -16,7 +16,7 @@ FIGURE_NAMES = (
     "rr_rew_vs_exp_testing.pdf",
     "learning_curves.pdf",
 )
-# Beyond the paper: rliable interval estimates and the analytic check of the bonus rule.
+# Beyond the paper: interval estimates over training seeds and the check of the bonus rule.
 EXTRA_FIGURE_NAMES = ("interval_estimates.pdf", "reward_check.pdf")
 
 

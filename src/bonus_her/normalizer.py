@@ -40,8 +40,13 @@ class Normalizer:
         return {"sum": self.sum.copy(), "sumsq": self.sumsq.copy(), "count": self.count}
 
     def load_state_dict(self, state: dict) -> None:
-        self.sum = np.array(state["sum"], np.float64)
-        self.sumsq = np.array(state["sumsq"], np.float64)
-        self.count = int(state["count"])
+        total = np.array(state["sum"], np.float64)
+        sumsq = np.array(state["sumsq"], np.float64)
+        count = state["count"]
+        if total.shape != self.sum.shape or sumsq.shape != self.sum.shape:
+            raise ValueError(f"normaliser statistics of shape {total.shape}, expected {self.sum.shape}")
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ValueError(f"normaliser count {count!r} is not a non-negative integer")
+        self.sum, self.sumsq, self.count = total, sumsq, count
         if self.count:
             self._recompute()

@@ -64,10 +64,12 @@ def run_aggregate(smk) -> None:
         summaries = aggregate.read_summaries(study, results)
         curves = aggregate.collect_curves(study, results)
         evaluations = aggregate.collect_evaluations(study, results)
+        seeds = aggregate.build_seeds(study, summaries, curves, evaluations)
         aggregate.write_csv(curves, Path(smk.output.curves))
         aggregate.write_csv(evaluations, Path(smk.output.evaluations))
+        aggregate.write_csv(seeds, Path(smk.output.seeds))
         aggregate.write_csv(aggregate.collect_stage_rewards(study, summaries), Path(smk.output.stage_rewards))
-        aggregate.write_csv(aggregate.build_table(study, summaries, curves, evaluations), Path(smk.output.table))
+        aggregate.write_csv(aggregate.build_table(study, summaries, seeds, evaluations), Path(smk.output.table))
         aggregate.write_csv(aggregate.collect_timing(study, summaries), Path(smk.output.timing))
 
 
@@ -78,23 +80,24 @@ def run_analysis(smk) -> None:
     from bonus_her import latex
     from bonus_her.aggregate import write_csv
     from bonus_her.claims import check_claims
-    from bonus_her.compare import build_comparison
+    from bonus_her.compare import build_comparison, protocol_differences
     from bonus_her.reward_check import build_reward_check
 
     with job_log(smk):
-        table = pd.read_csv(smk.input.table)
-        comparison = build_comparison(table)
-        claims = check_claims(table, pd.read_csv(smk.input.evaluations), pd.read_csv(smk.input.curves))
+        table, seeds = pd.read_csv(smk.input.table), pd.read_csv(smk.input.seeds)
+        comparison = build_comparison(table, seeds)
+        claims = check_claims(seeds, pd.read_csv(smk.input.curves))
         check = build_reward_check(pd.read_csv(smk.input.stage_rewards))
+        differences = protocol_differences(table)
         for frame, name, render in (
-            (comparison, "comparison", latex.render_comparison_table),
+            (comparison, "comparison", lambda frame: latex.render_comparison_table(frame, differences)),
             (claims, "claims", latex.render_claims_table),
             (check, "reward_check", latex.render_reward_check_table),
         ):
             write_csv(frame, Path(getattr(smk.output, name)))
             latex.write_tex(render(frame), Path(getattr(smk.output, f"{name}_tex")))
         flagged = check[check["flagged"]]
-        print(f"reward check: {len(flagged)} of {len(check)} (cell, stage) rows flagged")
+        print(f"reward check: {len(flagged)} of {len(check)} rows (cell, source, goal, stage) flagged")
 
 
 def run_episode_example(smk) -> None:

@@ -42,8 +42,13 @@ class Transitions:
     next_obs: np.ndarray
     goal: np.ndarray
     action: np.ndarray
-    reward: np.ndarray
+    reward: np.ndarray  # the training reward, bonus included
     relabelled: np.ndarray
+    original_reward: np.ndarray  # compute_reward(ag', g) for the goal used: the transition's stage
+    # Where each transition was gathered from, so that a check can look up its stored draw
+    # by itself rather than trust the gathering.
+    episode: np.ndarray
+    t: np.ndarray
 
 
 def her_transitions(
@@ -68,6 +73,9 @@ def her_transitions(
         action=episodes.action[rows, t],
         reward=reward,
         relabelled=indices.relabelled,
+        original_reward=original,
+        episode=rows,
+        t=t,
     )
 
 
@@ -118,9 +126,15 @@ class ReplayBuffer:
         return {"size": self.size, **{name: getattr(self.storage, name)[used] for name in Episodes.__dataclass_fields__}}
 
     def load_state_dict(self, state: dict) -> None:
-        self.size = int(state["size"])
+        size = state["size"]
+        if isinstance(size, bool) or not isinstance(size, int) or not 0 <= size <= self.capacity:
+            raise ValueError(f"replay size {size!r} is not in 0..{self.capacity}")
         for name in Episodes.__dataclass_fields__:
-            getattr(self.storage, name)[: self.size] = state[name]
+            stored, target = state[name], getattr(self.storage, name)[:size]
+            if stored.shape != target.shape:
+                raise ValueError(f"replay array {name} has shape {stored.shape}, expected {target.shape}")
+            target[...] = stored
+        self.size = size
 
 
 def sample_episodes(

@@ -10,28 +10,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import yaml
-
 from bonus_her.errors import UserError
 from bonus_her.layout import cell_seed_dir, checkpoint_dir, checkpoint_name, evaluation_path, progress_path, results_dir
-from bonus_her.study import Study, load_study
-
-
-def merged(base: dict, override: dict) -> dict:
-    """Snakemake's --configfile semantics: nested mappings merge, other values replace."""
-    result = dict(base)
-    for key, value in override.items():
-        result[key] = merged(result[key], value) if isinstance(value, dict) and isinstance(result.get(key), dict) else value
-    return result
-
-
-def read_study(root: Path, configfiles: list[Path] | None) -> Study:
-    config: dict = {}
-    for path in [root / "config.yaml", *(configfiles or [])]:
-        if not Path(path).is_file():
-            raise UserError(f"config file {str(path)!r} does not exist")
-        config = merged(config, yaml.safe_load(Path(path).read_text()) or {})
-    return load_study(config, root / "workflow" / "schemas" / "config.schema.yaml")
+from bonus_her.study import Study, read_study
 
 
 def cell_states(root: Path, study: Study) -> list[dict]:

@@ -15,7 +15,8 @@ import jsonschema
 import yaml
 
 from bonus_her.cells import Cell
-from bonus_her.config import TrainConfig, config_from_mapping
+from bonus_her.config import TrainConfig, config_from_mapping, training_schema
+from bonus_her.envs import check_env_id
 from bonus_her.errors import UserError
 
 
@@ -53,8 +54,15 @@ def schema_error_line(error: jsonschema.ValidationError) -> str:
     return f"{where} = {error.instance!r} is not allowed: {error.message}"
 
 
-def validate_schema(config: dict[str, Any], schema_path: Path) -> None:
+def study_schema(schema_path: Path) -> dict[str, Any]:
+    """The schema file, with its `training` block completed from TrainConfig's fields."""
     schema = yaml.safe_load(Path(schema_path).read_text())
+    schema["properties"]["training"] |= training_schema()
+    return schema
+
+
+def validate_schema(config: dict[str, Any], schema_path: Path) -> None:
+    schema = study_schema(schema_path)
     validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda e: (list(map(str, e.absolute_path)), e.validator))
     if errors:
@@ -83,6 +91,7 @@ def load_study(config: dict[str, Any], schema_path: Path) -> Study:
         raise UserError(f"config.test_seeds: seed {shared[0]} is also a training seed; test seeds must be ones training never used")
     try:
         training = config_from_mapping(config["training"])
+        check_env_id(training.env_id)
     except UserError as error:
         raise UserError(f"config.training: {error}") from None
     return Study(
@@ -95,3 +104,42 @@ def load_study(config: dict[str, Any], schema_path: Path) -> Study:
         training=training,
         threads=config.get("threads", 1),
     )
+
+
+def merged(base: dict, override: dict) -> dict:
+    """Snakemake's --configfile semantics (snakemake.utils.update_config): nested mappings
+    merge key by key, any other value replaces the earlier one."""
+    result = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(result.get(key), dict):
+            result[key] = merged(result[key], value)
+        else:
+            result[key] = value
+    return result
+
+
+def read_config_file(path: Path) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"config file {str(path)!r} does not exist")
+    try:
+        config = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError:
+        raise UserError(f"config file {str(path)!r} is not text; expected YAML") from None
+    except yaml.YAMLError as error:
+        raise UserError(f"config file {str(path)!r} is not valid YAML: {' '.join(str(error).split())}") from None
+    if config is None:
+        return {}
+    if not isinstance(config, dict):
+        raise UserError(f"config file {str(path)!r} must hold a mapping of key: value")
+    return config
+
+
+def read_study(root: Path, configfiles: list[Path] | None = None) -> Study:
+    """The study as `snakemake --configfile F...` run in `root` sees it: the workflow's
+    config.yaml, then each file merged on top, validated against the workflow's schema."""
+    root = Path(root)
+    config: dict[str, Any] = {}
+    for path in [root / "config.yaml", *(configfiles or [])]:
+        config = merged(config, read_config_file(path))
+    return load_study(config, root / "workflow" / "schemas" / "config.schema.yaml")

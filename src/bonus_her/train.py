@@ -21,9 +21,11 @@ from __future__ import annotations
 
 import csv
 import io
+import json
+import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import TextIO
 
@@ -31,19 +33,20 @@ import numpy as np
 import torch
 
 from bonus_her import versions
-from bonus_her.atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
+from bonus_her.atomic import write_json_atomic, write_text_atomic
 from bonus_her.cells import Cell
 from bonus_her.checkpoint import CorruptCheckpoint, load_checkpoint, save_checkpoint
 from bonus_her.config import TrainConfig
+from bonus_her.errors import UserError
 from bonus_her.ddpg import DDPG
 from bonus_her.envs import EPOCH_TEST_STREAM, TRAIN_STREAM, env_dimensions, episode_seed, make_env
 from bonus_her.her import future_probability
 from bonus_her.layout import checkpoint_name, progress_path
-from bonus_her.replay import Episodes, ReplayBuffer, sample_episodes
+from bonus_her.model import MODEL_FILENAME, SavedModel, save_model
+from bonus_her.replay import Episodes, ReplayBuffer, Transitions, sample_episodes
 from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
 from bonus_her.rollout import run_episodes, test_episodes
 
-MODEL_FORMAT = "bonus-her-model/1"
 CURVE_COLUMNS = (
     "epoch", "episodes", "updates", "train_reward", "train_success_rate", "test_reward", "test_success_rate",
 )
@@ -89,15 +92,48 @@ class StageTotals:
 
 
 @dataclass
+class ReplayTotals:
+    """Replayed transitions the critic learned from, for the check of the bonus rule on them."""
+
+    transitions: int = 0
+    reward_sum: float = 0.0  # training reward, bonuses included
+    bonus_transitions: int = 0  # training reward differs from the original reward
+    drawn_transitions: int = 0  # the stored draw of the transition's own step is set
+
+
+# Keys of Progress.replay: goal kept or relabelled by HER, and stage of the original reward.
+REPLAY_KEYS = ("original/NG", "original/G", "relabelled/NG", "relabelled/G")
+
+
+@dataclass
 class Progress:
     cycle: int = 0
     updates: int = 0
     epoch: EpochTotals = field(default_factory=EpochTotals)
     run: EpochTotals = field(default_factory=EpochTotals)
     stages: dict[str, StageTotals] = field(default_factory=lambda: {"NG": StageTotals(), "G": StageTotals()})
+    replay: dict[str, ReplayTotals] = field(default_factory=lambda: {key: ReplayTotals() for key in REPLAY_KEYS})
     curve: list[dict] = field(default_factory=list)
     timings: list[float] = field(default_factory=list)
     seconds: float = 0.0
+    threads: list[int] = field(default_factory=list)  # torch thread counts used, in order of use
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Progress":
+        """The inverse of to_dict: nested totals come back as their dataclasses."""
+        defaults = cls()
+        values = {}
+        for spec in fields(cls):
+            default, value = getattr(defaults, spec.name), data[spec.name]
+            if is_dataclass(default):
+                value = type(default)(**value)
+            elif isinstance(default, dict) and all(is_dataclass(item) for item in default.values()):
+                value = {key: type(default[key])(**item) for key, item in value.items()}
+            values[spec.name] = value
+        return cls(**values)
 
 
 def episode_statistics(episodes: Episodes, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
@@ -113,6 +149,20 @@ def add_stage_totals(stages: dict[str, StageTotals], episodes: Episodes, cell: C
     stages["G"].add(episodes.reward >= 0, training_reward, applied)
 
 
+def add_replay_totals(replay: dict[str, ReplayTotals], batch: Transitions, drawn: np.ndarray) -> None:
+    """Add one batch to the totals; `drawn` is the stored draw of each transition's own step,
+    looked up by the caller from the buffer, not taken from the gathering under check."""
+    with_bonus = batch.reward != batch.original_reward
+    for goal, kept in (("original", ~batch.relabelled), ("relabelled", batch.relabelled)):
+        for stage, in_stage in (("NG", batch.original_reward < 0), ("G", batch.original_reward >= 0)):
+            chosen = kept & in_stage
+            totals = replay[f"{goal}/{stage}"]
+            totals.transitions += int(chosen.sum())
+            totals.reward_sum += float(batch.reward[chosen].sum(dtype=np.float64))
+            totals.bonus_transitions += int((with_bonus & chosen).sum())
+            totals.drawn_transitions += int((drawn & chosen).sum())
+
+
 def split_workers(episodes: Episodes, n_workers: int) -> list[Episodes]:
     per_worker = len(episodes) // n_workers
     names = Episodes.__dataclass_fields__
@@ -126,45 +176,72 @@ class Trainer:
     def __init__(self, cell: Cell, config: TrainConfig, seed: int, threads: int = 1):
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(True)
-        self.cell, self.config, self.seed = cell, config, seed
+        self.cell, self.config, self.seed, self.threads = cell, config, seed, threads
         self.envs = [make_env(config.env_id, config.horizon) for _ in range(config.episodes_per_cycle)]
         self.reward_function = self.envs[0].compute_reward
         obs_dim, goal_dim, action_dim = env_dimensions(self.envs[0])
+        check_replay_fits(config, obs_dim, goal_dim, action_dim)
         generator = torch.Generator().manual_seed(seed)
         self.agent = DDPG(config, obs_dim, goal_dim, action_dim, generator)
         capacity = config.buffer_size // config.horizon
         self.buffers = [ReplayBuffer(capacity, config.horizon, obs_dim, goal_dim, action_dim) for _ in range(config.n_workers)]
         self.rngs = {name: np.random.default_rng([seed, index]) for index, name in enumerate(_RNG_PURPOSES)}
         self.future_p = future_probability(config.replay_k)
-        self.progress = Progress()
+        self.progress = Progress(threads=[threads])
 
     # --- checkpoint -------------------------------------------------------------------
+    def identity(self) -> dict:
+        """What a checkpoint must match to be resumed: a run is a function of these alone."""
+        return {"cell": self.cell.label, "config": self.config.to_dict(), "seed": self.seed,
+                "device": str(self.agent.device)}
+
     def state_dict(self) -> dict:
+        """Plain data and arrays only, so the checkpoint file can never carry code."""
         return {
-            "cell": self.cell.label,
-            "config": self.config.to_dict(),
-            "seed": self.seed,
-            "device": str(self.agent.device),
+            "identity": self.identity(),
+            "threads": self.threads,
             "agent": self.agent.state_dict(),
             "buffers": [buffer.state_dict() for buffer in self.buffers],
             "rngs": {name: rng.bit_generator.state for name, rng in self.rngs.items()},
-            "progress": self.progress,
+            "progress": self.progress.to_dict(),
         }
 
     def load_state_dict(self, state: dict) -> None:
-        identity = (state["cell"], state["config"], state["seed"], state["device"])
-        if identity != (self.cell.label, self.config.to_dict(), self.seed, str(self.agent.device)):
+        """Restore a checkpoint; CorruptCheckpoint if it is another run's or malformed."""
+        if state.get("identity") != self.identity():
             raise CorruptCheckpoint("it belongs to another cell, seed, configuration or device")
-        self.agent.load_state_dict(state["agent"])
-        for buffer, buffer_state in zip(self.buffers, state["buffers"]):
-            buffer.load_state_dict(buffer_state)
-        for name, rng_state in state["rngs"].items():
-            self.rngs[name].bit_generator.state = rng_state
-        self.progress = state["progress"]
+        try:
+            self.agent.load_state_dict(state["agent"])
+            if len(state["buffers"]) != len(self.buffers):
+                raise ValueError(f"{len(state['buffers'])} replay buffers for {len(self.buffers)} workers")
+            for buffer, buffer_state in zip(self.buffers, state["buffers"]):
+                buffer.load_state_dict(buffer_state)
+            if set(state["rngs"]) != set(self.rngs):
+                raise ValueError("the random streams differ")
+            for name, rng_state in state["rngs"].items():
+                self.rngs[name].bit_generator.state = rng_state
+            self.progress = Progress.from_dict(state["progress"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as error:
+            raise CorruptCheckpoint(f"its contents are malformed ({type(error).__name__}: {error})") from None
+        if self.threads not in self.progress.threads:
+            self.progress.threads.append(self.threads)
 
     # --- the loop ---------------------------------------------------------------------
     def exploring_policy(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
         return self.agent.explore(self.agent.act(obs, goal), self.rngs["exploration"])
+
+    def store(self, episodes: Episodes) -> None:
+        """Each worker stores its share of the new episodes, then the normalisers take in a
+        HER sample (relabelled goals included) of those episodes only: baselines'
+        store_episode with update_stats, T transitions per episode."""
+        horizon = self.config.horizon
+        for buffer, worker_episodes in zip(self.buffers, split_workers(episodes, self.config.n_workers)):
+            buffer.store(worker_episodes, self.rngs["storage"])
+            normalizing = sample_episodes(
+                worker_episodes, self.rngs["her"], len(worker_episodes) * horizon,
+                self.future_p, self.reward_function, self.cell,
+            )
+            self.agent.update_normalizers(normalizing)
 
     def run_cycle(self) -> Episodes:
         """One cycle; returns its training episodes (with their bonus draws)."""
@@ -178,40 +255,39 @@ class Trainer:
         progress.epoch.add(returns, successes)
         progress.run.add(returns, successes)
         add_stage_totals(progress.stages, episodes, self.cell)
-        for buffer, worker_episodes in zip(self.buffers, split_workers(episodes, config.n_workers)):
-            buffer.store(worker_episodes, self.rngs["storage"])
-            normalizing = sample_episodes(
-                worker_episodes, self.rngs["her"], len(worker_episodes) * horizon,
-                self.future_p, self.reward_function, self.cell,
-            )
-            self.agent.update_normalizers(normalizing)
+        self.store(episodes)
         for _ in range(config.n_batches):
             batches = [
                 buffer.sample(self.rngs["her"], config.batch_size, self.future_p, self.reward_function, self.cell)
                 for buffer in self.buffers
             ]
             self.agent.update(batches)
+            for buffer, batch in zip(self.buffers, batches):
+                add_replay_totals(progress.replay, batch, buffer.storage.bonus_drawn[batch.episode, batch.t])
         progress.updates += config.n_batches
         self.agent.update_targets()
         self.agent.sync_rollout_actor()
         progress.cycle += 1
         return episodes
 
-    def test_epoch(self) -> tuple[float, float]:
+    def test_epoch(self, epoch: int) -> tuple[float, float]:
         """Deterministic test rollouts in the unmodified env: (mean return, success rate).
 
-        Every epoch tests on the same fixed set of episodes (initial states and goals), so
-        the points of a learning curve differ by the policy alone.
+        Each epoch tests on fresh episodes (initial states and goals), as baselines' evaluator
+        draws new ones every epoch, so the test error of one epoch does not persist into the
+        next. The episodes depend on the training seed and the epoch only, so every cell of
+        one training seed is tested on the same goals (a paired comparison).
         """
         count = self.config.n_test_rollouts * len(self.envs)
-        seeds = [episode_seed(self.seed, EPOCH_TEST_STREAM, index) for index in range(count)]
+        first = epoch * count
+        seeds = [episode_seed(self.seed, EPOCH_TEST_STREAM, first + index) for index in range(count)]
         returns, successes = test_episodes(self.envs, seeds, self.config.horizon, self.agent.act)
         return float(np.mean(returns)), float(np.mean(successes))
 
     def finish_epoch(self, log: TextIO) -> None:
         progress = self.progress
         epoch = len(progress.curve)
-        test_reward, test_success = self.test_epoch()
+        test_reward, test_success = self.test_epoch(epoch)
         progress.curve.append(
             {
                 "epoch": epoch,
@@ -232,7 +308,8 @@ class Trainer:
             flush=True,
         )
 
-    def run(self, checkpoint_path: Path | None, log: TextIO = sys.stderr) -> None:
+    def run(self, checkpoint_path: Path | None, log: TextIO | None = None) -> None:
+        log = log or sys.stderr
         config, progress = self.config, self.progress
         segment_start = time.perf_counter()
         epoch_start = time.perf_counter()
@@ -256,19 +333,12 @@ class Trainer:
     def write_outputs(self, out_dir: Path) -> dict:
         out_dir.mkdir(parents=True, exist_ok=True)
         progress = self.progress
-        model = {
-            "format": MODEL_FORMAT,
-            "cell": self.cell.label,
-            "seed": self.seed,
-            "config": self.config.to_dict(),
-            "actor": self.agent.actor.state_dict(),
-            "critic": self.agent.critic.state_dict(),
-            "obs_normalizer": self.agent.obs_normalizer.state_dict(),
-            "goal_normalizer": self.agent.goal_normalizer.state_dict(),
-        }
-        buffer = io.BytesIO()
-        torch.save(model, buffer)
-        write_bytes_atomic(out_dir / "model.pt", buffer.getvalue())
+        save_model(out_dir / MODEL_FILENAME, SavedModel(
+            cell=self.cell, seed=self.seed, config=self.config,
+            actor=self.agent.actor.state_dict(), critic=self.agent.critic.state_dict(),
+            obs_normalizer=self.agent.obs_normalizer.state_dict(),
+            goal_normalizer=self.agent.goal_normalizer.state_dict(),
+        ))
         write_text_atomic(out_dir / "curve.csv", curve_csv(progress.curve))
         write_text_atomic(
             out_dir / "timing.csv",
@@ -284,8 +354,10 @@ class Trainer:
             "updates": progress.updates,
             "epochs": len(progress.curve),
             "stage_rewards": {stage: asdict(totals) for stage, totals in progress.stages.items()},
+            "replay_rewards": {key: asdict(totals) for key, totals in progress.replay.items()},
             "seconds": round(progress.seconds, 3),
             "device": str(self.agent.device),
+            "threads": progress.threads,
             "config": self.config.to_dict(),
             "config_sha256": self.config.sha256(),
             "versions": versions(),
@@ -303,6 +375,79 @@ def curve_csv(rows: list[dict]) -> str:
     return text.getvalue()
 
 
+def check_replay_fits(config: TrainConfig, obs_dim: int, goal_dim: int, action_dim: int) -> None:
+    """Refuse, before allocating, replay buffers that could never fit in this machine's memory."""
+    horizon = config.horizon
+    # ReplayBuffer's arrays: T + 1 observations and achieved goals, T goals, actions, success
+    # and reward (float32), T bonus draws (bool).
+    per_episode = 4 * ((horizon + 1) * (obs_dim + goal_dim) + horizon * (goal_dim + action_dim + 2)) + horizon
+    needed = config.n_workers * (config.buffer_size // horizon) * per_episode
+    available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if needed > available:
+        raise UserError(
+            f"buffer_size = {config.buffer_size} is not allowed here: {config.n_workers} replay buffers of it need "
+            f"{needed / 2**30:.1f} GiB, more than this machine's {available / 2**30:.1f} GiB of memory"
+        )
+
+
+OUTPUT_NAMES = (MODEL_FILENAME, "curve.csv", "timing.csv", "train.json")
+
+
+def finished_training(out_dir: Path, cell: Cell, seed: int, config: TrainConfig) -> bool:
+    """True if out_dir holds this very training, finished; UserError if it holds another's.
+
+    An output directory is never silently overwritten: a finished run of the same cell, seed
+    and settings means there is nothing to do, and anything else there must be replaced on
+    purpose (`force`).
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"output directory {str(out_dir)!r} is a file; pass a directory for the training's outputs")
+    present = [name for name in OUTPUT_NAMES if (out_dir / name).exists()]
+    if not present:
+        return False
+    remedy = "choose another --out, or pass --force to replace them"
+    try:
+        summary = json.loads((out_dir / "train.json").read_text())
+        found = (summary["cell"], summary["seed"], summary["config_sha256"])
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UserError(f"output directory {str(out_dir)!r} holds training outputs ({', '.join(present)}) without a "
+                        f"readable train.json; {remedy}") from None
+    if found != (cell.label, seed, config.sha256()):
+        raise UserError(f"output directory {str(out_dir)!r} holds the finished training of cell {found[0]}, seed "
+                        f"{found[1]}, settings {str(found[2])[:12]}, not of {cell.label} seed {seed} settings "
+                        f"{config.sha256()[:12]}; {remedy}")
+    missing = sorted(set(OUTPUT_NAMES) - set(present))
+    if missing:
+        raise UserError(f"output directory {str(out_dir)!r} holds an incomplete training (no {', '.join(missing)}); "
+                        "pass --force to train it again")
+    return True
+
+
+def _resume(trainer: Trainer, checkpoint_path: Path, log: TextIO) -> bool:
+    """Load the checkpoint into the trainer; False if it is proven unusable (start over).
+
+    A file that cannot be read for a passing reason (I/O, memory) is no proof that it is bad:
+    the job stops with one line and the checkpoint stays for the next try.
+    """
+    try:
+        state = load_checkpoint(checkpoint_path)
+        trainer.load_state_dict(state)
+    except CorruptCheckpoint as error:
+        print(f"checkpoint {checkpoint_path} is unusable ({error}); starting over", file=log)
+        return False
+    except (OSError, MemoryError) as error:
+        raise UserError(f"checkpoint {str(checkpoint_path)!r} could not be read ({type(error).__name__}: {error}); it "
+                        "is kept: fix the cause and rerun to resume") from None
+    print(f"resuming {trainer.cell.label} seed {trainer.seed} from {checkpoint_path} at cycle "
+          f"{trainer.progress.cycle}", file=log)
+    if state.get("threads") != trainer.threads:
+        # Results are bit-identical at one thread count only; train.json lists every count used.
+        print(f"warning: resuming with {trainer.threads} torch threads where the checkpoint used "
+              f"{state.get('threads')}: the result will not be bit-identical to an uninterrupted run", file=log)
+    return True
+
+
 def train_cell(
     cell: Cell,
     config: TrainConfig,
@@ -310,18 +455,14 @@ def train_cell(
     out_dir: Path,
     checkpoint_dir: Path | None,
     threads: int = 1,
-    log: TextIO = sys.stderr,
+    log: TextIO | None = None,
 ) -> dict:
-    """Train (or resume) one cell and write model.pt, curve.csv, timing.csv and train.json."""
+    """Train (or resume) one cell and write its model, curve.csv, timing.csv and train.json."""
+    log = log or sys.stderr  # looked up now: the caller may have redirected sys.stderr
     trainer = Trainer(cell, config, seed, threads)
     checkpoint_path = None if checkpoint_dir is None else Path(checkpoint_dir) / checkpoint_name(cell, seed, config)
-    if checkpoint_path is not None and checkpoint_path.exists():
-        try:
-            trainer.load_state_dict(load_checkpoint(checkpoint_path))
-            print(f"resuming {cell.label} seed {seed} from {checkpoint_path} at cycle {trainer.progress.cycle}", file=log)
-        except Exception as error:  # noqa: BLE001 - a checkpoint that cannot be used means starting over
-            print(f"checkpoint {checkpoint_path} is unusable ({error}); starting over", file=log)
-            trainer = Trainer(cell, config, seed, threads)
+    if checkpoint_path is not None and checkpoint_path.exists() and not _resume(trainer, checkpoint_path, log):
+        trainer = Trainer(cell, config, seed, threads)
     trainer.run(checkpoint_path, log)
     summary = trainer.write_outputs(Path(out_dir))
     if checkpoint_path is not None:

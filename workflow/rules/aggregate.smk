@@ -11,6 +11,11 @@ rule aggregate:
         ),
         curves=f"{RESULTS}/curves.csv",
         evaluations=f"{RESULTS}/evaluations.csv",
+        seeds=report(
+            f"{RESULTS}/seeds.csv",
+            caption="../report/seeds.rst",
+            category="Results",
+        ),
         stage_rewards=f"{RESULTS}/stage_rewards.csv",
         timing=f"{RESULTS}/timing.csv",
     log:

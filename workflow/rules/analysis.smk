@@ -1,12 +1,12 @@
 rule analysis:
     input:
         table=f"{RESULTS}/table.csv",
-        evaluations=f"{RESULTS}/evaluations.csv",
+        seeds=f"{RESULTS}/seeds.csv",
         curves=f"{RESULTS}/curves.csv",
         stage_rewards=f"{RESULTS}/stage_rewards.csv",
         code=[
             module_file(name)
-            for name in ("compare", "claims", "reward_check", "latex")
+            for name in ("compare", "claims", "reward_check", "stats", "latex")
         ],
     output:
         comparison=report(

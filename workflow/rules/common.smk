@@ -65,7 +65,9 @@ def evaluation_files():
 def example_model():
     """Fig. 1 replays the reference policy (or the first cell's, if the study has none)."""
     cell = REFERENCE if REFERENCE in STUDY.cells else STUDY.cells[0]
-    return f"{RESULTS}/cells/{cell.dirname}/seed{STUDY.train_seeds[0]}/model.pt"
+    return (
+        f"{RESULTS}/cells/{cell.dirname}/seed{STUDY.train_seeds[0]}/model.safetensors"
+    )
 
 
 def train_gpus():

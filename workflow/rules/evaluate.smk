@@ -1,6 +1,6 @@
 rule evaluate:
     input:
-        model=f"{CELL_DIR}/model.pt",
+        model=f"{CELL_DIR}/model.safetensors",
     output:
         f"{CELL_DIR}/eval/test-seed{{test_seed}}.json",
     log:

@@ -1,7 +1,7 @@
 rule train:
     output:
         model=report(
-            f"{CELL_DIR}/model.pt",
+            f"{CELL_DIR}/model.safetensors",
             caption="../report/model.rst",
             category="Cells",
             subcategory="{cell}",

@@ -32,62 +32,38 @@ properties:
           uniqueItems: true
           items: {type: integer, minimum: 0, maximum: 100}
   train_seeds:
-    description: training seeds; every cell is trained once per seed
+    description: training seeds (32-bit); every cell is trained once per seed
     type: array
     minItems: 1
     uniqueItems: true
-    items: {type: integer, minimum: 0}
+    items: {type: integer, minimum: 0, maximum: 4294967295}
   test_seeds:
     description: test seeds (initial states and goals), none of them a training seed
     type: array
     minItems: 1
     uniqueItems: true
-    items: {type: integer, minimum: 0}
+    items: {type: integer, minimum: 0, maximum: 4294967295}
   test_episodes:
     description: deterministic test episodes per test seed
     type: integer
     minimum: 1
+    maximum: 10000000
   threads:
     description: torch threads per training or evaluation job
     type: integer
     minimum: 1
+    maximum: 1024
   resources:
     description: per-rule scheduler resources (memory in MB, runtime in minutes)
     type: object
     additionalProperties: false
     properties:
-      train_mem_mb: {type: integer, minimum: 1}
-      train_runtime: {type: integer, minimum: 1}
-      evaluate_mem_mb: {type: integer, minimum: 1}
-      evaluate_runtime: {type: integer, minimum: 1}
+      train_mem_mb: {type: integer, minimum: 1, maximum: 100000000}
+      train_runtime: {type: integer, minimum: 1, maximum: 100000000}
+      evaluate_mem_mb: {type: integer, minimum: 1, maximum: 100000000}
+      evaluate_runtime: {type: integer, minimum: 1, maximum: 100000000}
   training:
+    # Its properties (names, types, defaults, ranges, descriptions) are generated from
+    # bonus_her.config.TrainConfig by bonus_her.study.load_study: one definition of each setting.
     description: DDPG + HER settings (see bonus_her.config.TrainConfig for each one's meaning)
     type: object
-    additionalProperties: false
-    properties:
-      env_id: {type: string}
-      horizon: {type: integer, minimum: 1}
-      episodes: {type: integer, minimum: 1}
-      n_workers: {type: integer, minimum: 1}
-      rollouts_per_worker: {type: integer, minimum: 1}
-      n_cycles: {type: integer, minimum: 1}
-      n_batches: {type: integer, minimum: 1}
-      batch_size: {type: integer, minimum: 1}
-      n_test_rollouts: {type: integer, minimum: 1}
-      hidden_layers: {type: integer, minimum: 1}
-      hidden_units: {type: integer, minimum: 1}
-      actor_lr: {type: number, exclusiveMinimum: 0}
-      critic_lr: {type: number, exclusiveMinimum: 0}
-      polyak: {type: number, minimum: 0, maximum: 1}
-      action_l2: {type: number, minimum: 0}
-      max_u: {type: number, exclusiveMinimum: 0}
-      clip_target: {type: boolean}
-      buffer_size: {type: integer, minimum: 1}
-      replay_k: {type: integer, minimum: 0}
-      clip_obs: {type: number, exclusiveMinimum: 0}
-      norm_eps: {type: number, exclusiveMinimum: 0}
-      norm_clip: {type: number, exclusiveMinimum: 0}
-      noise_eps: {type: number, minimum: 0}
-      random_eps: {type: number, minimum: 0, maximum: 1}
-      device: {enum: [auto, cpu, cuda]}
-      precision: {enum: [fp32, bf16]}

@@ -1,0 +1,75 @@
+"""The learning benchmark: this trainer's plain-HER curves beside a published baselines-style one.
+
+The published curves (package data `published_curves.csv`) are the median over 5 seeds of
+the PyTorch port of baselines' HER, TianhongDai/hindsight-experience-replay, in its README
+figure `figures/results.png` (commit fff9994): 8 MPI workers x 2 rollouts, 50 cycles x 40
+batches of 256 per epoch (800 episodes), test success after each epoch. The values were
+read off that figure by eye at the listed epochs (about +-0.03), on the -v1 tasks
+(mujoco-py, gym); this project runs the -v4 tasks (mujoco bindings).
+
+The figure's epoch k is read as "after k epochs of training": this run's curve.csv counts
+epochs from 0, so its epoch e is the point after e + 1 epochs.
+"""
+
+from __future__ import annotations
+
+import io
+from importlib import resources
+
+import numpy as np
+import pandas as pd
+
+from bonus_her.errors import UserError
+from bonus_her.frames import require_columns
+
+BENCHMARK_COLUMNS = (
+    "epochs_trained", "episodes", "seeds", "median", "low", "high", "published", "difference",
+)
+CURVE_COLUMNS = ("cell", "train_seed", "epoch", "episodes", "test_success_rate")
+
+
+def published_curves() -> pd.DataFrame:
+    text = resources.files("bonus_her").joinpath("data/published_curves.csv").read_text()
+    return pd.read_csv(io.StringIO(text))
+
+
+def published_names() -> tuple[str, ...]:
+    return tuple(dict.fromkeys(published_curves()["curve"]))
+
+
+def published_curve(name: str) -> pd.DataFrame:
+    """(epoch, test_success) of one published curve; UserError naming the allowed ones."""
+    curves = published_curves()
+    chosen = curves[curves["curve"] == name]
+    if chosen.empty:
+        raise UserError(f"published curve {name!r} is unknown; allowed: {', '.join(published_names())}")
+    return chosen[["epoch", "test_success"]].reset_index(drop=True)
+
+
+def benchmark_table(curves: pd.DataFrame, published: pd.DataFrame, cell: str = "100:0:REF") -> pd.DataFrame:
+    """Per epoch: the cell's median, lowest and highest test success over training seeds, and
+    the published median where the figure was read (its difference to this run's median)."""
+    require_columns(curves, CURVE_COLUMNS, "learning curves")
+    runs = curves[curves["cell"] == cell]
+    if runs.empty:
+        raise UserError(f"the learning curves have no rows of cell {cell}; the benchmark compares that cell")
+    by_epoch = runs.groupby("epoch", sort=True)
+    table = pd.DataFrame({
+        "epochs_trained": by_epoch["epoch"].first().to_numpy() + 1,
+        "episodes": by_epoch["episodes"].first().to_numpy(),
+        "seeds": by_epoch["train_seed"].nunique().to_numpy(),
+        "median": by_epoch["test_success_rate"].median().to_numpy(),
+        "low": by_epoch["test_success_rate"].min().to_numpy(),
+        "high": by_epoch["test_success_rate"].max().to_numpy(),
+    })
+    lookup = dict(zip(published["epoch"].astype(int), published["test_success"].astype(float)))
+    table["published"] = [lookup.get(int(epoch), np.nan) for epoch in table["epochs_trained"]]
+    table["difference"] = table["median"] - table["published"]
+    return table[list(BENCHMARK_COLUMNS)]
+
+
+def largest_gap(table: pd.DataFrame, first_epoch: int, last_epoch: int) -> float:
+    """The largest |median - published| over the published epochs in [first, last]; NaN if none."""
+    window = table[(table["epochs_trained"] >= first_epoch) & (table["epochs_trained"] <= last_epoch)]
+    gaps = window["difference"].abs().dropna()
+    return float(gaps.max()) if len(gaps) else float("nan")

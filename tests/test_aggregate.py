@@ -1,0 +1,150 @@
+"""Aggregation with the training seed as the unit: a made-up results tree, numbers by hand."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bonus_her import aggregate, stats
+from bonus_her.cells import Cell
+from bonus_her.config import TrainConfig
+from bonus_her.layout import cell_seed_dir, evaluation_path
+from bonus_her.study import Study
+
+CELLS = (Cell.parse("50:-1:B"), Cell.parse("100:0:REF"))
+SEEDS = (0, 1, 2)
+TEST_SEEDS = (1001, 1002)
+# Per (cell, seed): successes out of 10 episodes on each test seed.
+SUCCESSES = {("50:-1:B", 0): (3, 5), ("50:-1:B", 1): (4, 4), ("50:-1:B", 2): (10, 9),
+             ("100:0:REF", 0): (8, 6), ("100:0:REF", 1): (7, 9), ("100:0:REF", 2): (10, 10)}
+# Per-epoch test success of every run of a cell (episodes 100, 200, ...).
+CURVES = {"50:-1:B": [0.1, 0.9, 0.1, 0.1, 0.1, 0.5, 0.6, 0.7, 0.8, 0.8],
+          "100:0:REF": [0.2, 0.4, 0.6, 0.8, 0.8, 0.8, 0.8, 0.8, 0.8, 0.8]}
+STAGES = {"NG": {"steps": 800, "reward_sum": -800.0 - 200.0, "bonus_steps": 200},
+          "G": {"steps": 200, "reward_sum": -100.0, "bonus_steps": 100}}
+REPLAY = {"original/NG": {"transitions": 50, "reward_sum": -75.0, "bonus_transitions": 25, "drawn_transitions": 25},
+          "original/G": {"transitions": 10, "reward_sum": -5.0, "bonus_transitions": 5, "drawn_transitions": 5},
+          "relabelled/NG": {"transitions": 40, "reward_sum": -40.0, "bonus_transitions": 0, "drawn_transitions": 20},
+          "relabelled/G": {"transitions": 60, "reward_sum": 0.0, "bonus_transitions": 0, "drawn_transitions": 31}}
+
+
+def _write(path: Path, content: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(content)
+
+
+@pytest.fixture
+def results(tmp_path: Path) -> Path:
+    for cell in CELLS:
+        for seed in SEEDS:
+            directory = cell_seed_dir(tmp_path, cell, seed)
+            summary = {"env": "FetchReach-v4", "config": {"horizon": 50}, "train_reward": -10.0 - seed,
+                       "train_success_rate": 0.1 * seed, "episodes": 1000, "seconds": 1.0, "device": "cpu",
+                       "stage_rewards": STAGES}
+            if seed != 2:  # a train.json written before the replay totals existed
+                summary["replay_rewards"] = REPLAY
+            _write(directory / "train.json", json.dumps(summary))
+            rows = [f"{epoch},{100 * (epoch + 1)},0,-5.0,0.1,-20.0,{value}"
+                    for epoch, value in enumerate(CURVES[cell.label])]
+            _write(directory / "curve.csv", "\n".join([",".join(aggregate.CURVE_COLUMNS[5:]), *rows]) + "\n")
+            for test_seed, count in zip(TEST_SEEDS, SUCCESSES[cell.label, seed]):
+                successes = [1] * count + [0] * (10 - count)
+                _write(evaluation_path(tmp_path, cell, seed, test_seed), json.dumps({
+                    "test_reward": -50.0 + 4 * count, "test_success_rate": count / 10, "successes": successes}))
+    return tmp_path
+
+
+def _study() -> Study:
+    return Study(run="made-up", cells=CELLS, series=(), train_seeds=SEEDS, test_seeds=TEST_SEEDS, test_episodes=10,
+                 training=TrainConfig(), threads=1)
+
+
+def _tables(results: Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    study = _study()
+    summaries = aggregate.read_summaries(study, results)
+    curves = aggregate.collect_curves(study, results)
+    evaluations = aggregate.collect_evaluations(study, results)
+    seeds = aggregate.build_seeds(study, summaries, curves, evaluations)
+    return evaluations, seeds, aggregate.build_table(study, summaries, seeds, evaluations)
+
+
+def test_each_training_seed_pools_all_its_test_episodes(results: Path) -> None:
+    evaluations, seeds, _ = _tables(results)
+    assert evaluations[["test_episodes", "test_successes"]].iloc[0].tolist() == [10, 3]
+    assert list(seeds.columns) == list(aggregate.SEED_COLUMNS)
+    run = seeds.set_index(["cell", "train_seed"]).loc[("50:-1:B", 0)]
+    assert (run["test_episodes"], run["test_successes"], run["test_success"]) == (20, 8, 0.4)
+    assert run["test_reward"] == pytest.approx(-50 + 4 * 8 / 2)
+    assert run["auc_test_success"] == pytest.approx(np.mean(CURVES["50:-1:B"]))
+
+
+def test_speed_counts_only_a_running_mean_that_stays_above(results: Path) -> None:
+    _, seeds, _ = _tables(results)
+    reference = np.mean([(8 + 6) / 20, (7 + 9) / 20, 1.0])
+    runs = seeds.set_index("cell")
+    # Half the reference (0.433): the lucky 0.9 at epoch 2 does not count; the running mean
+    # over 5 points stays above from episode 900 on. 90% (0.78) is never reached.
+    expected, _ = stats.episodes_to_reach(np.array(CURVES["50:-1:B"]), np.arange(100, 1100, 100), 0.5 * reference, 5)
+    assert float(expected) == 900
+    assert (runs.loc["50:-1:B", "episodes_to_50"] == 900).all() and (runs.loc["50:-1:B", "reached_50"] == 1).all()
+    assert (runs.loc["50:-1:B", "episodes_to_90"] == 1000).all() and (runs.loc["50:-1:B", "reached_90"] == 0).all()
+
+
+def test_realised_pressure_is_the_bonus_received_per_training_step(results: Path) -> None:
+    _, seeds, _ = _tables(results)
+    # Bonus: -200 on NG steps, -100 on G steps, over 1000 steps.
+    np.testing.assert_allclose(seeds["realised_pressure"], 0.3)
+
+
+def test_cell_intervals_run_over_training_seeds(results: Path) -> None:
+    _, seeds, table = _tables(results)
+    assert list(table.columns) == list(aggregate.TABLE_COLUMNS)
+    row = table.set_index("cell").loc["50:-1:B"]
+    per_seed = np.array([0.4, 0.4, 0.95])
+    assert row["test_success_mean"] == pytest.approx(per_seed.mean())
+    assert row["seed_sd_success"] == pytest.approx(per_seed.std(ddof=1))
+    floor = np.mean(stats.evaluation_variance(np.array([8, 8, 19]), np.array([20, 20, 20])))
+    low, high = stats.t_interval(per_seed, floor)
+    assert (row["test_success_ci_low"], row["test_success_ci_high"]) == pytest.approx((float(low), float(high)))
+    wilson = stats.wilson_interval(35, 60)
+    assert (row["test_success_wilson_low"], row["test_success_wilson_high"]) == pytest.approx(wilson)
+    assert (row["env"], row["horizon"], row["episodes"], row["train_seeds"], row["test_episodes"]) == (
+        "FetchReach-v4", 50, 1000, 3, 60)
+    assert row["episodes_to_50"] == 900 and row["reached_50"] == 1.0
+    assert math.isnan(row["episodes_to_90"]) and row["reached_90"] == 0.0
+
+
+def test_no_interval_below_the_minimum_of_seeds(results: Path) -> None:
+    study = _study()
+    two = Study(**{**study.__dict__, "train_seeds": (0, 1)})
+    summaries = aggregate.read_summaries(two, results)
+    curves = aggregate.collect_curves(two, results)
+    evaluations = aggregate.collect_evaluations(two, results)
+    table = aggregate.build_table(two, summaries, aggregate.build_seeds(two, summaries, curves, evaluations), evaluations)
+    assert table["test_success_ci_low"].isna().all() and table["test_success_wilson_low"].notna().all()
+
+
+def test_stage_rewards_hold_rollout_and_replay_rows(results: Path) -> None:
+    study = _study()
+    stage_rewards = aggregate.collect_stage_rewards(study, aggregate.read_summaries(study, results))
+    assert list(stage_rewards.columns) == list(aggregate.STAGE_COLUMNS)
+    per_run = stage_rewards.groupby(["cell", "train_seed"]).size()
+    assert per_run.loc[("100:0:REF", 0)] == 6 and per_run.loc[("100:0:REF", 2)] == 2
+    replay = stage_rewards[(stage_rewards["source"] == "replay") & (stage_rewards["train_seed"] == 0)]
+    row = replay[(replay["cell"] == "50:-1:B") & (replay["goal"] == "relabelled") & (replay["stage"] == "G")].iloc[0]
+    assert (row["steps"], row["bonus_steps"], row["drawn_steps"]) == (60, 0, 31)
+    assert stage_rewards.loc[stage_rewards["source"] == "rollout", "drawn_steps"].isna().all()
+
+
+def test_tables_are_byte_identical_twice(results: Path, tmp_path: Path) -> None:
+    texts = []
+    for name in ("first.csv", "second.csv"):
+        _, seeds, table = _tables(results)
+        aggregate.write_csv(pd.concat([seeds, table], axis=1), tmp_path / name)
+        texts.append((tmp_path / name).read_bytes())
+    assert texts[0] == texts[1]

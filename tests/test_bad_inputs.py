@@ -1,0 +1,415 @@
+"""A catalogue of bad inputs and faults: each gets a non-zero exit, one line that names the bad
+value, no traceback, and leaves every finished file as it was.
+
+The CLI cases run `bonus_her.cli.main` in-process (the same code path as the console
+command, without the interpreter start-up); the study cases call `load_study`, which the
+Snakefile calls before building any job. A few cases go through the real `snakemake -n`
+and the real console command to show the line reaches the user unchanged.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from bonus_her import cli
+from bonus_her.errors import UserError
+from bonus_her.study import load_study
+
+REPO = Path(__file__).resolve().parents[1]
+SCHEMA = REPO / "workflow" / "schemas" / "config.schema.yaml"
+TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_rollouts": 1,
+        "hidden_units": 16, "buffer_size": 600, "env_id": "FetchReach-v4", "horizon": 10}
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    """A finished training of 50:-1:B, seed 3: the files no bad input may touch."""
+    root = tmp_path_factory.mktemp("finished")
+    (root / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    assert cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(root / "tiny.yaml"),
+                     "--out", str(root / "cell")]) == 0
+    return root
+
+
+def fingerprint(root: Path) -> dict[str, str]:
+    return {str(path.relative_to(root)): hashlib.sha256(path.read_bytes()).hexdigest()
+            for path in sorted(root.rglob("*")) if path.is_file()}
+
+
+def assert_one_line(capsys, code: int, *fragments: str) -> str:
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert code != 0, captured.err
+    assert len(lines) == 1, captured.err
+    assert "Traceback" not in captured.err + captured.out
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]
+
+
+def write_config(root: Path, text: str) -> Path:
+    path = root / "settings.yaml"
+    path.write_text(text)
+    return path
+
+
+# ---- bonus-her train ---------------------------------------------------------------------
+
+TRAIN_ARGUMENTS = [
+    (["--cell", "150:-1:NG"], ("150", "0..100")),
+    (["--cell", "50:-1:XY"], ("'XY'", "NG, G, B, REF")),
+    (["--cell", "50:x:NG"], ("'x'", "not an integer")),
+    (["--cell", "50:-1"], ("'50:-1'", "P:B:N")),
+    (["--cell", "50:5000:NG"], ("5000", "-1000..1000")),
+    (["--cell", "100:3:REF"], ("100:3:REF", "100:0:REF")),
+    (["--cell", "50:-1:B", "--seed", "-1"], ("seed -1", "0..4294967295")),
+    (["--cell", "50:-1:B", "--seed", str(2**40)], (str(2**40), "0..4294967295")),
+    (["--cell", "50:-1:B", "--seed", "1e3"], ("'1e3'", "not an integer")),
+    (["--cell", "50:-1:B", "--episodes", "0"], ("0 is not allowed", "positive")),
+    (["--cell", "50:-1:B", "--episodes", str(10**12)], ("episodes = 1000000000000", "<= 1e+09")),
+    (["--cell", "50:-1:B", "--threads", "0"], ("0 is not allowed",)),
+    (["--cell", "50:-1:B", "--env", "CartPole-v1"], ("'CartPole-v1'", "not a sparse-reward", "FetchSlide-v4")),
+    (["--cell", "50:-1:B", "--env", "FetchSlid-v4"], ("'FetchSlid-v4'", "unknown", "FetchPush-v4")),
+    (["--cell", "50:-1:B", "--env", "FetchReachDense-v4"], ("'FetchReachDense-v4'", "FetchReach-v4")),
+    (["--cell", "50:-1:B", "--device", "tpu"], ("'tpu'", "auto, cpu, cuda")),
+]
+
+
+@pytest.mark.parametrize(("arguments", "fragments"), TRAIN_ARGUMENTS, ids=lambda value: " ".join(value)
+                         if isinstance(value, list) else None)
+def test_bad_train_arguments(tmp_path, capsys, finished, arguments, fragments):
+    before = fingerprint(finished)
+    code = cli.main(["train", *arguments, "--out", str(tmp_path / "out")])
+    assert_one_line(capsys, code, *fragments)
+    assert not (tmp_path / "out").exists()
+    assert fingerprint(finished) == before
+
+
+TRAIN_SETTINGS = [
+    ("actor_lr: .nan\n", ("actor_lr = nan", "> 0")),
+    ("critic_lr: .inf\n", ("critic_lr = inf", "<= 1")),
+    ("actor_lr: -0.001\n", ("actor_lr = -0.001", "> 0")),
+    ("norm_eps: .nan\n", ("norm_eps = nan",)),
+    ("norm_eps: -1\n", ("norm_eps = -1.0", "> 0")),
+    ("noise_eps: .inf\n", ("noise_eps = inf", "<= 1")),
+    ("random_eps: 1.5\n", ("random_eps = 1.5", ">= 0 and <= 1")),
+    ("polyak: 2\n", ("polyak = 2.0", "<= 1")),
+    ("clip_obs: -.inf\n", ("clip_obs = -inf",)),
+    ("batch_size: 0\n", ("batch_size = 0", ">= 1")),
+    ("batch_size: 1.5\n", ("batch_size = 1.5", "integer")),
+    ("hidden_units: 1000000000000\n", ("hidden_units = 1000000000000", "<= 65536")),
+    ("buffer_size: 10\n", ("buffer_size = 10", "one episode of 60 steps")),
+    ("buffer_size: 1000000000\nn_workers: 64\n", ("buffer_size = 1000000000", "GiB")),
+    ("device: tpu\n", ("device = 'tpu'", "auto, cpu, cuda")),
+    ("precision: fp8\n", ("precision = 'fp8'", "fp32, bf16")),
+    ("clip_target: 'yes'\n", ("clip_target = 'yes'", "true or false")),
+    ("env_id: CartPole-v1\n", ("'CartPole-v1'", "FetchSlide-v4")),
+    ("batchsize: 12\n", ("'batchsize'", "batch_size")),
+    ("- actor_lr\n", ("must hold a mapping",)),
+    ("actor_lr: [0.1\n", ("not valid YAML",)),
+    ("actor_lr:\t0.1\n  : x\n", ("not valid YAML",)),
+]
+
+
+@pytest.mark.parametrize(("text", "fragments"), TRAIN_SETTINGS, ids=[text.strip() for text, _ in TRAIN_SETTINGS])
+def test_bad_training_settings(tmp_path, capsys, finished, text, fragments):
+    before = fingerprint(finished)
+    code = cli.main(["train", "--cell", "50:-1:B", "--config", str(write_config(tmp_path, text)),
+                     "--out", str(tmp_path / "out")])
+    assert_one_line(capsys, code, *fragments)
+    assert not (tmp_path / "out").exists()
+    assert fingerprint(finished) == before
+
+
+def test_config_file_that_is_binary(tmp_path, capsys):
+    config = tmp_path / "settings.yaml"
+    config.write_bytes(bytes(range(256)))
+    code = cli.main(["train", "--cell", "50:-1:B", "--config", str(config), "--out", str(tmp_path / "out")])
+    assert_one_line(capsys, code, "settings.yaml")
+
+
+@pytest.mark.parametrize("kind", ["missing", "directory"])
+def test_config_path_that_is_not_a_file(tmp_path, capsys, kind):
+    config = tmp_path / "settings.yaml"
+    if kind == "directory":
+        config.mkdir()
+    code = cli.main(["train", "--cell", "50:-1:B", "--config", str(config), "--out", str(tmp_path / "out")])
+    assert_one_line(capsys, code, "settings.yaml", "does not exist" if kind == "missing" else "is a directory")
+
+
+def test_out_that_is_a_file(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.write_text("precious")
+    code = cli.main(["train", "--cell", "50:-1:B", "--out", str(out)])
+    assert_one_line(capsys, code, "'" + str(out) + "'", "is a file")
+    assert out.read_text() == "precious"
+
+
+def test_out_holding_another_cells_training_is_refused(capsys, finished):
+    before = fingerprint(finished)
+    code = cli.main(["train", "--cell", "0:+1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
+                     "--out", str(finished / "cell")])
+    assert_one_line(capsys, code, "holds the finished training of cell 50:-1:B", "--force")
+    assert fingerprint(finished) == before
+
+
+def test_out_holding_the_same_training_is_not_redone(capsys, finished):
+    before = fingerprint(finished)
+    code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
+                     "--out", str(finished / "cell")])
+    assert code == 0
+    assert "already holds this finished training; nothing to do" in capsys.readouterr().err
+    assert fingerprint(finished) == before
+
+
+def test_out_with_unreadable_train_json_is_refused(tmp_path, capsys, finished):
+    cell = tmp_path / "cell"
+    shutil.copytree(finished / "cell", cell)
+    (cell / "train.json").write_text("{garbage")
+    before = fingerprint(tmp_path)
+    code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
+                     "--out", str(cell)])
+    assert_one_line(capsys, code, "without a readable train.json", "--force")
+    assert fingerprint(tmp_path) == before
+
+
+def test_force_retrains_a_finished_directory(tmp_path, capsys, finished):
+    cell = tmp_path / "cell"
+    shutil.copytree(finished / "cell", cell)
+    (cell / "curve.csv").write_text("edited\n")
+    code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
+                     "--out", str(cell), "--force"])
+    assert code == 0
+    assert (cell / "curve.csv").read_text() == (finished / "cell" / "curve.csv").read_text()
+
+
+# ---- bonus-her evaluate ------------------------------------------------------------------
+
+
+def damaged_models(finished: Path) -> dict[str, bytes]:
+    good = (finished / "cell" / "model.safetensors").read_bytes()
+    flipped = bytearray(good)
+    flipped[-7] ^= 0x10
+    return {
+        "garbage": b"\x00garbage that is no model",
+        "empty": b"",
+        "truncated": good[: len(good) - 100],
+        "one-bit-flipped": bytes(flipped),
+        "header-too-long": (10**12).to_bytes(8, "little") + good[8:],
+    }
+
+
+@pytest.mark.parametrize("damage", ["garbage", "empty", "truncated", "one-bit-flipped", "header-too-long"])
+def test_damaged_model(tmp_path, capsys, finished, damage):
+    cell = tmp_path / "cell"
+    shutil.copytree(finished / "cell", cell)
+    (cell / "model.safetensors").write_bytes(damaged_models(finished)[damage])
+    code = cli.main(["evaluate", "--model", str(cell / "model.safetensors"), "--seed", "5", "--episodes", "2",
+                     "--out", str(tmp_path / "e.json")])
+    line = assert_one_line(capsys, code, "model.safetensors", "retrain that cell: bonus-her train --cell 50:-1:B --seed 3")
+    assert "--force" in line
+    assert not (tmp_path / "e.json").exists()
+
+
+def test_foreign_safetensors_file(tmp_path, capsys):
+    import numpy as np
+
+    safetensors_numpy = pytest.importorskip("safetensors.numpy")
+    model = tmp_path / "model.safetensors"
+    safetensors_numpy.save_file({"weight": np.zeros(3, np.float32)}, str(model))
+    code = cli.main(["evaluate", "--model", str(model), "--seed", "5", "--episodes", "2", "--out", str(tmp_path / "e.json")])
+    assert_one_line(capsys, code, "model.safetensors", "without a bonus-her document")
+
+
+EVALUATE_ARGUMENTS = [
+    (lambda cell, tmp: ["--model", str(tmp / "none.safetensors")], ("none.safetensors", "does not exist")),
+    (lambda cell, tmp: ["--model", str(cell)], ("is a directory",)),
+    (lambda cell, tmp: ["--out", str(cell / "model.safetensors")], ("is the model file itself",)),
+    (lambda cell, tmp: ["--out", str(cell)], ("is a directory",)),
+    (lambda cell, tmp: ["--out", str(cell / "train.json")], ("train.json", "not an evaluation result")),
+    (lambda cell, tmp: ["--out", str(cell / "curve.csv")], ("curve.csv", "not an evaluation result")),
+    (lambda cell, tmp: ["--episodes", "0"], ("0 is not allowed",)),
+    (lambda cell, tmp: ["--seed", str(2**64)], (str(2**64), "0..4294967295")),
+    (lambda cell, tmp: ["--env", "CartPole-v1"], ("'CartPole-v1'", "FetchSlide-v4")),
+    (lambda cell, tmp: ["--env", "FetchSlide-v4"], ("'FetchSlide-v4'", "other observation/goal/action sizes")),
+    (lambda cell, tmp: ["--threads", "-2"], ("-2 is not allowed",)),
+]
+
+
+@pytest.mark.parametrize(("change", "fragments"), EVALUATE_ARGUMENTS, ids=[f[0] for _, f in EVALUATE_ARGUMENTS])
+def test_bad_evaluate_arguments(tmp_path, capsys, finished, change, fragments):
+    before = fingerprint(finished)
+    cell = finished / "cell"
+    arguments = {"--model": str(cell / "model.safetensors"), "--seed": "5", "--episodes": "2",
+                 "--out": str(tmp_path / "e.json")}
+    changed = change(cell, tmp_path)
+    arguments.update(dict(zip(changed[::2], changed[1::2])))
+    code = cli.main(["evaluate", *(part for item in arguments.items() for part in item)])
+    assert_one_line(capsys, code, *fragments)
+    assert fingerprint(finished) == before
+
+
+# ---- bonus-her status --------------------------------------------------------------------
+
+
+STATUS_FILES = [
+    (None, ("missing.yaml", "does not exist")),
+    ("run: [unclosed\n", ("not valid YAML",)),
+    ("- a list\n", ("must hold a mapping",)),
+    ("training:\n  norm_clip: .nan\n", ("norm_clip = nan",)),
+    ("run: ../elsewhere\n", ("config.run = '../elsewhere'",)),
+]
+
+
+@pytest.mark.parametrize(("text", "fragments"), STATUS_FILES, ids=["missing", "yaml", "list", "nan", "run-name"])
+def test_bad_status_configfile(tmp_path, capsys, text, fragments):
+    configfile = tmp_path / "missing.yaml"
+    if text is not None:
+        configfile.write_text(text)
+    code = cli.main(["status", "--root", str(REPO), "--configfile", str(configfile)])
+    assert_one_line(capsys, code, *fragments)
+
+
+def test_status_of_another_run(capsys):
+    code = cli.main(["status", "--root", str(REPO), "--run", "nosuchrun"])
+    assert_one_line(capsys, code, "'nosuchrun'", "'paper'")
+
+
+# ---- the study config, as the Snakefile reads it -----------------------------------------
+
+
+def paper_config() -> dict:
+    return yaml.safe_load((REPO / "config.yaml").read_text())
+
+
+def changed(path: tuple, value) -> dict:
+    config = paper_config()
+    target = config
+    for key in path[:-1]:
+        target = target.setdefault(key, {}) if isinstance(key, str) else target[key]
+    target[path[-1]] = value
+    return config
+
+
+STUDY_VALUES = [
+    (("training", "actor_lr"), float("nan"), ("config.training: actor_lr = nan",)),
+    (("training", "norm_eps"), float("inf"), ("norm_eps = inf",)),
+    (("training", "noise_eps"), float("inf"), ("noise_eps = inf",)),
+    (("training", "env_id"), "CartPole-v1", ("config.training: env id 'CartPole-v1'", "FetchSlide-v4")),
+    (("training", "env_id"), "Pendulum-v1", ("'Pendulum-v1'",)),
+    (("training", "env_id"), "FetchSlide-v9", ("'FetchSlide-v9'", "unknown")),
+    (("training",), [1, 2], ("config.training = [1, 2]",)),
+    (("train_seeds",), [2**40], (f"config.train_seeds[0] = {2**40}",)),
+    (("test_seeds",), [-1], ("config.test_seeds[0] = -1",)),
+    (("test_episodes",), 10**9, ("config.test_episodes = 1000000000",)),
+    (("threads",), 0, ("config.threads = 0",)),
+    (("series", 0, "bonus"), 5000, ("config.series[0]: bonus 5000 is out of range",)),
+    (("series",), [], ("config.series = []",)),
+    (("run",), "../elsewhere", ("config.run = '../elsewhere'",)),
+    (("resources", "train_mem_mb"), 10**15, ("config.resources.train_mem_mb",)),
+]
+
+
+@pytest.mark.parametrize(("path", "value", "fragments"), STUDY_VALUES, ids=[".".join(map(str, p)) + "=" + str(v)
+                                                                            for p, v, _ in STUDY_VALUES])
+def test_bad_study_values(path, value, fragments):
+    with pytest.raises(UserError) as raised:
+        load_study(changed(path, value), SCHEMA)
+    message = str(raised.value)
+    assert "\n" not in message
+    for fragment in fragments:
+        assert fragment in message, message
+
+
+# ---- through the real programs -----------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("training:\n  actor_lr: .inf\n", "config.training.actor_lr = inf is not allowed"),
+        ("training:\n  env_id: CartPole-v1\n", "config.training: env id 'CartPole-v1' is not a sparse-reward"),
+        ("train_seeds: [99999999999999999999]\n", "config.train_seeds[0] = 99999999999999999999"),
+    ],
+    ids=["inf", "not-a-goal-env", "huge-seed"],
+)
+def test_snakemake_dry_run_refuses_in_one_line(tmp_path, text, fragment):
+    configfile = tmp_path / "bad.yaml"
+    configfile.write_text(text)
+    result = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--configfile", str(configfile)],
+                            cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode != 0
+    lines = [line for line in result.stderr.splitlines() if "invalid configuration" in line]
+    assert len(lines) == 1 and fragment in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.slow
+def test_console_command_prints_one_line(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "bonus_her.cli", "evaluate", "--model", str(tmp_path / "x"),
+                             "--seed", "1", "--episodes", "1", "--out", str(tmp_path / "e.json")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "does not exist" in result.stderr
+
+
+# ---- full and read-only disks --------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def mounted(path: Path, options: str):
+    """A small tmpfs at `path` (root in a container may mount one); skips where it may not."""
+    path.mkdir()
+    result = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True)
+    if result.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {result.stderr.decode().strip()}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", str(path)], check=True)
+
+
+def test_full_disk_gives_one_line_and_no_partial_file(tmp_path, capsys, finished):
+    with mounted(tmp_path / "full", "size=12k") as full:
+        code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
+                         "--out", str(full / "cell"), "--checkpoint-dir", str(tmp_path / "ckpt")])
+        captured = capsys.readouterr()
+        errors = [line for line in captured.err.splitlines() if "error" in line]
+        assert code != 0 and len(errors) == 1 and "No space left on device" in errors[0], captured.err
+        assert "Traceback" not in captured.err
+        assert not list(full.rglob("*.tmp")), "an interrupted write left a temp file"
+        # Whatever was written before the disk filled up is complete; the run is not finished.
+        assert not (full / "cell" / "train.json").exists()
+        if (full / "cell" / "model.safetensors").exists():
+            from bonus_her.model import load_model
+
+            load_model(full / "cell" / "model.safetensors")
+
+
+def test_read_only_output_gives_one_line(tmp_path, capsys, finished):
+    with mounted(tmp_path / "ro", "size=1m,ro") as read_only:
+        code = cli.main(["evaluate", "--model", str(finished / "cell" / "model.safetensors"), "--seed", "5",
+                         "--episodes", "2", "--out", str(read_only / "e.json")])
+        assert_one_line(capsys, code, "Read-only file system")
+
+
+def test_stale_temp_files_are_removed_by_the_next_write(tmp_path):
+    from bonus_her.atomic import write_text_atomic
+
+    stale = tmp_path / ".result.json.abc123.tmp"
+    stale.write_text("half of an interrupted write")
+    other = tmp_path / ".other.json.abc123.tmp"
+    other.write_text("someone else's")
+    write_text_atomic(tmp_path / "result.json", json.dumps({"ok": True}))
+    assert not stale.exists() and other.exists()
+    assert json.loads((tmp_path / "result.json").read_text()) == {"ok": True}

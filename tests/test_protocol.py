@@ -1,0 +1,179 @@
+"""The normalisers' data path during training, and the evaluation protocol.
+
+Normalisers (baselines ddpg.store_episode): after each batch of new episodes is stored, the
+statistics take in a HER sample of T transitions per new episode, drawn from those new
+episodes only, with relabelled goals, and with the raw values clipped to +-clip_obs first.
+
+Evaluation (SPEC sections 2 and 3): the deterministic policy with no exploration noise, the
+unmodified env reward (no bonus), success read at the final step, and episodes that depend
+on (test seed, index) alone, not on how many envs run side by side.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bonus_her.cells import Cell
+from bonus_her.config import TrainConfig
+from bonus_her.envs import EVALUATION_STREAM, episode_seed, make_env
+from bonus_her.evaluate import evaluate_model, evaluate_policy, load_policy
+from bonus_her.replay import Episodes
+from bonus_her.train import Trainer, train_cell
+
+HORIZON = 500
+CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=HORIZON, n_workers=2, rollouts_per_worker=2, hidden_units=8,
+                     hidden_layers=1, buffer_size=HORIZON * 8, clip_obs=200.0)
+
+
+def constant_episodes(count: int, obs: float, achieved: float, goal: float, obs_dim: int, goal_dim: int) -> Episodes:
+    return Episodes(
+        obs=np.full((count, HORIZON + 1, obs_dim), obs, np.float32),
+        achieved_goal=np.full((count, HORIZON + 1, goal_dim), achieved, np.float32),
+        goal=np.full((count, HORIZON, goal_dim), goal, np.float32),
+        action=np.zeros((count, HORIZON, 4), np.float32),
+        bonus_drawn=np.zeros((count, HORIZON), bool),
+        success=np.zeros((count, HORIZON), np.float32),
+        reward=np.full((count, HORIZON), -1.0, np.float32),
+    )
+
+
+@pytest.fixture
+def trainer() -> Trainer:
+    return Trainer(Cell.parse("100:0:REF"), CONFIG, seed=0)
+
+
+def test_normaliser_statistics_come_from_her_samples_of_the_new_episodes(trainer):
+    obs_dim = trainer.agent.obs_normalizer.sum.shape[0]
+    goal_dim = trainer.agent.goal_normalizer.sum.shape[0]
+    # Raw values beyond clip_obs = 200: only clipped values may reach the statistics. The
+    # original goal (1e4 -> 200) is kept by a share 1 - future_p = 0.2 of the sample and
+    # relabelled to an achieved goal (0.5) for the rest.
+    trainer.store(constant_episodes(4, 1e4, 0.5, 1e4, obs_dim, goal_dim))
+    count = 4 * HORIZON
+    assert trainer.agent.obs_normalizer.count == count and trainer.agent.goal_normalizer.count == count
+    np.testing.assert_allclose(trainer.agent.obs_normalizer.mean, 200.0)
+    goal_mean = trainer.agent.goal_normalizer.mean
+    expected, spread = 0.2 * 200 + 0.8 * 0.5, 199.5 * 0.4 / np.sqrt(count)
+    assert np.all(np.abs(goal_mean - expected) < 5 * spread), goal_mean
+    # A second batch: its sample must come from it alone, not from the buffer so far.
+    trainer.store(constant_episodes(4, -1e4, -0.5, -1e4, obs_dim, goal_dim))
+    np.testing.assert_allclose(trainer.agent.obs_normalizer.mean, 0.0, atol=1e-9)
+    np.testing.assert_allclose(trainer.agent.goal_normalizer.mean, 0.0, atol=5 * spread)
+    assert trainer.agent.obs_normalizer.count == 2 * count
+
+
+def test_each_worker_stores_its_own_episodes(trainer):
+    obs_dim = trainer.agent.obs_normalizer.sum.shape[0]
+    goal_dim = trainer.agent.goal_normalizer.sum.shape[0]
+    episodes = constant_episodes(4, 0.0, 0.0, 0.0, obs_dim, goal_dim)
+    episodes.obs[:, :, 0] = np.arange(4)[:, None]
+    trainer.store(episodes)
+    first, second = trainer.buffers
+    assert first.size == second.size == 2
+    np.testing.assert_array_equal(first.storage.obs[:2, 0, 0], [0, 1])
+    np.testing.assert_array_equal(second.storage.obs[:2, 0, 0], [2, 3])
+
+
+# ---- evaluation ------------------------------------------------------------------------
+
+
+class ScriptedAgent:
+    """Moves the FetchReach gripper to the goal; after `leave_after` steps it moves away.
+    The rollout calls the policy once per step for all its episodes at once, so the step of
+    an episode is the call count modulo the horizon."""
+
+    def __init__(self, horizon: int, leave_after: int | None = None) -> None:
+        self.horizon, self.leave_after, self.calls = horizon, leave_after, 0
+
+    @property
+    def step(self) -> int:
+        return self.calls % self.horizon
+
+    def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        step = self.step
+        self.calls += 1
+        action = np.zeros((len(obs), 4), np.float32)
+        direction = goal - obs[:, :3]
+        if self.leave_after is not None and step >= self.leave_after:
+            direction = -direction + 0.3
+        action[:, :3] = np.clip(4 * direction, -1, 1)
+        return action
+
+
+def test_success_is_read_at_the_final_step():
+    reaches = evaluate_policy(ScriptedAgent(30), "FetchReach-v4", 30, seed=7, episodes=6, parallel=6)
+    leaves = evaluate_policy(ScriptedAgent(30, leave_after=20), "FetchReach-v4", 30, seed=7, episodes=6, parallel=6)
+    assert reaches["test_success_rate"] == 1.0
+    assert leaves["test_success_rate"] == 0.0
+    # Leaving the goal after reaching it: the returns show the goal steps, the success does not.
+    assert max(leaves["returns"]) > -30
+
+
+def test_episodes_do_not_depend_on_how_many_run_at_once():
+    one = evaluate_policy(ScriptedAgent(20, leave_after=12), "FetchReach-v4", 20, seed=3, episodes=7, parallel=1)
+    seven = evaluate_policy(ScriptedAgent(20, leave_after=12), "FetchReach-v4", 20, seed=3, episodes=7, parallel=7)
+    assert one["returns"] == seven["returns"] and one["successes"] == seven["successes"]
+
+
+def test_episode_j_of_a_test_seed_starts_from_its_own_seed():
+    goals = []
+
+    class Recording(ScriptedAgent):
+        def act(self, obs, goal):
+            if self.step == 0:
+                goals.extend(goal.copy())
+            return super().act(obs, goal)
+
+    evaluate_policy(Recording(5), "FetchReach-v4", 5, seed=1234, episodes=5, parallel=2)
+    env = make_env("FetchReach-v4", 5)
+    assert len(goals) == 5
+    for index, goal in enumerate(goals):
+        expected = env.reset(seed=episode_seed(1234, EVALUATION_STREAM, index))[0]["desired_goal"]
+        np.testing.assert_array_equal(goal, expected.astype(np.float32))
+
+
+@pytest.fixture(scope="module")
+def bonus_model(tmp_path_factory):
+    """A short training of 0:+10:B: its training reward is far above 0 at every step."""
+    out = tmp_path_factory.mktemp("bonus")
+    config = TrainConfig(env_id="FetchReach-v4", horizon=20, episodes=8, n_cycles=2, n_batches=2, batch_size=32,
+                         n_test_rollouts=1, hidden_units=16, buffer_size=20 * 16)
+    summary = train_cell(Cell.parse("0:+10:B"), config, seed=1, out_dir=out, checkpoint_dir=None)
+    assert summary["train_reward"] > 0
+    return out / "model.safetensors"
+
+
+def test_evaluation_uses_the_unmodified_reward(bonus_model):
+    result = evaluate_model(bonus_model, seed=5, episodes=8)
+    assert all(-20 <= value <= 0 for value in result["returns"]), result["returns"]
+    assert all(float(value).is_integer() for value in result["returns"])
+
+
+def test_evaluation_is_deterministic_and_steps_with_the_policys_own_actions(bonus_model, monkeypatch):
+    import bonus_her.evaluate
+
+    agent, _ = load_policy(bonus_model)
+    chosen, stepped = [], []
+    original_act = agent.act
+
+    def recording_act(obs, goal):
+        actions = original_act(obs, goal)
+        chosen.append(actions.copy())
+        return actions
+
+    def recording_env(env_id, horizon):
+        env = make_env(env_id, horizon)
+        step = env.step
+        env.step = lambda action: (stepped.append(np.array(action, copy=True)), step(action))[1]
+        return env
+
+    monkeypatch.setattr(agent, "act", recording_act)
+    monkeypatch.setattr(bonus_her.evaluate, "make_env", recording_env)
+    np.random.seed(1)
+    first = evaluate_policy(agent, "FetchReach-v4", 20, seed=9, episodes=4, parallel=4)
+    np.random.seed(2)
+    second = evaluate_policy(agent, "FetchReach-v4", 20, seed=9, episodes=4, parallel=4)
+    assert first == second
+    # One batched policy call per step, and each env steps with its row of it, unchanged.
+    np.testing.assert_array_equal(np.concatenate(chosen), np.stack(stepped))
