@@ -26,40 +26,15 @@ test_episodes: 1000
 # torch threads per job; two one-thread jobs side by side do not slow each other here.
 threads: 1
 
-# Scheduler resources of the heavy rules (memory in MB, runtime in minutes), sized from
-# bench/throughput.py and the benchmark files (README, "Cost").
-resources:
-  train_mem_mb: 3000
-  train_runtime: 600
-  evaluate_mem_mb: 1000
-  evaluate_runtime: 30
+# Scheduler resources of the heavy rules default to bonus_her.study.Resources (sized for a
+# paper cell, README "Cost"); a preset or site config may set any of them under `resources:`.
 
-# DDPG + HER exactly as OpenAI baselines' `her` defaults (bonus_her.config.TrainConfig
-# documents each one). Changing any of these retrains every cell.
+# The paper's protocol (SPEC section 2). Every other training setting is OpenAI baselines'
+# `her` default, defined and documented once in bonus_her.config.TrainConfig; set one here
+# to change it. Changing any training setting retrains every cell.
 training:
   env_id: FetchSlide-v4
   horizon: 60
   episodes: 96000
   n_workers: 2
   rollouts_per_worker: 2
-  n_cycles: 50
-  n_batches: 40
-  batch_size: 256
-  n_test_rollouts: 10
-  hidden_layers: 3
-  hidden_units: 256
-  actor_lr: 0.001
-  critic_lr: 0.001
-  polyak: 0.95
-  action_l2: 1.0
-  max_u: 1.0
-  clip_target: true
-  buffer_size: 1000000
-  replay_k: 4
-  clip_obs: 200.0
-  norm_eps: 0.01
-  norm_clip: 5.0
-  noise_eps: 0.2
-  random_eps: 0.3
-  device: cpu
-  precision: fp32

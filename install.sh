@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs everything bonus-her needs on a fresh Debian machine, idempotently:
 # the LaTeX packages for the report (apt) and a virtual environment .venv with the
-# package, the pipeline and the test tools (pip, exact pins from pyproject.toml).
+# package, the pipeline and the test tools: every package at the exact version and hash of
+# envs/requirements.lock, then bonus_her itself (editable, no further dependencies).
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -17,5 +18,6 @@ if [[ ! -x .venv/bin/python ]]; then
   "$python" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[pipeline,dev]"
+.venv/bin/python -m pip install -q --require-hashes -r envs/requirements.lock
+.venv/bin/python -m pip install -q --no-deps -e .
 echo "installed: $(.venv/bin/python -c 'import bonus_her, torch, mujoco; print("bonus-her", bonus_her.__version__, "torch", torch.__version__, "mujoco", mujoco.__version__)')"

@@ -95,7 +95,7 @@ def measure(precision: str, epochs: int) -> dict:
 
     def one_update():
         batches = [
-            buffer.sample(trainer.rngs["her"], config.batch_size, trainer.future_p, trainer.reward_function, trainer.cell)
+            buffer.sample(trainer.rngs["her"], config.batch_size, trainer.sampler)
             for buffer in trainer.buffers
         ]
         trainer.agent.update(batches)

@@ -1,12 +1,138 @@
-# The environment every rule declares (`snakemake --sdm conda`). Its pip section pins the
-# same versions as pyproject.toml and envs/requirements.txt; the last line installs the
-# bonus_her package itself from the repository (paths are relative to this file's folder).
-# LaTeX for the paper rule comes from the system (Debian texlive packages, see .ci/run).
+# The environment every rule declares (`snakemake --sdm conda`): Python 3.11 and, through
+# pip, exactly the packages of envs/requirements.lock (tests/test_environment.py checks that
+# they agree), then the bonus_her package of this checkout. Snakemake does not use this file
+# where it lies: it copies it to .snakemake/conda/<hash>.yaml in the working directory and
+# runs `conda env create --file` on the copy, and conda runs the pip section from the copy's
+# folder. So the package's path below is relative to .snakemake/conda/: `../..` is the
+# working directory, the repository when snakemake runs in it as documented (with
+# --conda-prefix elsewhere, install bonus_her into the env yourself). LaTeX for the paper
+# rule comes from the system (Debian's texlive, install.sh).
 channels:
   - conda-forge
 dependencies:
   - python=3.11
   - pip
   - pip:
-      - -r requirements.txt
-      - -e ..
+      # torch's CPU build (the +cpu pin) is on PyTorch's own index.
+      - --extra-index-url https://download.pytorch.org/whl/cpu
+      - absl-py==2.5.1
+      - annotated-types==0.8.0
+      - argparse-dataclass==2.0.0
+      - attrs==26.1.0
+      - black==26.12.0
+      - certifi==2026.10.19.post1
+      - charset-normalizer==3.5.3
+      - click==8.5.1
+      - cloudpickle==3.1.3
+      - conda-inject==1.3.2
+      - ConfigArgParse==1.10.2
+      - connection_pool==0.0.3
+      - contourpy==1.3.3
+      - coverage==7.18.0
+      - cycler==0.12.1
+      - docutils==0.22.4
+      - dpath==2.2.0
+      - etils==1.15.0
+      - Farama-Notifications==0.0.6
+      - fastjsonschema==2.22.3
+      - filelock==4.5.1
+      - fonttools==4.69.1
+      - fsspec==2026.9.0
+      - gitdb==4.0.12
+      - GitPython==3.2.1
+      - glfw==2.11.1
+      - greenlet==3.5.6
+      - grpcio==1.86.0
+      - gymnasium==1.4.0
+      - gymnasium-robotics==1.4.2
+      - humanfriendly==10.1
+      - hypothesis==6.170.0
+      - idna==3.22
+      - ImageIO==2.38.2
+      - immutables==0.21
+      - iniconfig==2.3.1
+      - Jinja2==3.1.6
+      - jsonschema==4.26.0
+      - jsonschema-specifications==2025.9.1
+      - jupyter_core==5.9.1
+      - kiwisolver==1.5.1
+      - libcst==1.9.0
+      - linkify-it-py==2.2.0
+      - Markdown==3.11.4
+      - markdown-it-py==4.3.0
+      - MarkupSafe==3.0.4
+      - matplotlib==3.11.2
+      - mdit-py-plugins==0.7.0
+      - mdurl==0.1.2
+      - mpmath==1.3.0
+      - mujoco==3.11.0
+      - mutmut==3.8.0
+      - mypy_extensions==1.2.0
+      - nbformat==5.11.1
+      - networkx==3.6.1
+      - numpy==2.4.6
+      - packaging==25.0
+      - pandas==2.3.3
+      - pathspec==1.1.1
+      - pettingzoo==1.27.0
+      - pillow==13.0.0
+      - platformdirs==4.14.10
+      - pluggy==1.7.0
+      - protobuf==7.37.0
+      - psutil==7.2.2
+      - PuLP==3.3.2
+      - pydantic==2.14.4
+      - pydantic_core==2.50.5
+      - Pygments==2.21.0
+      - pyinstrument==5.1.3
+      - PyOpenGL==3.1.10
+      - pyparsing==3.3.3
+      - pytest==9.2.0
+      - python-dateutil==4.0.0
+      - pytokens==0.4.1
+      - pytz==2026.6
+      - PyYAML==6.0.4
+      - referencing==0.37.0
+      - requests==2.34.2
+      - rich==15.0.0
+      - rpds-py==2026.9.1
+      - safetensors==0.8.0
+      - scipy==1.17.1
+      - seaborn==0.13.2
+      - setproctitle==1.3.8
+      - shfmt-py==4.2.0
+      - smart_open==7.7.1
+      - smmap==5.0.3
+      - snakefmt==2.1.0
+      - snakemake==9.27.1
+      - snakemake-executor-plugin-slurm==2.8.0
+      - snakemake-executor-plugin-slurm-jobstep==0.6.1
+      - snakemake-interface-common==1.23.0
+      - snakemake-interface-executor-plugins==9.4.0
+      - snakemake-interface-logger-plugins==2.1.0
+      - snakemake-interface-report-plugins==1.3.0
+      - snakemake-interface-scheduler-plugins==2.0.2
+      - snakemake-interface-storage-plugins==4.4.1
+      - sortedcontainers==2.4.0
+      - SQLAlchemy==2.0.59
+      - sqlmodel==0.0.37
+      - sympy==1.14.0
+      - tabulate==0.10.0
+      - tenacity==9.2.1
+      - tensorboard==2.21.0
+      - tensorboard-data-server==0.7.2
+      - textual==8.2.8
+      - throttler==1.2.3
+      - torch==2.13.0+cpu
+      - tqdm==4.70.1
+      - traitlets==5.16.1
+      - typing-inspection==0.4.5
+      - typing_extensions==4.16.0
+      - tzdata==2026.6
+      - urllib3==2.8.0
+      - Werkzeug==3.1.9
+      - wrapt==2.5.2
+      - yte==1.9.4
+      - zipp==4.1.2
+      # The package itself, without dependencies (all pinned above).
+      - --no-deps -e ../..

@@ -1,5 +1,11 @@
 import numpy as np
 import pytest
+from _pytest import nodes
+
+# mutmut 3.8, the mutation tester configured in pyproject.toml, reads the private
+# Item._nodeid, which pytest 9 dropped; the public nodeid is the same string.
+if not hasattr(nodes.Node, "_nodeid"):
+    nodes.Node._nodeid = property(lambda node: node.nodeid)
 
 from bonus_her.config import TrainConfig
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
+from bonus_her.figure_specs import figures_of
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = [sys.executable, "-m", "snakemake"]
@@ -19,7 +19,7 @@ DETERMINISTIC_OUTPUTS = (
     "table.csv", "seeds.csv", "curves.csv", "evaluations.csv", "stage_rewards.csv", "episode_example.csv",
     "table.tex", "experiments.tex", "run.tex", "paper.pdf",
     *(f"{name}.{ext}" for name in ("comparison", "claims", "reward_check") for ext in ("csv", "tex")),
-    *(f"figures/{name}" for name in FIGURE_NAMES + EXTRA_FIGURE_NAMES),
+    *(f"figures/{spec.name}" for spec in figures_of({})),
 )
 
 

@@ -12,9 +12,10 @@ import pytest
 
 from bonus_her import aggregate, stats
 from bonus_her.cells import Cell
-from bonus_her.config import TrainConfig
-from bonus_her.layout import cell_seed_dir, evaluation_path
-from bonus_her.study import Study
+from bonus_her.frames import write_csv
+from bonus_her.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
+from bonus_her.results import run_record
+from bonus_her.run_files import CURVE_COLUMNS
 
 CELLS = (Cell.parse("50:-1:B"), Cell.parse("100:0:REF"))
 SEEDS = (0, 1, 2)
@@ -38,39 +39,41 @@ def _write(path: Path, content: str) -> None:
     path.write_text(content)
 
 
+def _records(results: Path, seeds=SEEDS) -> aggregate.Runs:
+    return aggregate.Runs([
+        run_record(cell, seed, cell_path(results, SUMMARY, cell, seed), cell_path(results, CURVE, cell, seed),
+                   cell_path(results, MODEL, cell, seed),
+                   {test_seed: cell_path(results, EVALUATION, cell, seed, test_seed=test_seed) for test_seed in TEST_SEEDS})
+        for cell in CELLS for seed in seeds
+    ])
+
+
 @pytest.fixture
 def results(tmp_path: Path) -> Path:
     for cell in CELLS:
         for seed in SEEDS:
-            directory = cell_seed_dir(tmp_path, cell, seed)
-            summary = {"env": "FetchReach-v4", "config": {"horizon": 50}, "train_reward": -10.0 - seed,
-                       "train_success_rate": 0.1 * seed, "episodes": 1000, "seconds": 1.0, "device": "cpu",
-                       "stage_rewards": STAGES}
-            if seed != 2:  # a train.json written before the replay totals existed
-                summary["replay_rewards"] = REPLAY
-            _write(directory / "train.json", json.dumps(summary))
+            summary = {"cell": cell.label, "seed": seed, "env": "FetchReach-v4", "config": {"horizon": 50},
+                       "train_reward": -10.0 - seed, "train_success_rate": 0.1 * seed, "episodes": 1000,
+                       "seconds": 1.0, "device": "cpu", "stage_rewards": STAGES, "replay_rewards": REPLAY}
+            _write(cell_path(tmp_path, SUMMARY, cell, seed), json.dumps(summary))
             rows = [f"{epoch},{100 * (epoch + 1)},0,-5.0,0.1,-20.0,{value}"
                     for epoch, value in enumerate(CURVES[cell.label])]
-            _write(directory / "curve.csv", "\n".join([",".join(aggregate.CURVE_COLUMNS[5:]), *rows]) + "\n")
+            _write(cell_path(tmp_path, CURVE, cell, seed), "\n".join([",".join(CURVE_COLUMNS), *rows]) + "\n")
             for test_seed, count in zip(TEST_SEEDS, SUCCESSES[cell.label, seed]):
                 successes = [1] * count + [0] * (10 - count)
-                _write(evaluation_path(tmp_path, cell, seed, test_seed), json.dumps({
-                    "test_reward": -50.0 + 4 * count, "test_success_rate": count / 10, "successes": successes}))
+                returns = [-10.0] * count + [-50.0] * (10 - count)
+                _write(cell_path(tmp_path, EVALUATION, cell, seed, test_seed=test_seed), json.dumps({
+                    "cell": cell.label, "train_seed": seed, "seed": test_seed, "returns": returns,
+                    "test_reward": sum(returns) / 10, "test_success_rate": count / 10, "successes": successes}))
     return tmp_path
 
 
-def _study() -> Study:
-    return Study(run="made-up", cells=CELLS, series=(), train_seeds=SEEDS, test_seeds=TEST_SEEDS, test_episodes=10,
-                 training=TrainConfig(), threads=1)
-
-
-def _tables(results: Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    study = _study()
-    summaries = aggregate.read_summaries(study, results)
-    curves = aggregate.collect_curves(study, results)
-    evaluations = aggregate.collect_evaluations(study, results)
-    seeds = aggregate.build_seeds(study, summaries, curves, evaluations)
-    return evaluations, seeds, aggregate.build_table(study, summaries, seeds, evaluations)
+def _tables(results: Path, seeds=SEEDS) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    runs = _records(results, seeds)
+    curves = aggregate.collect_curves(runs)
+    evaluations = aggregate.collect_evaluations(runs)
+    per_seed = aggregate.build_seeds(runs, curves, evaluations)
+    return evaluations, per_seed, aggregate.build_table(runs, per_seed, evaluations)
 
 
 def test_each_training_seed_pools_all_its_test_episodes(results: Path) -> None:
@@ -79,7 +82,7 @@ def test_each_training_seed_pools_all_its_test_episodes(results: Path) -> None:
     assert list(seeds.columns) == list(aggregate.SEED_COLUMNS)
     run = seeds.set_index(["cell", "train_seed"]).loc[("50:-1:B", 0)]
     assert (run["test_episodes"], run["test_successes"], run["test_success"]) == (20, 8, 0.4)
-    assert run["test_reward"] == pytest.approx(-50 + 4 * 8 / 2)
+    assert run["test_reward"] == pytest.approx((8 * -10 + 12 * -50) / 20)
     assert run["auc_test_success"] == pytest.approx(np.mean(CURVES["50:-1:B"]))
 
 
@@ -120,21 +123,15 @@ def test_cell_intervals_run_over_training_seeds(results: Path) -> None:
 
 
 def test_no_interval_below_the_minimum_of_seeds(results: Path) -> None:
-    study = _study()
-    two = Study(**{**study.__dict__, "train_seeds": (0, 1)})
-    summaries = aggregate.read_summaries(two, results)
-    curves = aggregate.collect_curves(two, results)
-    evaluations = aggregate.collect_evaluations(two, results)
-    table = aggregate.build_table(two, summaries, aggregate.build_seeds(two, summaries, curves, evaluations), evaluations)
+    _, _, table = _tables(results, seeds=(0, 1))
     assert table["test_success_ci_low"].isna().all() and table["test_success_wilson_low"].notna().all()
 
 
 def test_stage_rewards_hold_rollout_and_replay_rows(results: Path) -> None:
-    study = _study()
-    stage_rewards = aggregate.collect_stage_rewards(study, aggregate.read_summaries(study, results))
+    stage_rewards = aggregate.collect_stage_rewards(_records(results))
     assert list(stage_rewards.columns) == list(aggregate.STAGE_COLUMNS)
     per_run = stage_rewards.groupby(["cell", "train_seed"]).size()
-    assert per_run.loc[("100:0:REF", 0)] == 6 and per_run.loc[("100:0:REF", 2)] == 2
+    assert per_run.loc[("100:0:REF", 0)] == 6 and per_run.loc[("100:0:REF", 2)] == 6
     replay = stage_rewards[(stage_rewards["source"] == "replay") & (stage_rewards["train_seed"] == 0)]
     row = replay[(replay["cell"] == "50:-1:B") & (replay["goal"] == "relabelled") & (replay["stage"] == "G")].iloc[0]
     assert (row["steps"], row["bonus_steps"], row["drawn_steps"]) == (60, 0, 31)
@@ -145,6 +142,6 @@ def test_tables_are_byte_identical_twice(results: Path, tmp_path: Path) -> None:
     texts = []
     for name in ("first.csv", "second.csv"):
         _, seeds, table = _tables(results)
-        aggregate.write_csv(pd.concat([seeds, table], axis=1), tmp_path / name)
+        write_csv(pd.concat([seeds, table], axis=1), tmp_path / name)
         texts.append((tmp_path / name).read_bytes())
     assert texts[0] == texts[1]

@@ -25,7 +25,6 @@ from bonus_her.errors import UserError
 from bonus_her.study import load_study
 
 REPO = Path(__file__).resolve().parents[1]
-SCHEMA = REPO / "workflow" / "schemas" / "config.schema.yaml"
 TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_rollouts": 1,
         "hidden_units": 16, "buffer_size": 600, "env_id": "FetchReach-v4", "horizon": 10}
 
@@ -323,7 +322,7 @@ STUDY_VALUES = [
                                                                             for p, v, _ in STUDY_VALUES])
 def test_bad_study_values(path, value, fragments):
     with pytest.raises(UserError) as raised:
-        load_study(changed(path, value), SCHEMA)
+        load_study(changed(path, value))
     message = str(raised.value)
     assert "\n" not in message
     for fragment in fragments:

@@ -21,7 +21,7 @@ import yaml
 from scipy import stats as scipy_stats
 
 from bonus_her import claims, simulate
-from bonus_her.study import load_study
+from bonus_her.study import read_study
 
 REPO = Path(__file__).resolve().parents[1]
 REPLICATIONS = {"quick": 4000, "study": 2000, "paper": 2000}
@@ -88,9 +88,7 @@ def test_the_t_interval_covers_at_mid_range_and_two_seeds_over_cover() -> None:
 
 
 def test_the_quick_shape_is_the_quick_preset() -> None:
-    config = yaml.safe_load((REPO / "config.yaml").read_text()) | yaml.safe_load((REPO / "config/quick.yaml").read_text())
-    config["training"] = yaml.safe_load((REPO / "config.yaml").read_text())["training"] | config["training"]
-    study = load_study(config, REPO / "workflow/schemas/config.schema.yaml")
+    study = read_study(REPO, [REPO / "config" / "quick.yaml"])
     quick = simulate.SHAPES["quick"]
     assert set(quick.cells) == set(study.cells)
     assert quick.seeds == len(study.train_seeds)
@@ -101,7 +99,7 @@ def test_the_quick_shape_is_the_quick_preset() -> None:
 
 
 def test_the_paper_shape_is_the_paper_grid() -> None:
-    study = load_study(yaml.safe_load((REPO / "config.yaml").read_text()), REPO / "workflow/schemas/config.schema.yaml")
+    study = read_study(REPO)
     paper = simulate.SHAPES["paper"]
     assert paper.cells == study.cells and paper.seeds == len(study.train_seeds) == 1
     assert paper.test_episodes == len(study.test_seeds) * study.test_episodes

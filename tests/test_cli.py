@@ -80,7 +80,7 @@ def test_train_then_evaluate_smoke(tmp_path):
     assert train.returncode == 0, train.stderr
     summary = json.loads((out / "train.json").read_text())
     assert summary["episodes"] == 4 and summary["updates"] == 40  # one cycle covers 3 episodes
-    for key in ("cell", "train_reward", "train_success_rate", "episodes", "updates", "seconds", "config_sha256", "versions"):
+    for key in ("cell", "train_reward", "train_success_rate", "episodes", "updates", "seconds", "config_sha256", "provenance"):
         assert key in summary
     assert "epoch 1/1" in train.stderr
     result = bonus_her("evaluate", "--model", str(out / "model.safetensors"), "--seed", "11", "--episodes", "3", "--out", str(tmp_path / "e.json"))

@@ -10,10 +10,9 @@ import pytest
 import yaml
 
 from bonus_her.errors import UserError
-from bonus_her.study import load_study
+from bonus_her.study import load_study, read_study
 
 REPO = Path(__file__).resolve().parents[1]
-SCHEMA = REPO / "workflow" / "schemas" / "config.schema.yaml"
 
 
 def paper_config() -> dict:
@@ -21,7 +20,7 @@ def paper_config() -> dict:
 
 
 def test_paper_config_is_the_papers_grid():
-    study = load_study(paper_config(), SCHEMA)
+    study = load_study(paper_config())
     assert len(study.cells) == 76 and len(study.series) == 11
     assert study.training.episodes == 96_000 and study.training.horizon == 60
     assert len(study.test_seeds) == 5 and study.test_episodes == 1000
@@ -34,12 +33,34 @@ def test_paper_config_is_the_papers_grid():
 
 
 def test_presets_are_valid():
-    for preset in ("quick", "tiny"):
-        config = paper_config()
-        override = yaml.safe_load((REPO / "config" / f"{preset}.yaml").read_text())
-        for key, value in override.items():
-            config[key] = {**config[key], **value} if isinstance(value, dict) else value
-        load_study(config, SCHEMA)
+    for preset in sorted((REPO / "config").glob("*.yaml")):
+        read_study(REPO, [preset])
+
+
+def test_config_yaml_repeats_only_defaults_of_the_training_settings():
+    """config.yaml states the paper's protocol; TrainConfig's defaults are that protocol, so
+    every training value config.yaml repeats must equal its default (one source of truth)."""
+    from dataclasses import fields
+
+    from bonus_her.config import TrainConfig
+
+    defaults = {spec.name: spec.default for spec in fields(TrainConfig)}
+    assert paper_config()["training"] == {name: defaults[name] for name in paper_config()["training"]}
+
+
+def test_snakemake_merges_configfiles_as_read_study_does():
+    """bonus-her status reads a run's configs as Snakemake merges them (snakemake.utils.update_config)."""
+    import copy
+
+    from snakemake.utils import update_config
+
+    from bonus_her.study import merged
+
+    base = {"training": {"episodes": 5, "horizon": 60}, "series": [1, 2], "run": "a"}
+    override = {"training": {"episodes": 7}, "series": [3], "extra": {"x": 1}}
+    expected = copy.deepcopy(base)
+    update_config(expected, override)
+    assert merged(base, override) == expected
 
 
 def with_change(path: tuple, value) -> dict:
@@ -52,8 +73,8 @@ def with_change(path: tuple, value) -> dict:
 
 
 BAD = [
-    (("series", 0, "probabilities"), [0, 150], ("config.series[0].probabilities[1] = 150", "maximum of 100")),
-    (("series", 0, "stage"), "XX", ("config.series[0].stage = 'XX'", "NG, G, B, REF")),
+    (("series", 0, "probabilities"), [0, 150], ("config.series[0]: probability 150 is out of range", "0..100")),
+    (("series", 0, "stage"), "XX", ("config.series[0]: stage 'XX' is unknown", "NG, G, B, REF")),
     (("series", 0, "bonus"), 1.5, ("config.series[0].bonus = 1.5", "integer")),
     (("series", 1), {"bonus": -15, "stage": "NG", "probabilities": [10]}, ("cell 10:-15:NG is listed twice",)),
     (("colour",), "red", ("'colour' was unexpected", "allowed keys")),
@@ -67,7 +88,7 @@ BAD = [
 @pytest.mark.parametrize(("path", "value", "fragments"), BAD)
 def test_bad_config_values(path, value, fragments):
     with pytest.raises(UserError) as raised:
-        load_study(with_change(path, value), SCHEMA)
+        load_study(with_change(path, value))
     message = str(raised.value)
     assert "\n" not in message
     for fragment in fragments:
@@ -92,5 +113,5 @@ def test_snakemake_refuses_a_bad_config_in_one_line(tmp_path):
     )
     assert result.returncode != 0
     lines = [line for line in result.stderr.splitlines() if "invalid configuration" in line]
-    assert lines == ["bonus-her: invalid configuration: config.series[0].probabilities[0] = 150 is not allowed: "
-                     "150 is greater than the maximum of 100"]
+    assert lines == ["bonus-her: invalid configuration: config.series[0]: probability 150 is out of range; "
+                     "allowed: 0..100"]

@@ -4,7 +4,7 @@ import torch
 from bonus_her.config import TrainConfig
 from bonus_her.ddpg import DDPG, actor_loss, clipped_target
 from bonus_her.normalizer import Normalizer
-from bonus_her.replay import Transitions
+from bonus_her.episodes import Transitions
 
 
 def test_target_is_clipped_to_minus_horizon_and_zero():

@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from bonus_her import figures
+from bonus_her.figure_specs import FIGURES, figures_of
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
 
@@ -63,10 +64,28 @@ PLOTTERS: dict[str, Callable[[Path], Path]] = {
 }
 
 
-def test_make_all_writes_the_six_paper_names(tmp_path: Path) -> None:
-    paths = figures.make_all(_table(), _curves(), _example(), tmp_path)
-    assert [p.name for p in paths] == list(figures.FIGURE_NAMES)
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(figures.FIGURE_NAMES)
+def test_the_registry_names_a_builder_for_every_figure_and_every_builder_once() -> None:
+    builders = {name for name in dir(figures) if name.startswith("plot_")}
+    assert sorted(spec.builder for spec in FIGURES) == sorted(builders)
+    assert len({spec.name for spec in FIGURES}) == len(FIGURES)
+    assert [spec.name for spec in FIGURES if spec.paper] == [
+        "rr_step.pdf", "rr_rew_vs_sr_testing.pdf", "rr_prob_vs_sr_1B_testing.pdf", "rr_rew_vs_sr_training.pdf",
+        "rr_rew_vs_exp_testing.pdf"]
+    captions = Path(__file__).resolve().parents[1] / "workflow" / "report" / "figures"
+    assert sorted(path.stem for path in captions.glob("*.rst")) == sorted(spec.stem for spec in FIGURES)
+
+
+def test_draw_figures_writes_what_the_rule_declares(tmp_path: Path) -> None:
+    tables = {"table": _table(), "curves": _curves(), "example": _example()}
+    inputs = {}
+    for name, frame in tables.items():
+        inputs[name] = tmp_path / f"{name}.csv"
+        frame.to_csv(inputs[name], index=False)
+    chosen = [spec for spec in FIGURES if spec.paper or spec.name == "learning_curves.pdf"]
+    outputs = {spec.stem: tmp_path / "figures" / spec.name for spec in chosen}
+    figures.draw_figures(inputs, outputs)
+    assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == sorted(spec.name for spec in chosen)
+    assert figures_of({"published_curve": None}) == tuple(spec for spec in FIGURES if spec.needs is None)
 
 
 def test_a_series_without_cells_gets_a_not_run_panel() -> None:
@@ -152,13 +171,6 @@ def test_each_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name:
     assert first.startswith(b"%PDF") and len(first) > 1000
     assert first == second
     assert [p.name for p in path.parent.iterdir()] == [name], "a temp file was left behind"
-
-
-def test_make_extra_writes_its_names_and_leaves_the_paper_figures_alone(tmp_path: Path) -> None:
-    paths = figures.make_extra(_interval_table(), _check(), tmp_path)
-    assert [p.name for p in paths] == list(figures.EXTRA_FIGURE_NAMES)
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(figures.EXTRA_FIGURE_NAMES)
-    assert len(figures.FIGURE_NAMES) == 6 and not set(figures.FIGURE_NAMES) & set(figures.EXTRA_FIGURE_NAMES)
 
 
 def test_interval_panels_follow_the_series_and_show_the_reference() -> None:

@@ -2,7 +2,8 @@ import numpy as np
 
 from bonus_her.cells import Cell
 from bonus_her.her import future_probability, sample_her_indices
-from bonus_her.replay import Episodes, ReplayBuffer
+from bonus_her.episodes import Episodes
+from bonus_her.replay import HerSampler, ReplayBuffer
 
 T = 60
 
@@ -52,7 +53,7 @@ def test_bonus_only_on_original_goal_transitions(rng):
     buffer = ReplayBuffer(50, T, 5, 3, 4)
     buffer.store(episodes_far_from_goal(rng, 20, drawn), rng)
     cell = Cell(50, -5, "NG")
-    batch = buffer.sample(rng, 20_000, 0.8, fake_reward, cell)
+    batch = buffer.sample(rng, 20_000, HerSampler(fake_reward, cell, 0.8))
     relabelled = batch.relabelled
     # Relabelled transitions carry the plain reward of (ag', new goal), never a bonus, though
     # many of them are NG steps where this NG cell's bonus would apply.
@@ -71,7 +72,7 @@ def test_original_goal_transitions_carry_their_own_stored_draw(rng):
     buffer = ReplayBuffer(10, T, 5, 3, 4)
     episodes = episodes_far_from_goal(rng, 4, drawn)
     buffer.store(episodes, rng)
-    batch = buffer.sample(rng, 50_000, 0.0, fake_reward, Cell(0, -3, "B"))
+    batch = buffer.sample(rng, 50_000, HerSampler(fake_reward, Cell(0, -3, "B"), 0.0))
     # With no relabelling, the bonus shows up exactly on the one transition drawn: (episode 2, t 17).
     with_bonus = batch.reward == -4
     assert with_bonus.any()

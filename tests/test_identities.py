@@ -140,7 +140,7 @@ def test_replayed_rewards_on_real_episodes():
     trainer, episodes, _ = scripted_cycle("50:-4:NG")
     env = trainer.envs[0]
     buffer = trainer.buffers[0]
-    batch = buffer.sample(np.random.default_rng(0), 4000, 0.8, trainer.reward_function, trainer.cell)
+    batch = buffer.sample(np.random.default_rng(0), 4000, trainer.sampler)
     relabelled = batch.relabelled
     storage = buffer.storage
     rows, t = batch.episode, batch.t

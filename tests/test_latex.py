@@ -11,10 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bonus_her import latex
-from bonus_her.cells import Cell
+from bonus_her import latex, report
+from bonus_her.cells import Cell, signed_bonus
 from bonus_her.errors import UserError
-from bonus_her.figures import FIGURE_NAMES
+from bonus_her.figure_specs import FIGURES
 
 REPORT_TEX = Path(__file__).resolve().parents[1] / "paper" / "report.tex"
 needs_latexmk = pytest.mark.skipif(shutil.which("latexmk") is None, reason="latexmk is not installed")
@@ -96,7 +96,7 @@ def test_experiments_table_lists_every_series_of_the_paper_grid() -> None:
     grid = _paper_grid()
     lines = latex.render_experiments_table(grid).splitlines()
     for series in grid:
-        bonus = latex.signed(int(series["bonus"])).replace("-", "$-$")
+        bonus = signed_bonus(int(series["bonus"])).replace("-", "$-$")
         stage = "HER reference" if series["stage"] == "REF" else series["stage"]
         probabilities = ", ".join(map(str, series["probabilities"]))
         expected = f"{bonus} & {stage} & {probabilities} & {len(series['probabilities'])} \\\\"
@@ -124,8 +124,8 @@ def _build_dir(root: Path, figure_pdf: bytes) -> Path:
     """A complete set of report inputs, made small: the same tiny PDF stands in for each figure."""
     root.mkdir()
     (root / "figures").mkdir()
-    for name in FIGURE_NAMES:
-        (root / "figures" / name).write_bytes(figure_pdf)
+    for spec in FIGURES:
+        (root / "figures" / spec.name).write_bytes(figure_pdf)
     latex.write_tex(latex.render_results_table(_results(*TWO_CELLS)), root / "table.tex")
     latex.write_tex(latex.render_experiments_table(_paper_grid()[:2]), root / "experiments.tex")
     (root / "run.tex").write_text("\\newcommand{\\RunName}{tiny}\n\\newcommand{\\CellCount}{2}\n")
@@ -144,8 +144,8 @@ def figure_pdf(tmp_path_factory: pytest.TempPathFactory) -> bytes:
 
 @needs_latexmk
 def test_build_pdf_gives_the_same_bytes_in_another_directory(tmp_path: Path, figure_pdf: bytes) -> None:
-    first = latex.build_pdf(REPORT_TEX, _build_dir(tmp_path / "one", figure_pdf), tmp_path / "out" / "a.pdf")
-    second = latex.build_pdf(REPORT_TEX, _build_dir(tmp_path / "other", figure_pdf), tmp_path / "out" / "b.pdf")
+    first = report.build_pdf(REPORT_TEX, _build_dir(tmp_path / "one", figure_pdf), tmp_path / "out" / "a.pdf")
+    second = report.build_pdf(REPORT_TEX, _build_dir(tmp_path / "other", figure_pdf), tmp_path / "out" / "b.pdf")
     assert first.read_bytes().startswith(b"%PDF")
     assert first.read_bytes() == second.read_bytes()
     log = (tmp_path / "one" / "report.log").read_text(errors="replace")
@@ -157,8 +157,8 @@ def test_build_pdf_reports_the_latex_error(tmp_path: Path) -> None:
     broken = tmp_path / "report.tex"
     broken.write_text("\\documentclass{article}\n\\begin{document}\n\\nosuchmacro\n\\end{document}\n")
     (tmp_path / "build").mkdir()
-    with pytest.raises(latex.LatexError, match="Undefined control sequence"):
-        latex.build_pdf(broken, tmp_path / "build", tmp_path / "report.pdf")
+    with pytest.raises(report.LatexError, match="Undefined control sequence"):
+        report.build_pdf(broken, tmp_path / "build", tmp_path / "report.pdf")
     assert not (tmp_path / "report.pdf").exists()
 
 
@@ -295,7 +295,7 @@ def test_report_builds_with_comparison_claims_and_reward_check(tmp_path: Path, f
     latex.write_tex(latex.render_comparison_table(_comparison()), root / "comparison.tex")
     latex.write_tex(latex.render_claims_table(_claims()), root / "claims.tex")
     latex.write_tex(latex.render_reward_check_table(_reward_rows()), root / "reward_check.tex")
-    pdf = latex.build_pdf(REPORT_TEX, root, tmp_path / "report.pdf")
+    pdf = report.build_pdf(REPORT_TEX, root, tmp_path / "report.pdf")
     assert pdf.read_bytes().startswith(b"%PDF")
     log = (root / "report.log").read_text(errors="replace")
     assert "claims.tex" in log and "reward_check.tex" in log

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,8 +23,7 @@ from pipeline_helpers import (
     workdir,
 )
 
-import bonus_her.figures
-from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
+from bonus_her.figure_specs import figures_of
 
 pytestmark = pytest.mark.slow
 
@@ -58,7 +60,8 @@ def test_adding_a_cell_runs_only_that_cell(tiny_run):
     def add_p0(config):
         config["series"][0]["probabilities"].append(0)
 
-    assert planned_jobs(tiny_run, tiny_override(tiny_run, "add", add_p0)) == {"train": 1, "evaluate": 2, **DOWNSTREAM}
+    assert planned_jobs(tiny_run, tiny_override(tiny_run, "add", add_p0)) == {
+        "train": 1, "evaluate": 2, "collect_run": 1, **DOWNSTREAM}
 
 
 def test_removing_a_cell_reruns_only_the_aggregate_and_after(tiny_run):
@@ -73,28 +76,52 @@ def test_changing_a_training_setting_retrains_every_cell(tiny_run):
         config["training"]["polyak"] = 0.9
 
     jobs = planned_jobs(tiny_run, tiny_override(tiny_run, "polyak", polyak))
-    assert jobs == {"train": 3, "evaluate": 6, "episode_example": 1, **DOWNSTREAM}
+    assert jobs == {"train": 3, "evaluate": 6, "collect_run": 3, "episode_example": 1, **DOWNSTREAM}
 
 
 def test_changing_the_test_budget_re_evaluates_without_retraining(tiny_run):
     def more_test_episodes(config):
         config["test_episodes"] = 5
 
-    assert planned_jobs(tiny_run, tiny_override(tiny_run, "tests", more_test_episodes)) == {"evaluate": 6, **DOWNSTREAM}
+    assert planned_jobs(tiny_run, tiny_override(tiny_run, "tests", more_test_episodes)) == {
+        "evaluate": 6, "collect_run": 3, **DOWNSTREAM}
 
     def one_more_test_seed(config):
         config["test_seeds"].append(1003)
 
-    assert planned_jobs(tiny_run, tiny_override(tiny_run, "seeds", one_more_test_seed)) == {"evaluate": 3, **DOWNSTREAM}
+    assert planned_jobs(tiny_run, tiny_override(tiny_run, "seeds", one_more_test_seed)) == {
+        "evaluate": 3, "collect_run": 3, **DOWNSTREAM}
 
 
-def test_editing_plot_code_redraws_figures_only(tiny_run):
-    """Snakemake compares input checksums, so the edit must change the file's content."""
-    code = Path(bonus_her.figures.__file__)
+AFTER_ANALYSIS = {"analysis": 1, "figures": 1, "paper": 1, "all": 1}
+# The README's rerun table, row by row: editing the module reruns exactly these jobs.
+CODE_EDITS = {
+    "figures": {"figures": 1, "paper": 1, "all": 1},
+    "aggregate": DOWNSTREAM,
+    "stats": DOWNSTREAM,
+    "results": {"collect_run": 3, **DOWNSTREAM},
+    "claims": AFTER_ANALYSIS,
+    "compare": AFTER_ANALYSIS,
+    "reward_check": AFTER_ANALYSIS,
+    "analysis": AFTER_ANALYSIS,
+    "latex": {**AFTER_ANALYSIS, "tables": 1},
+    "report": {"tables": 1, "paper": 1, "all": 1},
+    "example": {"episode_example": 1, "figures": 1, "paper": 1, "all": 1},
+    # Retraining costs hundreds of core-hours: an edit of the trainer reruns nothing by
+    # itself (README: force it with --forcerun train).
+    "train": {},
+    "ddpg": {},
+}
+
+
+@pytest.mark.parametrize("module", sorted(CODE_EDITS))
+def test_editing_a_module_reruns_what_it_changes(tiny_run, module):
+    """Snakemake compares the code inputs' modification times with the outputs'."""
+    code = Path(importlib.import_module(f"bonus_her.{module}").__file__)
     original, stat = code.read_bytes(), code.stat()
     try:
-        code.write_bytes(original + b"\n# an edit of the plotting code\n")
-        assert planned_jobs(tiny_run, "config/tiny.yaml") == {"figures": 1, "paper": 1, "all": 1}
+        code.write_bytes(original + b"\n# an edit\n")
+        assert planned_jobs(tiny_run, "config/tiny.yaml") == CODE_EDITS[module]
     finally:
         code.write_bytes(original)
         os.utime(code, ns=(stat.st_atime_ns, stat.st_mtime_ns))
@@ -151,7 +178,7 @@ def test_html_report_holds_every_figure_and_table(tiny_run):
     result = snakemake(tiny_run, "--configfile", "config/tiny.yaml", "--report", "report.html")
     assert result.returncode == 0, result.stderr[-3000:]
     html = (tiny_run / "report.html").read_text(errors="replace")
-    for name in (*FIGURE_NAMES, *EXTRA_FIGURE_NAMES, "table.csv", "claims.csv", "comparison.csv", "paper.pdf"):
+    for name in (*(spec.name for spec in figures_of({})), "table.csv", "claims.csv", "comparison.csv", "paper.pdf"):
         assert name in html, name
 
 
@@ -163,3 +190,92 @@ def test_workflow_is_lint_and_format_clean():
     formatted = subprocess.run([sys.executable, "-m", "snakefmt", "--check", "Snakefile", "workflow"], cwd=REPO,
                                capture_output=True, text=True, timeout=120)
     assert formatted.returncode == 0, formatted.stderr
+
+
+# ---- damaged and hostile files in a run's results --------------------------------------
+
+
+def damaged_copy(tiny_run: Path, tmp_path: Path) -> Path:
+    cwd = tmp_path / "damaged"
+    shutil.copytree(tiny_run, cwd, symlinks=True)
+    return cwd
+
+
+def failed_job_log(cwd: Path, rule: str) -> list[str]:
+    logs = sorted((cwd / "results" / "tiny" / "logs").glob(f"{rule}/**/*.log")) or \
+        sorted((cwd / "results" / "tiny" / "logs").glob(f"{rule}.log"))
+    return [line for log in logs for line in log.read_text().splitlines() if line.startswith("error:")]
+
+
+@pytest.mark.parametrize(
+    ("damaged", "rule", "fragments"),
+    [
+        ("cells/P100_B0_REF/seed0/train.json", "collect_run", ("train.json is not valid JSON", "--forcerun",
+                                                               "cells/P100_B0_REF/seed0/model.safetensors")),
+        ("cells/P100_B0_REF/seed0/curve.csv", "collect_run", ("curve.csv", "--forcerun")),
+        ("cells/P0_B1_B/seed0/eval/test-seed1002.json", "collect_run",
+         ("test-seed1002.json is not valid JSON", "--forcerun", "test-seed1002.json")),
+    ],
+    ids=["train.json", "curve.csv", "evaluation"],
+)
+def test_a_damaged_result_file_stops_its_own_job_and_keeps_the_tables(tiny_run, tmp_path, damaged, rule, fragments):
+    cwd = damaged_copy(tiny_run, tmp_path)
+    results = cwd / "results" / "tiny"
+    (results / damaged).write_text("{garbage, not a result")
+    before = {name: (results / name).read_bytes() for name in ("table.csv", "seeds.csv", "table.tex", "paper.pdf")}
+    result = snakemake(cwd, "--configfile", "config/tiny.yaml")
+    assert result.returncode != 0
+    errors = failed_job_log(cwd, rule)
+    assert len(errors) == 1, errors
+    for fragment in fragments:
+        assert fragment in errors[0], errors[0]
+    assert "Traceback" not in "".join(errors)
+    for name, content in before.items():
+        assert (results / name).read_bytes() == content, f"{name} was lost or changed"
+
+
+def test_a_damaged_model_names_the_retrain_command_in_the_evaluate_log(tiny_run, tmp_path):
+    cwd = damaged_copy(tiny_run, tmp_path)
+    model = cwd / "results" / "tiny" / "cells" / "P50_B-1_B" / "seed0" / "model.safetensors"
+    model.write_bytes(model.read_bytes()[:-64])
+    result = snakemake(cwd, "--configfile", "config/tiny.yaml", "--keep-going")
+    assert result.returncode != 0
+    # The model is newer than both of its evaluations: both jobs run, and both say the same.
+    errors = failed_job_log(cwd, "evaluate")
+    assert len(errors) == 2, errors
+    for error in errors:
+        assert "cut short" in error
+        assert error.endswith("retrain that cell: rerun your snakemake command with --forcerun "
+                              "results/tiny/cells/P50_B-1_B/seed0/model.safetensors")
+    assert "error: model file" in result.stderr  # the same line on the console
+
+
+def test_a_pickled_model_in_the_results_never_runs(tiny_run, tmp_path):
+    import pickle
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {tmp_path / 'marker'}",))
+
+    cwd = damaged_copy(tiny_run, tmp_path)
+    model = cwd / "results" / "tiny" / "cells" / "P100_B0_REF" / "seed0" / "model.safetensors"
+    model.write_bytes(pickle.dumps({"actor": Payload()}))
+    result = snakemake(cwd, "--configfile", "config/tiny.yaml", "--forcerun", "episode_example",
+                       "results/tiny/cells/P100_B0_REF/seed0/eval/test-seed1001.json", "--keep-going")
+    assert result.returncode != 0
+    assert not (tmp_path / "marker").exists()
+    for rule in ("evaluate", "episode_example"):
+        errors = failed_job_log(cwd, rule)
+        assert errors and all("pickle-based format" in line for line in errors), (rule, errors)
+
+
+def test_html_report_lists_no_model_file(tiny_run):
+    """Model files stay out of the report (the paper grid's would be about 85 MB)."""
+    html = tiny_run / "report.html"
+    if not html.exists():
+        assert snakemake(tiny_run, "--configfile", "config/tiny.yaml", "--report", "report.html").returncode == 0
+    text = html.read_text(errors="replace")
+    embedded = re.findall(r"filename=([^;]+);base64", text)
+    assert "table.csv" in embedded and "paper.pdf" in embedded
+    assert not [name for name in embedded if name.endswith(".safetensors")], embedded
+    assert "random bonus rewards" in text  # the workflow description of the report: directive

@@ -18,7 +18,8 @@ from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig
 from bonus_her.envs import EVALUATION_STREAM, episode_seed, make_env
 from bonus_her.evaluate import evaluate_model, evaluate_policy, load_policy
-from bonus_her.replay import Episodes
+from bonus_her.episodes import Episodes
+from bonus_her.run_files import TrainOutputs
 from bonus_her.train import Trainer, train_cell
 
 HORIZON = 500
@@ -139,7 +140,7 @@ def bonus_model(tmp_path_factory):
     out = tmp_path_factory.mktemp("bonus")
     config = TrainConfig(env_id="FetchReach-v4", horizon=20, episodes=8, n_cycles=2, n_batches=2, batch_size=32,
                          n_test_rollouts=1, hidden_units=16, buffer_size=20 * 16)
-    summary = train_cell(Cell.parse("0:+10:B"), config, seed=1, out_dir=out, checkpoint_dir=None)
+    summary = train_cell(Cell.parse("0:+10:B"), config, seed=1, outputs=TrainOutputs.in_directory(out))
     assert summary["train_reward"] > 0
     return out / "model.safetensors"
 

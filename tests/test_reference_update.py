@@ -19,7 +19,7 @@ import torch
 
 from bonus_her.config import TrainConfig
 from bonus_her.ddpg import DDPG
-from bonus_her.replay import Transitions
+from bonus_her.episodes import Transitions
 
 OBS, GOAL, ACTION = 5, 3, 2
 CONFIG = TrainConfig(

@@ -15,7 +15,6 @@ from bonus_her import aggregate, replay, reward_check
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
 from bonus_her.reward import stage_matches
-from bonus_her.study import Study
 from bonus_her.train import Trainer
 
 STEPS = {"NG": 40_000, "G": 8_000}
@@ -216,9 +215,8 @@ def _check_of_training(tiny_config, cell: Cell = CELL, seed: int = 3) -> pd.Data
     trainer.run(None, open("/dev/null", "w"))
     summary = {"stage_rewards": {stage: asdict(totals) for stage, totals in trainer.progress.stages.items()},
                "replay_rewards": {key: asdict(totals) for key, totals in trainer.progress.replay.items()}}
-    study = Study(run="check", cells=(cell,), series=(), train_seeds=(seed,), test_seeds=(), test_episodes=1,
-                  training=tiny_config, threads=1)
-    return reward_check.build_reward_check(aggregate.collect_stage_rewards(study, {(cell, seed): summary}))
+    runs = aggregate.Runs([{"cell": cell.label, "seed": seed, **summary}])
+    return reward_check.build_reward_check(aggregate.collect_stage_rewards(runs))
 
 
 @pytest.mark.slow

@@ -1,6 +1,8 @@
-"""Collect a run's per-cell outputs into the results tables and the learning curves.
+"""Collect a run's run records into the results tables and the learning curves.
 
-Every number is computed from the files the train and evaluate jobs wrote. The unit of
+Every number is computed from the run records (bonus_her.results) of the files the train
+and evaluate jobs wrote, one per (cell, training seed), in the order they are given: the
+study's table order. The unit of
 replication is the training seed: seeds.csv has one row per (cell, training seed), its test
 success pooled over all of its test episodes, and table.csv's intervals run over those rows
 (bonus_her.stats). The std columns of table.csv are population std (ddof = 0) over the
@@ -10,20 +12,19 @@ seeds: a measure of evaluation spread, not an interval.
 
 from __future__ import annotations
 
-import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from bonus_her import stats
-from bonus_her.atomic import write_text_atomic
 from bonus_her.cells import REFERENCE, Cell
-from bonus_her.layout import cell_seed_dir, evaluation_path
+from bonus_her.frames import write_csv
+from bonus_her.results import read_run_record
 from bonus_her.reward_check import STAGE_REWARD
-from bonus_her.study import Study
+from bonus_her.run_files import CURVE_COLUMNS
 
-FLOAT_FORMAT = "%.6f"
 SPEED_COLUMNS = tuple(f"{name}_{round(100 * fraction)}" for fraction in stats.REACH_FRACTIONS
                       for name in ("episodes_to", "reached"))
 SEED_COLUMNS = (
@@ -44,78 +45,75 @@ STAGE_COLUMNS = (
     "cell", "P", "B", "N", "train_seed", "source", "goal", "stage", "steps", "reward_sum", "bonus_steps",
     "drawn_steps",
 )
-CURVE_COLUMNS = (
-    "cell", "P", "B", "N", "train_seed", "epoch", "episodes", "updates", "train_reward", "train_success_rate",
-    "test_reward", "test_success_rate",
-)
-
-
-def read_json(path: Path) -> dict:
-    return json.loads(Path(path).read_text())
+CURVE_TABLE_COLUMNS = ("cell", "P", "B", "N", "train_seed", *CURVE_COLUMNS)
 
 
 def cell_columns(cell: Cell) -> dict:
     return {"cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage}
 
 
-def collect_evaluations(study: Study, results: Path) -> pd.DataFrame:
+class Runs:
+    """The run records of a study, keyed by (cell, training seed), in the given order."""
+
+    def __init__(self, records: Sequence[dict]) -> None:
+        self.records = {(Cell.parse(record["cell"]), int(record["seed"])): record for record in records}
+        self.cells = tuple(dict.fromkeys(cell for cell, _ in self.records))
+
+    @classmethod
+    def read(cls, paths: Sequence[Path]) -> "Runs":
+        return cls([read_run_record(Path(path)) for path in paths])
+
+    def seeds(self, cell: Cell) -> list[int]:
+        return [seed for other, seed in self.records if other == cell]
+
+    def items(self):
+        return self.records.items()
+
+    def __getitem__(self, key: tuple[Cell, int]) -> dict:
+        return self.records[key]
+
+    def cell_id(self, cell: Cell) -> int:
+        return self.cells.index(cell) + 1
+
+
+def collect_evaluations(runs: Runs) -> pd.DataFrame:
     """One row per (cell, training seed, test seed): that evaluation's episodes, successes,
     mean reward and success rate."""
-    rows = []
-    for cell in study.cells:
-        for seed in study.train_seeds:
-            for test_seed in study.test_seeds:
-                result = read_json(evaluation_path(results, cell, seed, test_seed))
-                rows.append({
-                    **cell_columns(cell), "train_seed": seed, "test_seed": test_seed,
-                    "test_episodes": len(result["successes"]), "test_successes": int(sum(result["successes"])),
-                    "test_reward": result["test_reward"], "test_success_rate": result["test_success_rate"],
-                })
+    rows = [
+        {**cell_columns(cell), "train_seed": seed, "test_seed": result["test_seed"],
+         "test_episodes": result["episodes"], "test_successes": result["successes"],
+         "test_reward": result["test_reward"], "test_success_rate": result["test_success_rate"]}
+        for (cell, seed), record in runs.items()
+        for result in record["evaluations"]
+    ]
     return pd.DataFrame(rows, columns=list(EVALUATION_COLUMNS))
 
 
-def read_summaries(study: Study, results: Path) -> dict[tuple[Cell, int], dict]:
-    """Every training job's train.json, keyed by (cell, training seed)."""
-    return {
-        (cell, seed): read_json(cell_seed_dir(results, cell, seed) / "train.json")
-        for cell in study.cells
-        for seed in study.train_seeds
-    }
-
-
-def collect_stage_rewards(study: Study, summaries: dict[tuple[Cell, int], dict]) -> pd.DataFrame:
+def collect_stage_rewards(runs: Runs) -> pd.DataFrame:
     """Per (cell, seed), training steps and rewards per stage (NG, G) as the rollouts drew
     them, and the replayed transitions the critic learned from, per goal and stage: the
     inputs of the reward check. drawn_steps is known for replayed transitions only (the
-    rollout totals record applied bonuses); train.json files written before the replay
-    totals existed give rollout rows only."""
+    rollout totals record applied bonuses)."""
     rows = []
-    for cell in study.cells:
-        for seed in study.train_seeds:
-            summary, columns = summaries[cell, seed], {**cell_columns(cell), "train_seed": seed}
-            for stage, totals in summary["stage_rewards"].items():
-                rows.append({**columns, "source": "rollout", "goal": "original", "stage": stage, **totals,
-                             "drawn_steps": np.nan})
-            for key, totals in summary.get("replay_rewards", {}).items():
-                goal, stage = key.split("/")
-                rows.append({
-                    **columns, "source": "replay", "goal": goal, "stage": stage, "steps": totals["transitions"],
-                    "reward_sum": totals["reward_sum"], "bonus_steps": totals["bonus_transitions"],
-                    "drawn_steps": totals["drawn_transitions"],
-                })
+    for (cell, seed), record in runs.items():
+        columns = {**cell_columns(cell), "train_seed": seed}
+        for stage, totals in record["stage_rewards"].items():
+            rows.append({**columns, "source": "rollout", "goal": "original", "stage": stage, **totals,
+                         "drawn_steps": np.nan})
+        for key, totals in record["replay_rewards"].items():
+            goal, stage = key.split("/")
+            rows.append({
+                **columns, "source": "replay", "goal": goal, "stage": stage, "steps": totals["transitions"],
+                "reward_sum": totals["reward_sum"], "bonus_steps": totals["bonus_transitions"],
+                "drawn_steps": totals["drawn_transitions"],
+            })
     return pd.DataFrame(rows, columns=list(STAGE_COLUMNS))
 
 
-def collect_curves(study: Study, results: Path) -> pd.DataFrame:
-    frames = []
-    for cell in study.cells:
-        for seed in study.train_seeds:
-            curve = pd.read_csv(cell_seed_dir(results, cell, seed) / "curve.csv")
-            curve.insert(0, "train_seed", seed)
-            for position, (name, value) in enumerate(cell_columns(cell).items()):
-                curve.insert(position, name, value)
-            frames.append(curve)
-    return pd.concat(frames, ignore_index=True)[list(CURVE_COLUMNS)]
+def collect_curves(runs: Runs) -> pd.DataFrame:
+    rows = [{**cell_columns(cell), "train_seed": seed, **point}
+            for (cell, seed), record in runs.items() for point in record["curve"]]
+    return pd.DataFrame(rows, columns=list(CURVE_TABLE_COLUMNS))
 
 
 def realised_pressure(stage_rewards: dict[str, dict]) -> float:
@@ -142,8 +140,7 @@ def speed(curve: pd.DataFrame, reference_success: float) -> dict[str, float]:
     return values
 
 
-def build_seeds(study: Study, summaries: dict[tuple[Cell, int], dict], curves: pd.DataFrame,
-                evaluations: pd.DataFrame) -> pd.DataFrame:
+def build_seeds(runs: Runs, curves: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
     """One row per (cell, training seed): the run's pooled test results, train results,
     learning speed and realised pressure (see SEED_COLUMNS)."""
     tests = evaluations.assign(reward_total=evaluations["test_reward"] * evaluations["test_episodes"])
@@ -152,34 +149,32 @@ def build_seeds(study: Study, summaries: dict[tuple[Cell, int], dict], curves: p
     reference_success = (float((reference["test_successes"] / reference["test_episodes"]).mean())
                          if reference is not None else float("nan"))
     rows = []
-    for cell in study.cells:
-        for seed in study.train_seeds:
-            run, totals = summaries[cell, seed], pooled.loc[(cell.label, seed)]
-            curve = curves[(curves["cell"] == cell.label) & (curves["train_seed"] == seed)]
-            rows.append({
-                **cell_columns(cell), "train_seed": seed,
-                "test_episodes": int(totals["test_episodes"]), "test_successes": int(totals["test_successes"]),
-                "test_success": totals["test_successes"] / totals["test_episodes"],
-                "test_reward": totals["reward_total"] / totals["test_episodes"],
-                "train_reward": run["train_reward"], "train_success": run["train_success_rate"],
-                "episodes": int(run["episodes"]), "auc_test_success": float(curve["test_success_rate"].mean()),
-                **speed(curve, reference_success), "realised_pressure": realised_pressure(run["stage_rewards"]),
-            })
+    for (cell, seed), run in runs.items():
+        totals = pooled.loc[(cell.label, seed)]
+        curve = curves[(curves["cell"] == cell.label) & (curves["train_seed"] == seed)]
+        rows.append({
+            **cell_columns(cell), "train_seed": seed,
+            "test_episodes": int(totals["test_episodes"]), "test_successes": int(totals["test_successes"]),
+            "test_success": totals["test_successes"] / totals["test_episodes"],
+            "test_reward": totals["reward_total"] / totals["test_episodes"],
+            "train_reward": run["train_reward"], "train_success": run["train_success_rate"],
+            "episodes": int(run["episodes"]), "auc_test_success": float(curve["test_success_rate"].mean()),
+            **speed(curve, reference_success), "realised_pressure": realised_pressure(run["stage_rewards"]),
+        })
     return pd.DataFrame(rows, columns=list(SEED_COLUMNS))
 
 
-def build_table(study: Study, summaries: dict[tuple[Cell, int], dict], seeds: pd.DataFrame,
-                evaluations: pd.DataFrame) -> pd.DataFrame:
+def build_table(records: Runs, seeds: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
     """One row per cell, in the study's order (see TABLE_COLUMNS)."""
     rows = []
-    for cell in study.cells:
+    for cell in records.cells:
         runs = seeds[seeds["cell"] == cell.label]
         tests = evaluations[evaluations["cell"] == cell.label]
         success = runs["test_success"].to_numpy(float)
         floor = float(np.mean(stats.evaluation_variance(runs["test_successes"], runs["test_episodes"])))
         low, high = stats.t_interval(success, floor)
         wilson_low, wilson_high = stats.wilson_interval(runs["test_successes"].sum(), runs["test_episodes"].sum())
-        summary = summaries[cell, study.train_seeds[0]]
+        summary = records[cell, records.seeds(cell)[0]]
         speeds = {}
         for fraction in stats.REACH_FRACTIONS:
             percent = round(100 * fraction)
@@ -188,8 +183,8 @@ def build_table(study: Study, summaries: dict[tuple[Cell, int], dict], seeds: pd
             speeds[f"episodes_to_{percent}"] = stats.km_median(times, reached.astype(bool)) if known else np.nan
             speeds[f"reached_{percent}"] = float(reached.mean()) if known else np.nan
         rows.append({
-            "id": study.cell_id(cell), **cell_columns(cell), "env": summary["env"],
-            "horizon": int(summary["config"]["horizon"]), "episodes": int(runs["episodes"].iloc[0]),
+            "id": records.cell_id(cell), **cell_columns(cell), "env": summary["env"],
+            "horizon": int(summary["horizon"]), "episodes": int(runs["episodes"].iloc[0]),
             "train_seeds": len(runs), "test_episodes": int(runs["test_episodes"].sum()),
             "test_reward_mean": float(runs["test_reward"].mean()),
             "test_reward_std": tests["test_reward"].std(ddof=0),
@@ -204,16 +199,33 @@ def build_table(study: Study, summaries: dict[tuple[Cell, int], dict], seeds: pd
     return pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
 
 
-def collect_timing(study: Study, summaries: dict[tuple[Cell, int], dict]) -> pd.DataFrame:
+def collect_timing(runs: Runs) -> pd.DataFrame:
     """Wall time per training job: kept apart from table.csv, which must be deterministic."""
-    rows = []
-    for cell in study.cells:
-        for seed in study.train_seeds:
-            run = summaries[cell, seed]
-            rows.append({"cell": cell.label, "train_seed": seed, "episodes": run["episodes"],
-                         "seconds": run["seconds"], "device": run["device"]})
-    return pd.DataFrame(rows)
+    return pd.DataFrame([{"cell": cell.label, "train_seed": seed, "episodes": run["episodes"],
+                          "seconds": run["seconds"], "device": run["device"]} for (cell, seed), run in runs.items()])
 
 
-def write_csv(frame: pd.DataFrame, path: Path) -> None:
-    write_text_atomic(path, frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n"))
+PROVENANCE_COLUMNS = ("cell", "train_seed", "git_commit", "git_dirty", "hostname", "cpu", "torch_threads",
+                      "device_name", "platform")
+
+
+def collect_provenance(runs: Runs) -> pd.DataFrame:
+    """Where each training ran: kept apart from table.csv, which must be deterministic."""
+    return pd.DataFrame([{"cell": cell.label, "train_seed": seed,
+                          **{name: run["provenance"].get(name) for name in PROVENANCE_COLUMNS[2:]}}
+                         for (cell, seed), run in runs.items()], columns=list(PROVENANCE_COLUMNS))
+
+
+def aggregate_run(run_records: Sequence[Path], outputs: dict[str, Path]) -> None:
+    """Read every run record, then write the six tables; nothing is written if a record is bad."""
+    runs = Runs.read(run_records)
+    curves, evaluations = collect_curves(runs), collect_evaluations(runs)
+    seeds = build_seeds(runs, curves, evaluations)
+    frames = {
+        "curves": curves, "evaluations": evaluations, "seeds": seeds,
+        "stage_rewards": collect_stage_rewards(runs),
+        "table": build_table(runs, seeds, evaluations), "timing": collect_timing(runs),
+        "provenance": collect_provenance(runs),
+    }
+    for name, frame in frames.items():
+        write_csv(frame, Path(outputs[name]))

@@ -15,17 +15,18 @@ from __future__ import annotations
 
 import io
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from bonus_her.errors import UserError
-from bonus_her.frames import require_columns
+from bonus_her.frames import require_columns, write_csv
 
 BENCHMARK_COLUMNS = (
-    "epochs_trained", "episodes", "seeds", "median", "low", "high", "published", "difference",
+    "epochs_trained", "episodes", "seeds", "median", "low", "high", "published", "difference", "published_curve",
 )
-CURVE_COLUMNS = ("cell", "train_seed", "epoch", "episodes", "test_success_rate")
+NEEDED_CURVE_COLUMNS = ("cell", "train_seed", "epoch", "episodes", "test_success_rate")
 
 
 def published_curves() -> pd.DataFrame:
@@ -46,10 +47,11 @@ def published_curve(name: str) -> pd.DataFrame:
     return chosen[["epoch", "test_success"]].reset_index(drop=True)
 
 
-def benchmark_table(curves: pd.DataFrame, published: pd.DataFrame, cell: str = "100:0:REF") -> pd.DataFrame:
+def benchmark_table(curves: pd.DataFrame, name: str, cell: str = "100:0:REF") -> pd.DataFrame:
     """Per epoch: the cell's median, lowest and highest test success over training seeds, and
-    the published median where the figure was read (its difference to this run's median)."""
-    require_columns(curves, CURVE_COLUMNS, "learning curves")
+    the published curve `name` where its figure was read (its difference to this median)."""
+    published = published_curve(name)
+    require_columns(curves, NEEDED_CURVE_COLUMNS, "learning curves")
     runs = curves[curves["cell"] == cell]
     if runs.empty:
         raise UserError(f"the learning curves have no rows of cell {cell}; the benchmark compares that cell")
@@ -65,6 +67,7 @@ def benchmark_table(curves: pd.DataFrame, published: pd.DataFrame, cell: str = "
     lookup = dict(zip(published["epoch"].astype(int), published["test_success"].astype(float)))
     table["published"] = [lookup.get(int(epoch), np.nan) for epoch in table["epochs_trained"]]
     table["difference"] = table["median"] - table["published"]
+    table["published_curve"] = name
     return table[list(BENCHMARK_COLUMNS)]
 
 
@@ -73,3 +76,9 @@ def largest_gap(table: pd.DataFrame, first_epoch: int, last_epoch: int) -> float
     window = table[(table["epochs_trained"] >= first_epoch) & (table["epochs_trained"] <= last_epoch)]
     gaps = window["difference"].abs().dropna()
     return float(gaps.max()) if len(gaps) else float("nan")
+
+
+def write_benchmark(curves: Path, name: str, out: Path) -> pd.DataFrame:
+    table = benchmark_table(pd.read_csv(curves), name)
+    write_csv(table, out)
+    return table

@@ -19,6 +19,11 @@ _CELL_PATTERN = re.compile(r"^(?P<p>[^:]+):(?P<b>[^:]+):(?P<n>[^:]+)$")
 _DIRNAME_PATTERN = re.compile(r"^P(?P<p>\d+)_B(?P<b>-?\d+)_(?P<n>[A-Z]+)$")
 
 
+def signed_bonus(bonus: int) -> str:
+    """Bonuses read as offsets, so a positive one carries its '+', as in the paper."""
+    return f"+{bonus}" if bonus > 0 else str(bonus)
+
+
 @dataclass(frozen=True, order=True)
 class Cell:
     probability: int
@@ -68,8 +73,7 @@ class Cell:
     @property
     def label(self) -> str:
         """The paper's name, with an explicit sign on positive bonuses: '0:+1:NG'."""
-        bonus = f"+{self.bonus}" if self.bonus > 0 else str(self.bonus)
-        return f"{self.probability}:{bonus}:{self.stage}"
+        return f"{self.probability}:{signed_bonus(self.bonus)}:{self.stage}"
 
     @property
     def series(self) -> str:

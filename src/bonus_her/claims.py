@@ -57,7 +57,7 @@ CLAIM_COLUMNS = (
 )
 SEED_COLUMNS = ("cell", "train_seed", "test_episodes", "test_successes", "auc_test_success",
                 "episodes_to_50", "realised_pressure")
-CURVE_COLUMNS = ("cell", "train_seed", "episodes")
+NEEDED_CURVE_COLUMNS = ("cell", "train_seed", "episodes")
 
 
 @dataclass(frozen=True)
@@ -434,7 +434,7 @@ def verdict_text(code: int, result: ClaimTest) -> str:
 def study_arrays(seeds: pd.DataFrame, curves: pd.DataFrame) -> StudyArrays:
     """One study's arrays from the per-(cell, training seed) table and the learning curves."""
     require_columns(seeds, SEED_COLUMNS, "per-seed results")
-    require_columns(curves, CURVE_COLUMNS, "learning curves")
+    require_columns(curves, NEEDED_CURVE_COLUMNS, "learning curves")
     if seeds.empty:
         raise UserError("per-seed results have no rows; there is nothing to test")
     frame = seeds.assign(cell=[Cell.parse(str(label)) for label in seeds["cell"]])

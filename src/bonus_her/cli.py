@@ -51,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--device", help="auto, cpu or cuda (overrides the config)")
     train.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
     train.add_argument("--force", action="store_true", help="train even if OUT holds finished outputs (they are replaced)")
+    train.add_argument("--tensorboard", type=Path, help="write TensorBoard events of every epoch to this directory")
     train.add_argument(
         "--checkpoint-dir", type=Path,
         help="where the resumable checkpoint lives (default: OUT/.checkpoint); deleted when training ends",
@@ -76,17 +77,20 @@ def _train(args: argparse.Namespace) -> None:
     from bonus_her.cells import Cell
     from bonus_her.config import load_config
     from bonus_her.envs import check_env_id
+    from bonus_her.layout import checkpoint_name
+    from bonus_her.run_files import TrainOutputs
     from bonus_her.train import finished_training, train_cell
 
     cell = Cell.parse(args.cell)
     config = load_config(args.config).with_overrides(episodes=args.episodes, env_id=args.env, device=args.device)
     check_env_id(config.env_id)
-    if not args.force and finished_training(args.out, cell, args.seed, config):
+    outputs = TrainOutputs.in_directory(args.out)
+    if not args.force and finished_training(outputs, cell, args.seed, config):
         print(f"{cell.label} seed {args.seed}: {args.out} already holds this finished training; nothing to do "
               "(--force trains it again)", file=sys.stderr)
         return
-    checkpoint_dir = args.checkpoint_dir or args.out / ".checkpoint"
-    summary = train_cell(cell, config, args.seed, args.out, checkpoint_dir, threads=args.threads)
+    checkpoint = (args.checkpoint_dir or args.out / ".checkpoint") / checkpoint_name(cell, args.seed, config)
+    summary = train_cell(cell, config, args.seed, outputs, checkpoint, threads=args.threads, tensorboard=args.tensorboard)
     print(
         f"{cell.label}: train_reward {summary['train_reward']:.3f} "
         f"train_success_rate {summary['train_success_rate']:.3f} in {summary['seconds']:.1f} s",
@@ -122,16 +126,14 @@ def _retrain_hint(model: Path) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from bonus_her.atomic import write_json_atomic
-    from bonus_her.evaluate import evaluate_model
+    from bonus_her.evaluate import evaluate_to_file
     from bonus_her.model import ModelFileError
 
     check_evaluation_out(args.out, args.model)
     try:
-        result = evaluate_model(args.model, args.seed, args.episodes, args.env, args.threads)
+        result = evaluate_to_file(args.model, args.seed, args.episodes, args.out, args.threads, args.env)
     except ModelFileError as error:
         raise error.with_remedy(_retrain_hint(error.path)) from None
-    write_json_atomic(args.out, result)
     print(
         f"{result['cell']} seed {args.seed}: test_reward {result['test_reward']:.3f} "
         f"test_success_rate {result['test_success_rate']:.3f} over {args.episodes} episodes",

@@ -21,7 +21,7 @@ from bonus_her.config import TrainConfig
 from bonus_her.errors import UserError
 from bonus_her.networks import Actor, Critic, xavier_init_
 from bonus_her.normalizer import Normalizer
-from bonus_her.replay import Transitions
+from bonus_her.episodes import Transitions
 
 
 def clipped_target(reward: torch.Tensor, next_q: torch.Tensor, gamma: float, clip: bool) -> torch.Tensor:
@@ -102,8 +102,12 @@ class DDPG:
         }
         return {name: torch.from_numpy(value).to(self.device) for name, value in tensors.items()}
 
-    def update(self, worker_batches: list[Transitions]) -> None:
-        """One gradient step of actor and critic on every worker's batch."""
+    def update(self, worker_batches: list[Transitions]) -> torch.Tensor:
+        """One gradient step of actor and critic on every worker's batch.
+
+        Returns (critic loss, actor loss, mean Q of the batch), per worker, as a detached
+        tensor for the run's monitoring; nothing of it feeds back into training.
+        """
         batch = self._batch(worker_batches)
         n_workers = len(worker_batches)
         autocast = (
@@ -130,6 +134,7 @@ class DDPG:
         (critic_loss + actor_objective).backward()
         self.critic_optimizer.step()
         self.actor_optimizer.step()
+        return torch.stack([critic_loss / n_workers, actor_objective / n_workers, q.float().mean()]).detach()
 
     @torch.no_grad()
     def update_targets(self) -> None:

@@ -11,10 +11,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from bonus_her.atomic import write_json_atomic
 from bonus_her.ddpg import DDPG
 from bonus_her.envs import EVALUATION_STREAM, check_env_id, env_dimensions, episode_seed, make_env
 from bonus_her.errors import UserError
 from bonus_her.model import ModelFileError, SavedModel, load_model
+from bonus_her.provenance import provenance
 from bonus_her.rollout import test_episodes
 
 
@@ -65,4 +67,13 @@ def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | Non
     result = evaluate_policy(agent, env_id, agent.config.horizon, seed, episodes)
     result["cell"] = model.cell.label
     result["train_seed"] = model.seed
+    return result
+
+
+def evaluate_to_file(model_path: Path, seed: int, episodes: int, out: Path, threads: int = 1,
+                     env_id: str | None = None) -> dict:
+    """Evaluate and write the result JSON (atomically), with where it was computed."""
+    result = evaluate_model(model_path, seed, episodes, env_id, threads)
+    result["provenance"] = provenance("cpu")
+    write_json_atomic(out, result)
     return result

@@ -10,6 +10,7 @@ import pandas as pd
 from bonus_her.cells import Cell
 from bonus_her.envs import EVALUATION_STREAM, episode_seed, make_env
 from bonus_her.evaluate import load_policy
+from bonus_her.frames import write_csv
 from bonus_her.reward import bonus_reward, draw_bonus
 from bonus_her.rollout import run_episodes
 
@@ -32,3 +33,7 @@ def episode_example(model_path: Path, seed: int) -> pd.DataFrame:
             "reward_with_bonus": bonus_reward(reward, drawn, ILLUSTRATED_CELL),
         }
     )
+
+
+def write_episode_example(model_path: Path, seed: int, out: Path) -> None:
+    write_csv(episode_example(model_path, seed), out)

@@ -25,10 +25,11 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter
 
 from bonus_her.atomic import write_atomic
-from bonus_her.cells import Cell
+from bonus_her.cells import Cell, signed_bonus
 from bonus_her.errors import UserError
 from bonus_her.frames import require_columns
-from bonus_her.layout import EXTRA_FIGURE_NAMES, FIGURE_NAMES
+from bonus_her.figure_specs import FIGURES
+from bonus_her.reward_check import Z_LIMIT
 
 ONE_COLUMN_IN = 3.4
 FULL_WIDTH_IN = 7.0
@@ -76,7 +77,7 @@ TABLE_COLUMNS = (
     "cell", "P", "B", "N", "test_reward_mean", "test_reward_std",
     "test_success_mean", "test_success_std", "train_reward", "train_success",
 )
-CURVE_COLUMNS = ("P", "B", "N", "train_seed", "episodes", "test_success_rate")
+NEEDED_CURVE_COLUMNS = ("P", "B", "N", "train_seed", "episodes", "test_success_rate")
 EXAMPLE_COLUMNS = ("step", "reward", "bonus_drawn", "reward_with_bonus")
 PAPER_PANEL_SERIES = ("-1:B", "+1:B", "-5:NG", "-10:NG")
 
@@ -114,17 +115,17 @@ def bonus_colours(bonuses: Iterable[int]) -> dict[int, tuple[float, float, float
     return colours
 
 
-def _signed(bonus: int) -> str:
-    return f"+{bonus}" if bonus > 0 else str(bonus)
+def _cells(frame: pd.DataFrame) -> list[Cell]:
+    return [Cell(int(p), int(b), str(n)) for p, b, n in zip(frame["P"], frame["B"], frame["N"])]
 
 
 def _is_reference(frame: pd.DataFrame) -> pd.Series:
-    return frame["N"].astype(str) == "REF"
+    return pd.Series([cell.is_reference for cell in _cells(frame)], index=frame.index, dtype=bool)
 
 
 def _series_of(frame: pd.DataFrame) -> pd.Series:
     """The paper's series name 'B:N' of each row (with '+' on positive bonuses)."""
-    return frame["B"].astype(int).map(_signed) + ":" + frame["N"].astype(str)
+    return pd.Series([cell.series for cell in _cells(frame)], index=frame.index, dtype=object)
 
 
 def _parse_series(series: str) -> str:
@@ -137,7 +138,7 @@ def _bonus_legend(axes: Axes | Figure, colours: dict[int, tuple[float, float, fl
     """Legend of the bonus colours; marker matches what is drawn ('o' points, 's' bars)."""
     handles = [
         Line2D([], [], linestyle="none", marker=marker, markersize=4.5, markerfacecolor=colours[b],
-               markeredgecolor="0.25", markeredgewidth=0.4, label=_signed(b))
+               markeredgecolor="0.25", markeredgewidth=0.4, label=signed_bonus(b))
         for b in sorted(colours) if b != 0
     ]
     if with_reference:
@@ -383,24 +384,10 @@ def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
 
 def plot_learning_curves(curves: pd.DataFrame, path: Path) -> Path:
     """Learning speed, which the paper's title is about but its tables do not show."""
-    require_columns(curves, CURVE_COLUMNS, "learning curves")
+    require_columns(curves, NEEDED_CURVE_COLUMNS, "learning curves")
     if curves.empty:
         raise UserError("learning curves table has no rows; nothing to plot")
     return _save(lambda: _learning_curves_figure(curves), path)
-
-
-def make_all(table: pd.DataFrame, curves: pd.DataFrame, example: pd.DataFrame, outdir: Path) -> list[Path]:
-    """Write all six figures under their paper label names; returns their paths in FIGURE_NAMES order."""
-    outdir = Path(outdir)
-    writers: dict[str, Callable[[Path], Path]] = {
-        "rr_step.pdf": lambda path: plot_step_rewards(example, path),
-        "rr_rew_vs_sr_testing.pdf": lambda path: plot_test_scatter(table, path),
-        "rr_prob_vs_sr_1B_testing.pdf": lambda path: plot_probability_panels(table, path),
-        "rr_rew_vs_sr_training.pdf": lambda path: plot_train_scatter(table, path),
-        "rr_rew_vs_exp_testing.pdf": lambda path: plot_test_reward_bars(table, path),
-        "learning_curves.pdf": lambda path: plot_learning_curves(curves, path),
-    }
-    return [writers[name](outdir / name) for name in FIGURE_NAMES]
 
 
 # ---- extra figures: interval estimates and the bonus-rule check --------------------------
@@ -412,7 +399,6 @@ INTERVAL_COLUMNS = (
 CHECK_COLUMNS = ("cell", "source", "stage", "expected_per_step", "measured_per_step", "rate_z", "flagged")
 _INTERVAL_PANEL_COLUMNS = 3
 _STAGE_MARKERS = {"NG": "o", "G": "^"}
-_Z_LIMIT = 4.0
 _Z_SHOWN = 8.0  # |z| beyond this is drawn at the edge of the panel
 _FLAG_COLOUR = REFERENCE_COLOUR
 
@@ -532,8 +518,8 @@ def _reward_check_figure(check: pd.DataFrame) -> Figure:
         left.plot(line, line, color="0.5", linewidth=0.8, linestyle=":", zorder=1, label="measured = expected")
         left.set_xlim(*line)
         left.set_ylim(*line)
-    right.axhspan(-_Z_LIMIT, _Z_LIMIT, color="0.93", linewidth=0, zorder=0)
-    for bound in (-_Z_LIMIT, _Z_LIMIT):
+    right.axhspan(-Z_LIMIT, Z_LIMIT, color="0.93", linewidth=0, zorder=0)
+    for bound in (-Z_LIMIT, Z_LIMIT):
         right.axhline(bound, color="0.45", linestyle="--", linewidth=0.8, zorder=1)
     stages = rows["stage"].astype(str).to_numpy()
     replayed = rows["source"].astype(str).to_numpy() == "replay"
@@ -572,7 +558,7 @@ def _reward_check_figure(check: pd.DataFrame) -> Figure:
         Line2D([], [], linestyle="none", marker="o", markersize=7, markerfacecolor="none",
                markeredgecolor=_FLAG_COLOUR, markeredgewidth=1.2, label=f"flagged ({int(flagged.sum())})"),
         Line2D([], [], color="0.5", linewidth=0.8, linestyle=":", label="measured = expected"),
-        mpatches.Patch(color="0.93", label=f"|z| <= {_Z_LIMIT:g}"),
+        mpatches.Patch(color="0.93", label=f"|z| <= {Z_LIMIT:g}"),
     ]
     figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False)
     return figure
@@ -588,11 +574,45 @@ def plot_reward_check(check: pd.DataFrame, path: Path) -> Path:
     return _save(lambda: _reward_check_figure(check), path)
 
 
-def make_extra(table: pd.DataFrame, check: pd.DataFrame, outdir: Path) -> list[Path]:
-    """Write the two figures beyond the paper's; returns their paths in EXTRA_FIGURE_NAMES order."""
-    outdir = Path(outdir)
-    writers: dict[str, Callable[[Path], Path]] = {
-        "interval_estimates.pdf": lambda path: plot_interval_estimates(table, path),
-        "reward_check.pdf": lambda path: plot_reward_check(check, path),
-    }
-    return [writers[name](outdir / name) for name in EXTRA_FIGURE_NAMES]
+def plot_benchmark(benchmark: pd.DataFrame, path: Path) -> Path:
+    """The learning benchmark: this run's median test success over training seeds with the
+    range of its seeds, beside the published median it is compared with."""
+    require_columns(benchmark, BENCHMARK_COLUMNS, "benchmark table")
+    if benchmark.empty:
+        raise UserError("benchmark table has no rows; nothing to plot")
+    return _save(lambda: _benchmark_figure(benchmark), path)
+
+
+BENCHMARK_COLUMNS = ("epochs_trained", "seeds", "median", "low", "high", "published", "published_curve")
+
+
+def _benchmark_figure(benchmark: pd.DataFrame) -> Figure:
+    figure = _new_figure(ONE_COLUMN_IN, 2.6)
+    axes = figure.subplots()
+    epochs = benchmark["epochs_trained"].to_numpy()
+    seeds = int(benchmark["seeds"].max())
+    axes.fill_between(epochs, benchmark["low"], benchmark["high"], color="#4c72b0", alpha=0.25, linewidth=0,
+                      label=f"range over {seeds} seeds")
+    axes.plot(epochs, benchmark["median"], color="#4c72b0", label="this trainer, median")
+    published = benchmark.dropna(subset=["published"])
+    axes.plot(published["epochs_trained"], published["published"], color="black", linestyle="--", marker="o",
+              markersize=3, linewidth=1.0, label="published median")
+    axes.set_title(str(benchmark["published_curve"].iloc[0]))
+    axes.set_xlabel("epochs trained")
+    axes.set_ylabel("test success rate")
+    axes.set_ylim(-0.02, 1.02)
+    axes.legend(loc="lower right", frameon=False)
+    return figure
+
+
+def draw_figures(inputs: dict[str, Path], outputs: dict[str, Path]) -> None:
+    """Draw every figure the rule declares (outputs by stem, see bonus_her.figure_specs) from
+    the tables it was given (inputs by name)."""
+    frames: dict[str, pd.DataFrame] = {}
+    by_stem = {spec.stem: spec for spec in FIGURES}
+    for stem, path in outputs.items():
+        spec = by_stem[stem]
+        for name in spec.inputs:
+            if name not in frames:
+                frames[name] = pd.read_csv(inputs[name])
+        globals()[spec.builder](*(frames[name] for name in spec.inputs), Path(path))

@@ -1,4 +1,4 @@
-"""LaTeX parts of the reproduction report, and the report's reproducible PDF build.
+"""LaTeX parts of the reproduction report: its tables, rendered from the run's CSV files.
 
 The tables are rendered from jinja2 templates whose delimiters are ``((* *))``,
 ``((( )))`` and ``((= =))``, so LaTeX's own braces need no escaping in them. Numbers are
@@ -8,10 +8,7 @@ formatted here, in Python, where the "best value in bold" rule can be tested.
 from __future__ import annotations
 
 import math
-import os
 import re
-import shutil
-import subprocess
 from collections.abc import Mapping, Sequence
 from functools import cache
 from pathlib import Path
@@ -19,17 +16,14 @@ from pathlib import Path
 import jinja2
 import pandas as pd
 
-from bonus_her.atomic import write_bytes_atomic, write_text_atomic
+from bonus_her.atomic import write_text_atomic
+from bonus_her.cells import signed_bonus
 from bonus_her.errors import UserError
 from bonus_her.frames import require_columns
 from bonus_her.stats import MIN_SEEDS_SHAPE
 
 DECIMALS = 3
 MISSING = "--"
-LATEXMK_TIMEOUT_S = 600
-LOG_TAIL_LINES = 30
-# Fixed dates in the PDF: pdfTeX reads these instead of the clock.
-REPRODUCIBLE_ENV = {"SOURCE_DATE_EPOCH": "0", "FORCE_SOURCE_DATE": "1"}
 
 RESULT_COLUMNS = (
     "id", "P", "B", "N", "test_reward_mean", "test_reward_std", "test_success_mean",
@@ -45,10 +39,6 @@ _SPECIALS = {
     "<": r"\textless{}", ">": r"\textgreater{}",
 }
 _SPECIALS_PATTERN = re.compile("|".join(re.escape(char) for char in _SPECIALS))
-
-
-class LatexError(RuntimeError):
-    """latexmk failed; the message carries the end of the LaTeX log."""
 
 
 def tex_escape(text: object) -> str:
@@ -72,11 +62,6 @@ def _render(template: str, **context: object) -> str:
     return _environment().get_template(template).render(**context)
 
 
-def signed(bonus: int) -> str:
-    """Bonuses read as offsets, so a positive one carries its '+' as in the paper."""
-    return f"+{bonus}" if bonus > 0 else str(bonus)
-
-
 def _tex_minus(text: str) -> str:
     """A typeset minus sign: a bare '-' in text mode prints as a short hyphen."""
     return text.replace("-", "$-$")
@@ -87,10 +72,16 @@ def _rounded(value: float) -> float:
     return round(float(value), DECIMALS) + 0.0
 
 
-def _number(value: float, bold: bool = False) -> str:
-    if pd.isna(value):
+def _number(value: object, decimals: int = DECIMALS, plus: bool = False, bold: bool = False) -> str:
+    """The one number format of the tables: fixed decimals, a typeset minus, '+' on request
+    (differences), '--' if missing, infinities as a signed infinity sign, bold on request."""
+    if value is None or pd.isna(value):
         return MISSING
-    text = _tex_minus(f"{_rounded(value):.{DECIMALS}f}")
+    number = float(value)
+    if math.isinf(number):
+        return "$-\\infty$" if number < 0 else ("$+\\infty$" if plus else "$\\infty$")
+    number = round(number, decimals) + 0.0  # + 0.0 turns -0.0 into 0.0: never '-0.000'
+    text = _tex_minus(f"{number:+.{decimals}f}" if plus and number != 0 else f"{number:.{decimals}f}")
     return rf"\textbf{{{text}}}" if bold else text
 
 
@@ -106,15 +97,15 @@ def _best_mask(values: pd.Series) -> pd.Series:
 def _results_row(row: Mapping[str, object], bold: Mapping[str, bool]) -> list[str]:
     def spread(mean: str, std: str) -> str:
         std_text = _number(row[std])
-        mean_text = _number(row[mean], bold[mean])
+        mean_text = _number(row[mean], bold=bold[mean])
         return mean_text if std_text == MISSING else rf"{mean_text} $\pm$ {std_text}"
 
     return [
-        str(int(row["id"])), str(int(row["P"])), _tex_minus(signed(int(row["B"]))), tex_escape(row["N"]),
+        str(int(row["id"])), str(int(row["P"])), _tex_minus(signed_bonus(int(row["B"]))), tex_escape(row["N"]),
         spread("test_reward_mean", "test_reward_std"),
         spread("test_success_mean", "test_success_std"),
-        _number(row["train_reward"], bold["train_reward"]),
-        _number(row["train_success"], bold["train_success"]),
+        _number(row["train_reward"], bold=bold["train_reward"]),
+        _number(row["train_success"], bold=bold["train_success"]),
     ]
 
 
@@ -137,9 +128,9 @@ def _experiment_row(series: Mapping[str, object]) -> dict[str, object]:
     except (KeyError, TypeError, ValueError) as error:
         raise UserError(f"grid series {dict(series)!r} needs an integer bonus, a stage and a probability list") from error
     if not probabilities:
-        raise UserError(f"grid series {signed(bonus)}:{stage} has no probabilities")
+        raise UserError(f"grid series {signed_bonus(bonus)}:{stage} has no probabilities")
     return {
-        "bonus": _tex_minus(signed(bonus)),
+        "bonus": _tex_minus(signed_bonus(bonus)),
         "stage": "HER reference" if stage == "REF" else tex_escape(stage),
         "probabilities": ", ".join(str(int(p)) for p in probabilities),
         "count": len(probabilities),
@@ -159,44 +150,6 @@ def write_tex(text: str, path: Path) -> Path:
     path = Path(path)
     write_text_atomic(path, text)
     return path
-
-
-def _log_tail(build_dir: Path, job: str, fallback: str) -> str:
-    """The log's error lines and its end: where LaTeX says what went wrong."""
-    log = build_dir / f"{job}.log"
-    lines = log.read_text(errors="replace").splitlines() if log.exists() else fallback.splitlines()
-    errors = [line for line in lines if line.startswith("!") or re.match(r"^\S+:\d+: ", line)][:5]
-    return "\n".join([*errors, "...", *lines[-LOG_TAIL_LINES:]])
-
-
-def build_pdf(report_tex: Path, build_dir: Path, out_pdf: Path) -> Path:
-    """Compile report_tex inside build_dir (which holds its inputs) into out_pdf.
-
-    The same inputs give the same PDF bytes: dates come from SOURCE_DATE_EPOCH and the
-    report itself drops the trailer ID. latexmk's own rc files are ignored (-norc) so a
-    user's settings cannot change the build.
-    """
-    report_tex, build_dir, out_pdf = Path(report_tex), Path(build_dir), Path(out_pdf)
-    if not report_tex.is_file():
-        raise UserError(f"report source {report_tex} does not exist")
-    if not build_dir.is_dir():
-        raise UserError(f"build directory {build_dir} does not exist")
-    shutil.copyfile(report_tex, build_dir / report_tex.name)
-    command = ["latexmk", "-norc", "-pdf", "-interaction=nonstopmode", "-halt-on-error",
-               "-file-line-error", report_tex.name]
-    try:
-        result = subprocess.run(command, cwd=build_dir, env=os.environ | REPRODUCIBLE_ENV,
-                                capture_output=True, text=True, timeout=LATEXMK_TIMEOUT_S)
-    except FileNotFoundError as error:
-        raise LatexError("latexmk is not installed; install latexmk and TeX Live (pdflatex) to build the report") from error
-    except subprocess.TimeoutExpired as error:
-        raise LatexError(f"latexmk ran over {LATEXMK_TIMEOUT_S} s on {build_dir / report_tex.name}") from error
-    built = build_dir / f"{report_tex.stem}.pdf"
-    if result.returncode != 0 or not built.is_file():
-        tail = _log_tail(build_dir, report_tex.stem, result.stdout + result.stderr)
-        raise LatexError(f"LaTeX failed on {build_dir / report_tex.name} (latexmk exit {result.returncode}):\n{tail}")
-    write_bytes_atomic(out_pdf, built.read_bytes())
-    return out_pdf
 
 
 # ---- comparison with the paper, claims, reward check -------------------------------------
@@ -223,19 +176,6 @@ REWARD_CHECK_COLUMNS = (
 _ROW_SOURCES = {("rollout", "original"): "rollout", ("replay", "original"): "replay, goal kept",
                 ("replay", "relabelled"): "replay, relabelled"}
 
-
-
-def _fixed(value: object, decimals: int, plus: bool = False) -> str:
-    """A number with a typeset minus (and '+' on request, for differences); '--' if missing;
-    infinities as a signed infinity sign."""
-    if value is None or pd.isna(value):
-        return MISSING
-    number = float(value)
-    if math.isinf(number):
-        return "$-\\infty$" if number < 0 else ("$+\\infty$" if plus else "$\\infty$")
-    number = round(number, decimals) + 0.0
-    text = f"{number:+.{decimals}f}" if plus and number != 0 else f"{number:.{decimals}f}"
-    return _tex_minus(text)
 
 
 def _cell_name(label: object) -> str:
@@ -266,7 +206,7 @@ def _comparison_basis(comparison: pd.DataFrame, protocol_differences: Sequence[s
 
 
 def _difference(row: Mapping[str, object], metric: str, decimals: int) -> str:
-    text = _fixed(row[f"{metric}_difference"], decimals, plus=True)
+    text = _number(row[f"{metric}_difference"], decimals, plus=True)
     outside = row.get(f"{metric}_paper_in_pi")
     return f"{text}$^{{{OUTSIDE_MARK}}}$" if outside is not None and not pd.isna(outside) and not bool(outside) else text
 
@@ -288,7 +228,7 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
         cells = [MISSING if pd.isna(row["paper_id"]) else str(int(row["paper_id"])),
                  _cell_name(row["cell"]) + _comparison_marks(row)]
         for metric, _, decimals in COMPARISON_METRICS:
-            cells += [_fixed(row[f"{metric}_paper"], decimals), _fixed(row[f"{metric}_reproduced"], decimals),
+            cells += [_number(row[f"{metric}_paper"], decimals), _number(row[f"{metric}_reproduced"], decimals),
                       _difference(row, metric, decimals)]
         rows.append(cells)
     statuses = comparison["status"].astype(str)
@@ -325,7 +265,7 @@ def render_claims_table(claims: pd.DataFrame) -> str:
             verdict += rf"\newline{{\footnotesize {tex_escape(note)}}}"
         rows.append([
             str(int(row["claim"])), tex_escape(row["statement"]), tex_escape(row["test"]),
-            _fixed(row["estimate"], DECIMALS),
+            _number(row["estimate"], DECIMALS),
             rf"{_p_value(row['p_value'])}\newline {_p_value(row['p_adjusted'])}",
             rf"{int(row['n'])}\newline {tex_escape(row['n_unit'])}", verdict,
         ])
@@ -349,9 +289,32 @@ def render_reward_check_table(check: pd.DataFrame) -> str:
         rows.append([
             _cell_name(row["cell"]), _ROW_SOURCES.get((str(row["source"]), str(row["goal"])), tex_escape(row["source"])),
             tex_escape(row["stage"]), str(int(row["steps"])),
-            _fixed(row["expected_per_step"], 4), _fixed(row["measured_per_step"], 4),
-            _fixed(row["expected_bonus_rate"], 3), _fixed(row["bonus_rate"], 4), count,
-            _fixed(row["rate_z"], 2, plus=True), r"\textbf{yes}" if bool(row["flagged"]) else "",
+            _number(row["expected_per_step"], 4), _number(row["measured_per_step"], 4),
+            _number(row["expected_bonus_rate"], 3), _number(row["bonus_rate"], 4), count,
+            _number(row["rate_z"], 2, plus=True), r"\textbf{yes}" if bool(row["flagged"]) else "",
         ])
     flagged_count = int(check["flagged"].astype(bool).sum())
     return _render("reward_check_table.tex.j2", rows=rows, flagged=flagged_count, total=len(check))
+
+
+PROVENANCE_HEADER = ("Trainings", "Code (git commit)", "Host", "CPU", "Torch threads", "Device")
+
+
+def render_provenance_table(provenance: pd.DataFrame) -> str:
+    """Where the trainings ran: one row per distinct (commit, host, CPU, threads, device),
+    with the number of trainings. Not deterministic across machines, so kept out of every
+    table the tests compare byte for byte."""
+    require_columns(provenance, ("git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "device_name"),
+                    "provenance")
+    frame = provenance.fillna({"git_commit": "not a checkout", "git_dirty": False})
+    code = [f"{str(commit)[:12]}{' (modified)' if str(dirty) == 'True' else ''}"
+            for commit, dirty in zip(frame["git_commit"], frame["git_dirty"])]
+    keys = pd.DataFrame({"code": code, "host": frame["hostname"].astype(str), "cpu": frame["cpu"].astype(str),
+                         "threads": frame["torch_threads"].astype(str), "device": frame["device_name"].astype(str)})
+    grouped = keys.value_counts(sort=False).reset_index(name="count")
+    rows = [[str(int(row["count"])), *(tex_escape(row[name]) for name in ("code", "host", "cpu", "threads", "device"))]
+            for _, row in grouped.iterrows()]
+    body = "\n".join(" & ".join(row) + r" \\" for row in rows)
+    return (r"\begin{tabular}{@{}rllp{0.28\linewidth}rp{0.18\linewidth}@{}}" "\n" r"\toprule" "\n"
+            + " & ".join(PROVENANCE_HEADER) + r" \\" "\n" r"\midrule" "\n" + body + "\n" r"\bottomrule" "\n"
+            r"\end{tabular}" "\n")

@@ -1,4 +1,13 @@
-"""Where each output of a pipeline run lives, shared by the Snakemake rules and the code."""
+"""The results tree of a pipeline run, as Snakemake wildcard patterns, defined once.
+
+The rules (workflow/rules/common.smk) build their inputs and outputs from these patterns
+with expand(); a job only ever sees the concrete paths Snakemake hands it. `bonus-her
+status`, which runs outside Snakemake, formats the same patterns to look for finished and
+running trainings. Paths are relative to the results directory of the run, results/<run>/.
+
+The checkpoint and the TensorBoard events are side files that no rule declares: a declared
+output is deleted before its job runs, and both must survive an interrupted job.
+"""
 
 from __future__ import annotations
 
@@ -7,29 +16,25 @@ from pathlib import Path
 from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig
 
-# The paper's figures, named after its LaTeX labels, then the learning curves.
-FIGURE_NAMES = (
-    "rr_step.pdf",
-    "rr_rew_vs_sr_testing.pdf",
-    "rr_prob_vs_sr_1B_testing.pdf",
-    "rr_rew_vs_sr_training.pdf",
-    "rr_rew_vs_exp_testing.pdf",
-    "learning_curves.pdf",
-)
-# Beyond the paper: interval estimates over training seeds and the check of the bonus rule.
-EXTRA_FIGURE_NAMES = ("interval_estimates.pdf", "reward_check.pdf")
+RESULTS = "results/{run}"
+CELL = "cells/{cell}/seed{seed}"
+MODEL = f"{CELL}/model.safetensors"
+CURVE = f"{CELL}/curve.csv"
+SUMMARY = f"{CELL}/train.json"
+TIMING = f"{CELL}/timing.csv"
+EVALUATION = f"{CELL}/eval/test-seed{{test_seed}}.json"
+RUN_RECORD = f"{CELL}/run.json"
+CHECKPOINTS = "checkpoints"
+TENSORBOARD = "tensorboard/{cell}/seed{seed}"
 
 
 def results_dir(run: str) -> Path:
-    return Path("results") / run
+    return Path(RESULTS.format(run=run))
 
 
-def cell_seed_dir(results: Path, cell: Cell, seed: int) -> Path:
-    return Path(results) / "cells" / cell.dirname / f"seed{seed}"
-
-
-def evaluation_path(results: Path, cell: Cell, seed: int, test_seed: int) -> Path:
-    return cell_seed_dir(results, cell, seed) / "eval" / f"test-seed{test_seed}.json"
+def cell_path(results: Path, pattern: str, cell: Cell, seed: int, **wildcards: object) -> Path:
+    """One concrete path of a per-cell pattern (for code outside Snakemake)."""
+    return Path(results) / pattern.format(cell=cell.dirname, seed=seed, **wildcards)
 
 
 def checkpoint_name(cell: Cell, seed: int, config: TrainConfig) -> str:
@@ -37,11 +42,10 @@ def checkpoint_name(cell: Cell, seed: int, config: TrainConfig) -> str:
     return f"{cell.dirname}-seed{seed}-{config.sha256()[:16]}.ckpt"
 
 
-def progress_path(checkpoint_path: Path) -> Path:
+def checkpoint_path(results: Path, cell: Cell, seed: int, config: TrainConfig) -> Path:
+    return Path(results) / CHECKPOINTS / checkpoint_name(cell, seed, config)
+
+
+def progress_path(checkpoint: Path) -> Path:
     """A small file beside the checkpoint, so that `bonus-her status` need not load the checkpoint."""
-    return checkpoint_path.with_suffix(".progress.json")
-
-
-def checkpoint_dir(results: Path) -> Path:
-    """Outside every declared output, so Snakemake never deletes it before a job runs."""
-    return Path(results) / "checkpoints"
+    return Path(checkpoint).with_suffix(".progress.json")

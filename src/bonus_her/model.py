@@ -17,10 +17,10 @@ import torch
 from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig, config_from_mapping
 from bonus_her.errors import UserError
+from bonus_her.run_files import MODEL_FILENAME
 from bonus_her.tensorfile import TensorFileError, load_tree, save_tree
 
 MODEL_FORMAT = "bonus-her-model/2"
-MODEL_FILENAME = "model.safetensors"
 # torch.save archives are zip files; a bare pickle starts with the PROTO opcode and its
 # protocol number. A tensor file has its JSON header's "{" right after the 8-byte length.
 _PICKLE_SIGNATURES = (b"PK\x03\x04", b"\x80\x02", b"\x80\x03", b"\x80\x04", b"\x80\x05")

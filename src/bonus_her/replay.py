@@ -8,48 +8,14 @@ with, and a relabelled one carries none.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from bonus_her.cells import Cell
+from bonus_her.episodes import Episodes, RewardFunction, Transitions
 from bonus_her.her import HerIndices, sample_her_indices
 from bonus_her.reward import bonus_reward
-
-RewardFunction = Callable[[np.ndarray, np.ndarray, None], np.ndarray]
-
-
-@dataclass
-class Episodes:
-    """A batch of E complete episodes of T steps."""
-
-    obs: np.ndarray  # (E, T + 1, obs_dim)
-    achieved_goal: np.ndarray  # (E, T + 1, goal_dim)
-    goal: np.ndarray  # (E, T, goal_dim)
-    action: np.ndarray  # (E, T, action_dim)
-    bonus_drawn: np.ndarray  # (E, T) bool: u >= P/100 at that step
-    success: np.ndarray  # (E, T) float32: info["is_success"] after each step
-    reward: np.ndarray  # (E, T) float32: the env's original reward of each step
-
-    def __len__(self) -> int:
-        return self.obs.shape[0]
-
-
-@dataclass
-class Transitions:
-    obs: np.ndarray
-    next_obs: np.ndarray
-    goal: np.ndarray
-    action: np.ndarray
-    reward: np.ndarray  # the training reward, bonus included
-    relabelled: np.ndarray
-    original_reward: np.ndarray  # compute_reward(ag', g) for the goal used: the transition's stage
-    # Where each transition was gathered from, so that a check can look up its stored draw
-    # by itself rather than trust the gathering.
-    episode: np.ndarray
-    t: np.ndarray
-
 
 def her_transitions(
     episodes: Episodes,
@@ -114,11 +80,8 @@ class ReplayBuffer:
         for name in Episodes.__dataclass_fields__:
             getattr(self.storage, name)[slots] = getattr(episodes, name)
 
-    def sample(
-        self, rng: np.random.Generator, batch_size: int, future_p: float, reward_function: RewardFunction, cell: Cell
-    ) -> Transitions:
-        indices = sample_her_indices(rng, self.size, self.horizon, batch_size, future_p)
-        return her_transitions(self.storage, indices, reward_function, cell)
+    def sample(self, rng: np.random.Generator, batch_size: int, sampler: "HerSampler") -> Transitions:
+        return sampler.sample(self.storage, self.size, rng, batch_size)
 
     def state_dict(self) -> dict:
         """The filled part of the buffer; views, since pickling a view stores just its data."""
@@ -137,9 +100,16 @@ class ReplayBuffer:
         self.size = size
 
 
-def sample_episodes(
-    episodes: Episodes, rng: np.random.Generator, batch_size: int, future_p: float, reward_function: RewardFunction, cell: Cell
-) -> Transitions:
-    """HER-sample transitions from a batch of new episodes (used to update the normalisers)."""
-    indices = sample_her_indices(rng, len(episodes), episodes.goal.shape[1], batch_size, future_p)
-    return her_transitions(episodes, indices, reward_function, cell)
+@dataclass(frozen=True)
+class HerSampler:
+    """baselines' make_sample_her_transitions: what stays fixed for a run (the reward
+    function, the cell's bonus rule, future_p) bound once; each call draws a batch."""
+
+    reward_function: RewardFunction
+    cell: Cell
+    future_p: float
+
+    def sample(self, episodes: Episodes, n_episodes: int, rng: np.random.Generator, batch_size: int) -> Transitions:
+        """A batch from the first n_episodes of `episodes` (a buffer's filled part or a new batch)."""
+        indices = sample_her_indices(rng, n_episodes, episodes.goal.shape[1], batch_size, self.future_p)
+        return her_transitions(episodes, indices, self.reward_function, self.cell)

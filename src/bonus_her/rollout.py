@@ -6,7 +6,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from bonus_her.replay import Episodes
+from bonus_her.episodes import Episodes
 
 Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from bonus_her.errors import UserError
-from bonus_her.layout import cell_seed_dir, checkpoint_dir, checkpoint_name, evaluation_path, progress_path, results_dir
+from bonus_her.layout import EVALUATION, SUMMARY, cell_path, checkpoint_path, progress_path, results_dir
 from bonus_her.study import Study, read_study
 
 
@@ -21,12 +21,13 @@ def cell_states(root: Path, study: Study) -> list[dict]:
     rows = []
     for cell in study.cells:
         for seed in study.train_seeds:
-            summary_path = cell_seed_dir(results, cell, seed) / "train.json"
-            checkpoint = checkpoint_dir(results) / checkpoint_name(cell, seed, study.training)
+            summary_path = cell_path(results, SUMMARY, cell, seed)
+            checkpoint = checkpoint_path(results, cell, seed, study.training)
             row = {"cell": cell.label, "seed": seed, "epochs": epochs}
             if summary_path.exists():
                 summary = json.loads(summary_path.read_text())
-                evaluated = sum(evaluation_path(results, cell, seed, t).exists() for t in study.test_seeds)
+                evaluated = sum(cell_path(results, EVALUATION, cell, seed, test_seed=t).exists()
+                                for t in study.test_seeds)
                 row.update(state="finished" if evaluated == len(study.test_seeds) else "trained",
                            epoch=epochs, seconds=summary["seconds"], episodes=summary["episodes"],
                            evaluated=evaluated)

@@ -1,13 +1,17 @@
 """The study configuration of the pipeline: validation and expansion into cells.
 
 A study is a run name, the series of the grid (P values per (B, N)), training and test
-seeds, the test budget and the training settings. `load_study` checks it against the JSON
-schema and the rules a schema cannot state, and reports the first problem in one line.
+seeds, the test budget, the training settings and the scheduler resources. `load_study`
+checks it against the JSON schema (package data, its `training` block generated from
+TrainConfig) and the rules a schema cannot state, and reports the first problem in one
+line. The Snakefile, `bonus-her status` and the tests all load a study through it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+from dataclasses import dataclass, field, fields
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +21,18 @@ import yaml
 from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig, config_from_mapping, training_schema
 from bonus_her.envs import check_env_id
-from bonus_her.errors import UserError
+from bonus_her.errors import MAX_SEED, UserError
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What the scheduler is asked for per job of the heavy rules (MB, minutes); the
+    defaults fit a paper cell, measured in the README's cost table."""
+
+    train_mem_mb: int = 3000
+    train_runtime: int = 600
+    evaluate_mem_mb: int = 1000
+    evaluate_runtime: int = 30
 
 
 @dataclass(frozen=True)
@@ -29,10 +44,10 @@ class Study:
     test_seeds: tuple[int, ...]
     test_episodes: int
     training: TrainConfig
-    threads: int
-
-    def cell_id(self, cell: Cell) -> int:
-        return self.cells.index(cell) + 1
+    threads: int = 1
+    resources: Resources = field(default_factory=Resources)
+    tensorboard: bool = True  # TensorBoard events per training (bonus_her.tensorboard_log)
+    published_curve: str | None = None  # a learning benchmark's published curve (bonus_her.benchmark)
 
 
 def _location(path) -> str:
@@ -54,16 +69,23 @@ def schema_error_line(error: jsonschema.ValidationError) -> str:
     return f"{where} = {error.instance!r} is not allowed: {error.message}"
 
 
-def study_schema(schema_path: Path) -> dict[str, Any]:
-    """The schema file, with its `training` block completed from TrainConfig's fields."""
-    schema = yaml.safe_load(Path(schema_path).read_text())
-    schema["properties"]["training"] |= training_schema()
+@functools.cache
+def study_schema() -> dict[str, Any]:
+    """The schema of a study config, its parts owned elsewhere filled in from their owner:
+    the `training` block from TrainConfig, the seed range from MAX_SEED, the resources'
+    names and defaults from Resources."""
+    schema = yaml.safe_load(resources.files("bonus_her").joinpath("data/config.schema.yaml").read_text())
+    properties = schema["properties"]
+    properties["training"] |= training_schema()
+    for name in ("train_seeds", "test_seeds"):
+        properties[name]["items"]["maximum"] = MAX_SEED
+    each = properties["resources"].pop("x-each-key")
+    properties["resources"]["properties"] = {spec.name: {**each, "default": spec.default} for spec in fields(Resources)}
     return schema
 
 
-def validate_schema(config: dict[str, Any], schema_path: Path) -> None:
-    schema = study_schema(schema_path)
-    validator = jsonschema.Draft202012Validator(schema)
+def validate_schema(config: dict[str, Any]) -> None:
+    validator = jsonschema.Draft202012Validator(study_schema())
     errors = sorted(validator.iter_errors(config), key=lambda e: (list(map(str, e.absolute_path)), e.validator))
     if errors:
         raise UserError(schema_error_line(jsonschema.exceptions.best_match(errors)))
@@ -83,17 +105,25 @@ def expand_cells(series: list[dict]) -> tuple[Cell, ...]:
     return tuple(cells)
 
 
-def load_study(config: dict[str, Any], schema_path: Path) -> Study:
-    validate_schema(config, schema_path)
+def load_study(config: dict[str, Any]) -> Study:
+    validate_schema(config)
     train_seeds, test_seeds = tuple(config["train_seeds"]), tuple(config["test_seeds"])
     shared = sorted(set(train_seeds) & set(test_seeds))
     if shared:
         raise UserError(f"config.test_seeds: seed {shared[0]} is also a training seed; test seeds must be ones training never used")
     try:
-        training = config_from_mapping(config["training"])
+        training = config_from_mapping(config.get("training", {}))
         check_env_id(training.env_id)
     except UserError as error:
         raise UserError(f"config.training: {error}") from None
+    published = config.get("published_curve")
+    if published is not None:
+        from bonus_her.benchmark import published_curve
+
+        try:
+            published_curve(published)
+        except UserError as error:
+            raise UserError(f"config.published_curve: {error}") from None
     return Study(
         run=config["run"],
         cells=expand_cells(config["series"]),
@@ -103,6 +133,9 @@ def load_study(config: dict[str, Any], schema_path: Path) -> Study:
         test_episodes=config["test_episodes"],
         training=training,
         threads=config.get("threads", 1),
+        resources=Resources(**config.get("resources", {})),
+        tensorboard=config.get("tensorboard", True),
+        published_curve=published,
     )
 
 
@@ -137,9 +170,9 @@ def read_config_file(path: Path) -> dict[str, Any]:
 
 def read_study(root: Path, configfiles: list[Path] | None = None) -> Study:
     """The study as `snakemake --configfile F...` run in `root` sees it: the workflow's
-    config.yaml, then each file merged on top, validated against the workflow's schema."""
+    config.yaml, then each file merged on top."""
     root = Path(root)
     config: dict[str, Any] = {}
     for path in [root / "config.yaml", *(configfiles or [])]:
         config = merged(config, read_config_file(path))
-    return load_study(config, root / "workflow" / "schemas" / "config.schema.yaml")
+    return load_study(config)

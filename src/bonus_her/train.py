@@ -32,24 +32,25 @@ from typing import TextIO
 import numpy as np
 import torch
 
-from bonus_her import versions
 from bonus_her.atomic import write_json_atomic, write_text_atomic
 from bonus_her.cells import Cell
 from bonus_her.checkpoint import CorruptCheckpoint, load_checkpoint, save_checkpoint
 from bonus_her.config import TrainConfig
-from bonus_her.errors import UserError
 from bonus_her.ddpg import DDPG
+from bonus_her.display import EpochDisplay
 from bonus_her.envs import EPOCH_TEST_STREAM, TRAIN_STREAM, env_dimensions, episode_seed, make_env
+from bonus_her.episodes import Episodes, Transitions
+from bonus_her.errors import UserError
 from bonus_her.her import future_probability
-from bonus_her.layout import checkpoint_name, progress_path
-from bonus_her.model import MODEL_FILENAME, SavedModel, save_model
-from bonus_her.replay import Episodes, ReplayBuffer, Transitions, sample_episodes
+from bonus_her.layout import progress_path
+from bonus_her.model import SavedModel, save_model
+from bonus_her.provenance import provenance
+from bonus_her.replay import HerSampler, ReplayBuffer
 from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
 from bonus_her.rollout import run_episodes, test_episodes
+from bonus_her.run_files import CURVE_COLUMNS, REPLAY_KEYS, STAGES, TrainOutputs
+from bonus_her.tensorboard_log import EpochLog
 
-CURVE_COLUMNS = (
-    "epoch", "episodes", "updates", "train_reward", "train_success_rate", "test_reward", "test_success_rate",
-)
 
 # Independent numpy streams, one per purpose, so that no draw shifts another's sequence.
 _RNG_PURPOSES = ("bonus", "exploration", "her", "storage")
@@ -101,17 +102,13 @@ class ReplayTotals:
     drawn_transitions: int = 0  # the stored draw of the transition's own step is set
 
 
-# Keys of Progress.replay: goal kept or relabelled by HER, and stage of the original reward.
-REPLAY_KEYS = ("original/NG", "original/G", "relabelled/NG", "relabelled/G")
-
-
 @dataclass
 class Progress:
     cycle: int = 0
     updates: int = 0
     epoch: EpochTotals = field(default_factory=EpochTotals)
     run: EpochTotals = field(default_factory=EpochTotals)
-    stages: dict[str, StageTotals] = field(default_factory=lambda: {"NG": StageTotals(), "G": StageTotals()})
+    stages: dict[str, StageTotals] = field(default_factory=lambda: {stage: StageTotals() for stage in STAGES})
     replay: dict[str, ReplayTotals] = field(default_factory=lambda: {key: ReplayTotals() for key in REPLAY_KEYS})
     curve: list[dict] = field(default_factory=list)
     timings: list[float] = field(default_factory=list)
@@ -186,8 +183,10 @@ class Trainer:
         capacity = config.buffer_size // config.horizon
         self.buffers = [ReplayBuffer(capacity, config.horizon, obs_dim, goal_dim, action_dim) for _ in range(config.n_workers)]
         self.rngs = {name: np.random.default_rng([seed, index]) for index, name in enumerate(_RNG_PURPOSES)}
-        self.future_p = future_probability(config.replay_k)
+        self.sampler = HerSampler(self.reward_function, cell, future_probability(config.replay_k))
         self.progress = Progress(threads=[threads])
+        # Sums of (critic loss, actor loss, mean Q) over the epoch's updates, for monitoring only.
+        self.update_sums = torch.zeros(3)
 
     # --- checkpoint -------------------------------------------------------------------
     def identity(self) -> dict:
@@ -237,11 +236,8 @@ class Trainer:
         horizon = self.config.horizon
         for buffer, worker_episodes in zip(self.buffers, split_workers(episodes, self.config.n_workers)):
             buffer.store(worker_episodes, self.rngs["storage"])
-            normalizing = sample_episodes(
-                worker_episodes, self.rngs["her"], len(worker_episodes) * horizon,
-                self.future_p, self.reward_function, self.cell,
-            )
-            self.agent.update_normalizers(normalizing)
+            count = len(worker_episodes)
+            self.agent.update_normalizers(self.sampler.sample(worker_episodes, count, self.rngs["her"], count * horizon))
 
     def run_cycle(self) -> Episodes:
         """One cycle; returns its training episodes (with their bonus draws)."""
@@ -257,11 +253,8 @@ class Trainer:
         add_stage_totals(progress.stages, episodes, self.cell)
         self.store(episodes)
         for _ in range(config.n_batches):
-            batches = [
-                buffer.sample(self.rngs["her"], config.batch_size, self.future_p, self.reward_function, self.cell)
-                for buffer in self.buffers
-            ]
-            self.agent.update(batches)
+            batches = [buffer.sample(self.rngs["her"], config.batch_size, self.sampler) for buffer in self.buffers]
+            self.update_sums += self.agent.update(batches)
             for buffer, batch in zip(self.buffers, batches):
                 add_replay_totals(progress.replay, batch, buffer.storage.bonus_drawn[batch.episode, batch.t])
         progress.updates += config.n_batches
@@ -284,64 +277,85 @@ class Trainer:
         returns, successes = test_episodes(self.envs, seeds, self.config.horizon, self.agent.act)
         return float(np.mean(returns)), float(np.mean(successes))
 
-    def finish_epoch(self, log: TextIO) -> None:
+    def finish_epoch(self) -> dict:
+        """Test, append the learning-curve point and return it with the monitoring scalars."""
         progress = self.progress
         epoch = len(progress.curve)
         test_reward, test_success = self.test_epoch(epoch)
-        progress.curve.append(
-            {
-                "epoch": epoch,
-                "episodes": progress.run.episodes,
-                "updates": progress.updates,
-                "train_reward": progress.epoch.mean_reward,
-                "train_success_rate": progress.epoch.success_rate,
-                "test_reward": test_reward,
-                "test_success_rate": test_success,
-            }
-        )
+        row = {
+            "epoch": epoch,
+            "episodes": progress.run.episodes,
+            "updates": progress.updates,
+            "train_reward": progress.epoch.mean_reward,
+            "train_success_rate": progress.epoch.success_rate,
+            "test_reward": test_reward,
+            "test_success_rate": test_success,
+        }
+        progress.curve.append(row)
         progress.epoch = EpochTotals()
-        print(
-            f"[{self.cell.label} seed {self.seed}] epoch {epoch + 1}/{self.config.total_epochs} "
-            f"episodes {progress.run.episodes} train_reward {progress.curve[-1]['train_reward']:.3f} "
-            f"test_success {test_success:.3f} test_reward {test_reward:.3f}",
-            file=log,
-            flush=True,
-        )
+        return row
 
-    def run(self, checkpoint_path: Path | None, log: TextIO | None = None) -> None:
+    def monitoring(self, row: dict, seconds: float, episodes: int) -> dict[str, float]:
+        """The epoch's TensorBoard scalars (baselines' logger keys, in TensorBoard groups)."""
+        updates = max(1, self.config.n_batches * self.config.n_cycles)
+        critic_loss, actor_loss, mean_q = (self.update_sums / updates).tolist()
+        self.update_sums.zero_()
+        agent = self.agent
+        return {
+            "test/success_rate": row["test_success_rate"], "test/reward": row["test_reward"],
+            "train/success_rate": row["train_success_rate"], "train/reward": row["train_reward"],
+            "loss/critic": critic_loss, "loss/actor": actor_loss, "train/mean_Q": mean_q,
+            "stats_o/mean_norm": float(np.linalg.norm(agent.obs_normalizer.mean)),
+            "stats_o/std_norm": float(np.linalg.norm(agent.obs_normalizer.std)),
+            "stats_g/mean_norm": float(np.linalg.norm(agent.goal_normalizer.mean)),
+            "stats_g/std_norm": float(np.linalg.norm(agent.goal_normalizer.std)),
+            "speed/episodes_per_second": episodes / seconds if seconds > 0 else float("nan"),
+        }
+
+    def run(self, checkpoint_path: Path | None, log: TextIO | None = None, tensorboard: Path | None = None) -> None:
         log = log or sys.stderr
         config, progress = self.config, self.progress
-        segment_start = time.perf_counter()
-        epoch_start = time.perf_counter()
-        while progress.cycle < config.total_cycles:
-            self.run_cycle()
-            if progress.cycle % config.n_cycles == 0 or progress.cycle == config.total_cycles:
-                self.finish_epoch(log)
-                now = time.perf_counter()
-                progress.timings.append(now - epoch_start)
-                progress.seconds += now - segment_start
-                segment_start = epoch_start = now
-                if checkpoint_path is not None:
-                    save_checkpoint(checkpoint_path, self.state_dict())
-                    write_json_atomic(
-                        progress_path(checkpoint_path),
-                        {"epoch": len(progress.curve), "episodes": progress.run.episodes,
-                         "seconds": round(progress.seconds, 3)},
-                    )
+        display = EpochDisplay(log, f"{self.cell.label} seed {self.seed}", config.total_cycles, progress.cycle)
+        events = EpochLog(tensorboard, resumed_at_episode=progress.run.episodes)
+        segment_start = epoch_start = time.perf_counter()
+        epoch_first_episode = progress.run.episodes
+        try:
+            while progress.cycle < config.total_cycles:
+                self.run_cycle()
+                display.cycle_done()
+                if progress.cycle % config.n_cycles == 0 or progress.cycle == config.total_cycles:
+                    row = self.finish_epoch()
+                    now = time.perf_counter()
+                    progress.timings.append(now - epoch_start)
+                    progress.seconds += now - segment_start
+                    events.scalars(row["episodes"], self.monitoring(row, now - epoch_start,
+                                                                    row["episodes"] - epoch_first_episode))
+                    display.epoch_done(len(progress.curve), config.total_epochs, progress.cycle, row)
+                    segment_start = epoch_start = now
+                    epoch_first_episode = row["episodes"]
+                    if checkpoint_path is not None:
+                        save_checkpoint(checkpoint_path, self.state_dict())
+                        write_json_atomic(
+                            progress_path(checkpoint_path),
+                            {"epoch": len(progress.curve), "episodes": progress.run.episodes,
+                             "seconds": round(progress.seconds, 3)},
+                        )
+        finally:
+            display.close()
+            events.close()
 
     # --- outputs ----------------------------------------------------------------------
-    def write_outputs(self, out_dir: Path) -> dict:
-        out_dir.mkdir(parents=True, exist_ok=True)
+    def write_outputs(self, outputs: TrainOutputs) -> dict:
         progress = self.progress
-        save_model(out_dir / MODEL_FILENAME, SavedModel(
+        save_model(outputs.model, SavedModel(
             cell=self.cell, seed=self.seed, config=self.config,
             actor=self.agent.actor.state_dict(), critic=self.agent.critic.state_dict(),
             obs_normalizer=self.agent.obs_normalizer.state_dict(),
             goal_normalizer=self.agent.goal_normalizer.state_dict(),
         ))
-        write_text_atomic(out_dir / "curve.csv", curve_csv(progress.curve))
+        write_text_atomic(outputs.curve, curve_csv(progress.curve))
         write_text_atomic(
-            out_dir / "timing.csv",
+            outputs.timing,
             "epoch,seconds\n" + "".join(f"{epoch},{seconds:.3f}\n" for epoch, seconds in enumerate(progress.timings)),
         )
         summary = {
@@ -360,9 +374,9 @@ class Trainer:
             "threads": progress.threads,
             "config": self.config.to_dict(),
             "config_sha256": self.config.sha256(),
-            "versions": versions(),
+            "provenance": provenance(str(self.agent.device)),
         }
-        write_json_atomic(out_dir / "train.json", summary)
+        write_json_atomic(outputs.summary, summary)
         return summary
 
 
@@ -390,36 +404,33 @@ def check_replay_fits(config: TrainConfig, obs_dim: int, goal_dim: int, action_d
         )
 
 
-OUTPUT_NAMES = (MODEL_FILENAME, "curve.csv", "timing.csv", "train.json")
+def finished_training(outputs: TrainOutputs, cell: Cell, seed: int, config: TrainConfig) -> bool:
+    """True if the outputs are those of this very training, finished; UserError if another's.
 
-
-def finished_training(out_dir: Path, cell: Cell, seed: int, config: TrainConfig) -> bool:
-    """True if out_dir holds this very training, finished; UserError if it holds another's.
-
-    An output directory is never silently overwritten: a finished run of the same cell, seed
-    and settings means there is nothing to do, and anything else there must be replaced on
-    purpose (`force`).
+    Outputs are never silently overwritten: a finished run of the same cell, seed and
+    settings means there is nothing to do, and anything else there must be replaced on
+    purpose (the CLI's --force).
     """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UserError(f"output directory {str(out_dir)!r} is a file; pass a directory for the training's outputs")
-    present = [name for name in OUTPUT_NAMES if (out_dir / name).exists()]
+    directory = outputs.summary.parent
+    if directory.exists() and not directory.is_dir():
+        raise UserError(f"output directory {str(directory)!r} is a file; pass a directory for the training's outputs")
+    present = [path.name for path in outputs.paths() if path.exists()]
     if not present:
         return False
     remedy = "choose another --out, or pass --force to replace them"
     try:
-        summary = json.loads((out_dir / "train.json").read_text())
+        summary = json.loads(outputs.summary.read_text())
         found = (summary["cell"], summary["seed"], summary["config_sha256"])
     except (OSError, ValueError, KeyError, TypeError):
-        raise UserError(f"output directory {str(out_dir)!r} holds training outputs ({', '.join(present)}) without a "
+        raise UserError(f"output directory {str(directory)!r} holds training outputs ({', '.join(present)}) without a "
                         f"readable train.json; {remedy}") from None
     if found != (cell.label, seed, config.sha256()):
-        raise UserError(f"output directory {str(out_dir)!r} holds the finished training of cell {found[0]}, seed "
+        raise UserError(f"output directory {str(directory)!r} holds the finished training of cell {found[0]}, seed "
                         f"{found[1]}, settings {str(found[2])[:12]}, not of {cell.label} seed {seed} settings "
                         f"{config.sha256()[:12]}; {remedy}")
-    missing = sorted(set(OUTPUT_NAMES) - set(present))
+    missing = [path.name for path in outputs.paths() if not path.exists()]
     if missing:
-        raise UserError(f"output directory {str(out_dir)!r} holds an incomplete training (no {', '.join(missing)}); "
+        raise UserError(f"output directory {str(directory)!r} holds an incomplete training (no {', '.join(missing)}); "
                         "pass --force to train it again")
     return True
 
@@ -452,20 +463,24 @@ def train_cell(
     cell: Cell,
     config: TrainConfig,
     seed: int,
-    out_dir: Path,
-    checkpoint_dir: Path | None,
+    outputs: TrainOutputs,
+    checkpoint: Path | None = None,
     threads: int = 1,
     log: TextIO | None = None,
+    tensorboard: Path | None = None,
 ) -> dict:
-    """Train (or resume) one cell and write its model, curve.csv, timing.csv and train.json."""
+    """Train (or resume from `checkpoint`) one cell and write its four outputs.
+
+    The checkpoint is written after every epoch and deleted once the outputs are complete;
+    `tensorboard`, when given, is the directory of the run's TensorBoard events.
+    """
     log = log or sys.stderr  # looked up now: the caller may have redirected sys.stderr
     trainer = Trainer(cell, config, seed, threads)
-    checkpoint_path = None if checkpoint_dir is None else Path(checkpoint_dir) / checkpoint_name(cell, seed, config)
-    if checkpoint_path is not None and checkpoint_path.exists() and not _resume(trainer, checkpoint_path, log):
+    if checkpoint is not None and checkpoint.exists() and not _resume(trainer, checkpoint, log):
         trainer = Trainer(cell, config, seed, threads)
-    trainer.run(checkpoint_path, log)
-    summary = trainer.write_outputs(Path(out_dir))
-    if checkpoint_path is not None:
-        checkpoint_path.unlink(missing_ok=True)
-        progress_path(checkpoint_path).unlink(missing_ok=True)
+    trainer.run(checkpoint, log, tensorboard)
+    summary = trainer.write_outputs(outputs)
+    if checkpoint is not None:
+        checkpoint.unlink(missing_ok=True)
+        progress_path(checkpoint).unlink(missing_ok=True)
     return summary

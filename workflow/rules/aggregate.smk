@@ -1,35 +1,33 @@
 rule aggregate:
     input:
-        summaries=cell_seed_files("train.json"),
-        curves=cell_seed_files("curve.csv"),
-        evaluations=evaluation_files(),
+        runs=run_records(),
+        code=module_files("aggregate", "stats", "results"),
     output:
         table=report(
-            f"{RESULTS}/table.csv",
+            result("table.csv"),
             caption="../report/table.rst",
             category="Results",
         ),
-        curves=f"{RESULTS}/curves.csv",
-        evaluations=f"{RESULTS}/evaluations.csv",
+        curves=result("curves.csv"),
+        evaluations=result("evaluations.csv"),
         seeds=report(
-            f"{RESULTS}/seeds.csv",
+            result("seeds.csv"),
             caption="../report/seeds.rst",
             category="Results",
         ),
-        stage_rewards=f"{RESULTS}/stage_rewards.csv",
-        timing=f"{RESULTS}/timing.csv",
+        stage_rewards=result("stage_rewards.csv"),
+        timing=result("timing.csv"),
+        provenance=result("provenance.csv"),
     log:
-        f"{RESULTS}/logs/aggregate.log",
+        result("logs/aggregate.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/aggregate.tsv"
+        result("benchmarks/aggregate.tsv")
     conda:
         "../../envs/bonus-her.yaml"
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
-    params:
-        cells=[cell.label for cell in STUDY.cells],
     script:
         "../scripts/aggregate.py"
 
@@ -37,12 +35,13 @@ rule aggregate:
 rule episode_example:
     input:
         model=example_model(),
+        code=module_files("example"),
     output:
-        f"{RESULTS}/episode_example.csv",
+        result("episode_example.csv"),
     log:
-        f"{RESULTS}/logs/episode_example.log",
+        result("logs/episode_example.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/episode_example.tsv"
+        result("benchmarks/episode_example.tsv")
     conda:
         "../../envs/bonus-her.yaml"
     threads: 1
@@ -53,3 +52,27 @@ rule episode_example:
         seed=STUDY.test_seeds[0],
     script:
         "../scripts/episode_example.py"
+
+
+rule benchmark:
+    input:
+        curves=result("curves.csv"),
+        code=module_files("benchmark"),
+    output:
+        report(
+            result("benchmark.csv"),
+            caption="../report/benchmark.rst",
+            category="Results",
+        ),
+    log:
+        result("logs/benchmark.log"),
+    conda:
+        "../../envs/bonus-her.yaml"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    params:
+        published=STUDY.published_curve,
+    script:
+        "../scripts/benchmark.py"

@@ -1,36 +1,35 @@
 rule analysis:
     input:
-        table=f"{RESULTS}/table.csv",
-        seeds=f"{RESULTS}/seeds.csv",
-        curves=f"{RESULTS}/curves.csv",
-        stage_rewards=f"{RESULTS}/stage_rewards.csv",
-        code=[
-            module_file(name)
-            for name in ("compare", "claims", "reward_check", "stats", "latex")
-        ],
+        table=result("table.csv"),
+        seeds=result("seeds.csv"),
+        curves=result("curves.csv"),
+        stage_rewards=result("stage_rewards.csv"),
+        code=module_files(
+            "analysis", "compare", "claims", "reward_check", "stats", "latex"
+        ),
     output:
         comparison=report(
-            f"{RESULTS}/comparison.csv",
+            result("comparison.csv"),
             caption="../report/comparison.rst",
             category="Analysis",
         ),
-        comparison_tex=f"{RESULTS}/comparison.tex",
+        comparison_tex=result("comparison.tex"),
         claims=report(
-            f"{RESULTS}/claims.csv",
+            result("claims.csv"),
             caption="../report/claims.rst",
             category="Analysis",
         ),
-        claims_tex=f"{RESULTS}/claims.tex",
+        claims_tex=result("claims.tex"),
         reward_check=report(
-            f"{RESULTS}/reward_check.csv",
+            result("reward_check.csv"),
             caption="../report/reward_check.rst",
             category="Analysis",
         ),
-        reward_check_tex=f"{RESULTS}/reward_check.tex",
+        reward_check_tex=result("reward_check.tex"),
     log:
-        f"{RESULTS}/logs/analysis.log",
+        result("logs/analysis.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/analysis.tsv"
+        result("benchmarks/analysis.tsv")
     conda:
         "../../envs/bonus-her.yaml"
     threads: 1

@@ -1,41 +1,20 @@
 import sys
-from pathlib import Path
-
 from importlib.util import find_spec
 
+from bonus_her import layout
 from bonus_her.cells import REFERENCE
 from bonus_her.errors import UserError
-from bonus_her.layout import (
-    EXTRA_FIGURE_NAMES,
-    FIGURE_NAMES,
-    checkpoint_dir,
-    results_dir,
-)
+from bonus_her.figure_specs import figures_of
 from bonus_her.study import load_study
 
-SCHEMA = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
-
 try:
-    STUDY = load_study(config, SCHEMA)
+    STUDY = load_study(config)
 except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
-RESULTS = str(results_dir(STUDY.run))
-CELL_DIR = f"{RESULTS}/cells/{{cell}}/seed{{seed}}"
-FIGURES = [f"{RESULTS}/figures/{name}" for name in FIGURE_NAMES + EXTRA_FIGURE_NAMES]
+RESULTS = str(layout.results_dir(STUDY.run))
+FIGURES = figures_of({"published_curve": STUDY.published_curve})
 ANALYSES = ("comparison", "claims", "reward_check")
-
-
-def module_file(name):
-    """The source file of a bonus_her module (found without importing it)."""
-    return find_spec(f"bonus_her.{name}").origin
-
-
-def figure_caption(path):
-    return f"../report/figures/{Path(path).stem}.rst"
-
-
-RESOURCES = config.get("resources", {})
 
 
 wildcard_constraints:
@@ -44,29 +23,47 @@ wildcard_constraints:
     test_seed=r"\d+",
 
 
-def cell_seed_files(name):
-    """`name` (e.g. 'train.json') of every (cell, training seed) of the study."""
-    return [
-        f"{RESULTS}/cells/{cell.dirname}/seed{seed}/{name}"
-        for cell in STUDY.cells
-        for seed in STUDY.train_seeds
-    ]
+def result(pattern):
+    """A path pattern of bonus_her.layout, under this run's results directory."""
+    return f"{RESULTS}/{pattern}"
 
 
-def evaluation_files():
-    return [
-        f"{RESULTS}/cells/{cell.dirname}/seed{seed}/eval/test-seed{test_seed}.json"
-        for cell in STUDY.cells
-        for seed in STUDY.train_seeds
-        for test_seed in STUDY.test_seeds
-    ]
+def module_files(*names):
+    """The source files of bonus_her modules (found without importing them): a rule lists the
+    modules it runs, so that editing one reruns that rule and what follows."""
+    return [find_spec(f"bonus_her.{name}").origin for name in names]
+
+
+def run_records():
+    """Every (cell, training seed)'s run record, in the study's table order."""
+    return expand(
+        result(layout.RUN_RECORD),
+        cell=[cell.dirname for cell in STUDY.cells],
+        seed=STUDY.train_seeds,
+    )
+
+
+def evaluations_of_run(wildcards):
+    return expand(
+        result(layout.EVALUATION),
+        cell=wildcards.cell,
+        seed=wildcards.seed,
+        test_seed=STUDY.test_seeds,
+    )
 
 
 def example_model():
     """Fig. 1 replays the reference policy (or the first cell's, if the study has none)."""
     cell = REFERENCE if REFERENCE in STUDY.cells else STUDY.cells[0]
-    return (
-        f"{RESULTS}/cells/{cell.dirname}/seed{STUDY.train_seeds[0]}/model.safetensors"
+    return expand(result(layout.MODEL), cell=cell.dirname, seed=STUDY.train_seeds[0])
+
+
+def checkpoint_of(wildcards):
+    from bonus_her.cells import Cell
+
+    cell = Cell.from_dirname(wildcards.cell)
+    return str(
+        layout.checkpoint_path(RESULTS, cell, int(wildcards.seed), STUDY.training)
     )
 
 
@@ -74,12 +71,36 @@ def train_gpus():
     return 1 if STUDY.training.device == "cuda" else 0
 
 
+def figure_outputs():
+    return {
+        spec.stem: report(
+            result(f"figures/{spec.name}"),
+            caption=f"../report/figures/{spec.stem}.rst",
+            category="Figures",
+        )
+        for spec in FIGURES
+    }
+
+
+def figure_inputs():
+    inputs = {
+        "table": result("table.csv"),
+        "curves": result("curves.csv"),
+        "example": result("episode_example.csv"),
+        "reward_check": result("reward_check.csv"),
+    }
+    if STUDY.published_curve is not None:
+        inputs["benchmark"] = result("benchmark.csv")
+    return inputs
+
+
 def final_outputs():
     return [
-        f"{RESULTS}/table.csv",
-        f"{RESULTS}/table.tex",
-        f"{RESULTS}/experiments.tex",
-        *(f"{RESULTS}/{name}.{ext}" for name in ANALYSES for ext in ("csv", "tex")),
-        *FIGURES,
-        f"{RESULTS}/paper.pdf",
+        result("table.csv"),
+        result("table.tex"),
+        result("experiments.tex"),
+        *(result(f"{name}.{ext}") for name in ANALYSES for ext in ("csv", "tex")),
+        *(result(f"figures/{spec.name}") for spec in FIGURES),
+        *([result("benchmark.csv")] if STUDY.published_curve is not None else []),
+        result("paper.pdf"),
     ]

@@ -1,19 +1,44 @@
 rule evaluate:
     input:
-        model=f"{CELL_DIR}/model.safetensors",
+        model=result(layout.MODEL),
     output:
-        f"{CELL_DIR}/eval/test-seed{{test_seed}}.json",
+        result(layout.EVALUATION),
     log:
-        f"{RESULTS}/logs/evaluate/{{cell}}/seed{{seed}}-test{{test_seed}}.log",
+        result("logs/evaluate/{cell}/seed{seed}-test{test_seed}.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/evaluate/{{cell}}/seed{{seed}}-test{{test_seed}}.tsv"
+        result("benchmarks/evaluate/{cell}/seed{seed}-test{test_seed}.tsv")
+    group:
+        "cell"
     conda:
         "../../envs/bonus-her.yaml"
     threads: STUDY.threads
     resources:
-        mem_mb=RESOURCES.get("evaluate_mem_mb", 1000),
-        runtime=RESOURCES.get("evaluate_runtime", 30),
+        mem_mb=STUDY.resources.evaluate_mem_mb,
+        runtime=STUDY.resources.evaluate_runtime,
     params:
         episodes=STUDY.test_episodes,
     script:
         "../scripts/evaluate.py"
+
+
+# Checks one training seed's files and condenses them, so that a damaged one stops here,
+# naming itself, before the run's tables are deleted for rewriting.
+rule collect_run:
+    input:
+        summary=result(layout.SUMMARY),
+        curve=result(layout.CURVE),
+        model=result(layout.MODEL),
+        evaluations=evaluations_of_run,
+        code=module_files("results"),
+    output:
+        result(layout.RUN_RECORD),
+    log:
+        result("logs/collect_run/{cell}/seed{seed}.log"),
+    group:
+        "cell"
+    conda:
+        "../../envs/bonus-her.yaml"
+    params:
+        test_seeds=STUDY.test_seeds,
+    script:
+        "../scripts/collect_run.py"

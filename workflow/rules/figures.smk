@@ -1,20 +1,14 @@
 rule figures:
     input:
-        table=f"{RESULTS}/table.csv",
-        curves=f"{RESULTS}/curves.csv",
-        example=f"{RESULTS}/episode_example.csv",
-        reward_check=f"{RESULTS}/reward_check.csv",
+        **figure_inputs(),
         # The plotting code is an input, so editing it redraws the figures (and only them).
-        code=module_file("figures"),
+        code=module_files("figures", "figure_specs"),
     output:
-        [
-            report(path, caption=figure_caption(path), category="Figures")
-            for path in FIGURES
-        ],
+        **figure_outputs(),
     log:
-        f"{RESULTS}/logs/figures.log",
+        result("logs/figures.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/figures.tsv"
+        result("benchmarks/figures.tsv")
     conda:
         "../../envs/bonus-her.yaml"
     threads: 1

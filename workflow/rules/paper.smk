@@ -1,19 +1,21 @@
 rule tables:
     input:
-        table=f"{RESULTS}/table.csv",
-        code=module_file("latex"),
+        table=result("table.csv"),
+        provenance=result("provenance.csv"),
+        code=module_files("latex", "report"),
     output:
         table=report(
-            f"{RESULTS}/table.tex",
+            result("table.tex"),
             caption="../report/table_tex.rst",
             category="Results",
         ),
-        experiments=f"{RESULTS}/experiments.tex",
-        run=f"{RESULTS}/run.tex",
+        experiments=result("experiments.tex"),
+        run=result("run.tex"),
+        provenance=result("provenance.tex"),
     log:
-        f"{RESULTS}/logs/tables.log",
+        result("logs/tables.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/tables.tsv"
+        result("benchmarks/tables.tsv")
     conda:
         "../../envs/bonus-her.yaml"
     threads: 1
@@ -35,19 +37,18 @@ rule tables:
 rule paper:
     input:
         report_tex="paper/report.tex",
-        table=f"{RESULTS}/table.tex",
-        experiments=f"{RESULTS}/experiments.tex",
-        run=f"{RESULTS}/run.tex",
-        comparison=f"{RESULTS}/comparison.tex",
-        claims=f"{RESULTS}/claims.tex",
-        reward_check=f"{RESULTS}/reward_check.tex",
-        figures=FIGURES,
+        parts=[
+            result(f"{name}.tex")
+            for name in ("table", "experiments", "run", "provenance", *ANALYSES)
+        ],
+        figures=[result(f"figures/{spec.name}") for spec in FIGURES],
+        code=module_files("report"),
     output:
-        report(f"{RESULTS}/paper.pdf", caption="../report/paper.rst", category="Report"),
+        report(result("paper.pdf"), caption="../report/paper.rst", category="Report"),
     log:
-        f"{RESULTS}/logs/paper.log",
+        result("logs/paper.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/paper.tsv"
+        result("benchmarks/paper.tsv")
     conda:
         "../../envs/bonus-her.yaml"
     threads: 1
@@ -55,6 +56,6 @@ rule paper:
         mem_mb=1000,
         runtime=10,
     params:
-        build_dir=f"{RESULTS}/paper_build",
+        build_dir=result("paper_build"),
     script:
         "../scripts/paper.py"

@@ -1,28 +1,28 @@
 rule train:
     output:
-        model=report(
-            f"{CELL_DIR}/model.safetensors",
-            caption="../report/model.rst",
-            category="Cells",
-            subcategory="{cell}",
-        ),
-        curve=f"{CELL_DIR}/curve.csv",
-        summary=f"{CELL_DIR}/train.json",
-        timing=f"{CELL_DIR}/timing.csv",
+        model=result(layout.MODEL),
+        curve=result(layout.CURVE),
+        summary=result(layout.SUMMARY),
+        timing=result(layout.TIMING),
     log:
-        f"{RESULTS}/logs/train/{{cell}}/seed{{seed}}.log",
+        result("logs/train/{cell}/seed{seed}.log"),
     benchmark:
-        f"{RESULTS}/benchmarks/train/{{cell}}/seed{{seed}}.tsv"
+        result("benchmarks/train/{cell}/seed{seed}.tsv")
+    group:
+        "cell"
     conda:
         "../../envs/bonus-her.yaml"
     threads: STUDY.threads
     resources:
-        mem_mb=RESOURCES.get("train_mem_mb", 3000),
-        runtime=RESOURCES.get("train_runtime", 600),
+        mem_mb=STUDY.resources.train_mem_mb,
+        runtime=STUDY.resources.train_runtime,
         gpu=train_gpus(),
     params:
         # Every training setting is a param, so changing any of them retrains every cell.
         training=STUDY.training.to_dict(),
-        checkpoint_dir=str(checkpoint_dir(RESULTS)),
+        checkpoint=checkpoint_of,
+        # Not a rerun trigger in effect: the path never changes, and whether events are
+        # written (config `tensorboard`) is read by the job itself.
+        tensorboard=result(layout.TENSORBOARD),
     script:
         "../scripts/train.py"

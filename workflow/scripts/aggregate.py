@@ -1,3 +1,6 @@
-from bonus_her.pipeline import run_aggregate
+from bonus_her.jobs import logged_job
 
-run_aggregate(snakemake)  # noqa: F821 - Snakemake provides `snakemake`
+with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
+    from bonus_her.aggregate import aggregate_run
+
+    aggregate_run(snakemake.input.runs, dict(snakemake.output.items()))  # noqa: F821

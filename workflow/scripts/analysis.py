@@ -1,3 +1,6 @@
-from bonus_her.pipeline import run_analysis
+from bonus_her.jobs import logged_job
 
-run_analysis(snakemake)  # noqa: F821 - Snakemake provides `snakemake`
+with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
+    from bonus_her.analysis import analyse
+
+    analyse(dict(snakemake.input.items()), dict(snakemake.output.items()))  # noqa: F821

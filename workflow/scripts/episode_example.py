@@ -1,3 +1,8 @@
-from bonus_her.pipeline import run_episode_example
+from pathlib import Path
 
-run_episode_example(snakemake)  # noqa: F821 - Snakemake provides `snakemake`
+from bonus_her.jobs import logged_job
+
+with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
+    from bonus_her.example import write_episode_example
+
+    write_episode_example(Path(snakemake.input.model[0]), snakemake.params.seed, Path(snakemake.output[0]))  # noqa: F821

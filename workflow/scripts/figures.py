@@ -1,3 +1,6 @@
-from bonus_her.pipeline import run_figures
+from bonus_her.jobs import logged_job
 
-run_figures(snakemake)  # noqa: F821 - Snakemake provides `snakemake`
+with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
+    from bonus_her.figures import draw_figures
+
+    draw_figures(dict(snakemake.input.items()), dict(snakemake.output.items()))  # noqa: F821

@@ -1,3 +1,6 @@
-from bonus_her.pipeline import run_tables
+from bonus_her.jobs import logged_job
 
-run_tables(snakemake)  # noqa: F821 - Snakemake provides `snakemake`
+with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
+    from bonus_her.report import write_tables
+
+    write_tables(dict(snakemake.input.items()), dict(snakemake.output.items()), snakemake.params)  # noqa: F821

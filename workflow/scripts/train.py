@@ -1,3 +1,23 @@
-from bonus_her.pipeline import run_train
+from pathlib import Path
 
-run_train(snakemake)  # noqa: F821 - Snakemake provides `snakemake`
+from bonus_her.jobs import logged_job
+
+with logged_job(snakemake.log[0]) as log:  # noqa: F821 - Snakemake provides `snakemake`
+    from bonus_her.cells import Cell
+    from bonus_her.config import config_from_mapping
+    from bonus_her.run_files import TrainOutputs
+    from bonus_her.study import Study
+    from bonus_her.train import train_cell
+
+    # Whether events are written is not a param: switching it must not retrain anything.
+    events = snakemake.config.get("tensorboard", Study.tensorboard)  # noqa: F821
+    train_cell(
+        Cell.from_dirname(snakemake.wildcards.cell),  # noqa: F821
+        config_from_mapping(snakemake.params.training),  # noqa: F821
+        int(snakemake.wildcards.seed),  # noqa: F821
+        TrainOutputs(**{name: Path(snakemake.output[name]) for name in ("model", "curve", "summary", "timing")}),  # noqa: F821
+        checkpoint=Path(snakemake.params.checkpoint),  # noqa: F821
+        threads=snakemake.threads,  # noqa: F821
+        log=log,
+        tensorboard=Path(snakemake.params.tensorboard) if events else None,  # noqa: F821
+    )

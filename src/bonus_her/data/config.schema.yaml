@@ -4,7 +4,7 @@ description: >
   DDPG + HER training settings (names as in bonus_her.config.TrainConfig).
 type: object
 additionalProperties: false
-required: [run, series, train_seeds, test_seeds, test_episodes, training]
+required: [run, series, train_seeds, test_seeds, test_episodes]
 properties:
   run:
     description: run name; every output goes under results/<run>/
@@ -23,26 +23,27 @@ properties:
           description: B, the integer added to the reward when the bonus applies
           type: integer
         stage:
-          description: N, where the bonus may apply (REF is the plain-HER reference)
-          enum: [NG, G, B, REF]
+          description: N, where the bonus may apply (bonus_her.cells.STAGES; REF is the plain-HER reference)
+          type: string
         probabilities:
-          description: P values, percent of steps that keep the original reward
+          description: P values, percent of steps that keep the original reward (0..100, checked by bonus_her.cells.Cell)
           type: array
           minItems: 1
           uniqueItems: true
-          items: {type: integer, minimum: 0, maximum: 100}
+          items: {type: integer}
+  # The seeds' maximum is filled in from bonus_her.errors.MAX_SEED.
   train_seeds:
     description: training seeds (32-bit); every cell is trained once per seed
     type: array
     minItems: 1
     uniqueItems: true
-    items: {type: integer, minimum: 0, maximum: 4294967295}
+    items: {type: integer, minimum: 0}
   test_seeds:
     description: test seeds (initial states and goals), none of them a training seed
     type: array
     minItems: 1
     uniqueItems: true
-    items: {type: integer, minimum: 0, maximum: 4294967295}
+    items: {type: integer, minimum: 0}
   test_episodes:
     description: deterministic test episodes per test seed
     type: integer
@@ -53,17 +54,21 @@ properties:
     type: integer
     minimum: 1
     maximum: 1024
+  tensorboard:
+    description: write TensorBoard events per training under results/<run>/tensorboard/ (not a rerun trigger)
+    type: boolean
+  published_curve:
+    description: a learning benchmark compares the reference cell with this published curve (bonus_her.benchmark)
+    type: string
   resources:
     description: per-rule scheduler resources (memory in MB, runtime in minutes)
     type: object
     additionalProperties: false
-    properties:
-      train_mem_mb: {type: integer, minimum: 1, maximum: 100000000}
-      train_runtime: {type: integer, minimum: 1, maximum: 100000000}
-      evaluate_mem_mb: {type: integer, minimum: 1, maximum: 100000000}
-      evaluate_runtime: {type: integer, minimum: 1, maximum: 100000000}
+    # x-each-key: the schema of every key of bonus_her.study.Resources, which fills in the
+    # properties (names and defaults) from that dataclass.
+    x-each-key: {type: integer, minimum: 1, maximum: 100000000}
   training:
     # Its properties (names, types, defaults, ranges, descriptions) are generated from
-    # bonus_her.config.TrainConfig by bonus_her.study.load_study: one definition of each setting.
+    # bonus_her.config.TrainConfig by bonus_her.study.study_schema: one definition of each setting.
     description: DDPG + HER settings (see bonus_her.config.TrainConfig for each one's meaning)
     type: object

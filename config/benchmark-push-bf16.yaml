@@ -1,0 +1,22 @@
+# Learning benchmark (README "Validation"): FetchPush-v4 with the update's matrix products in bfloat16, 2 seeds to epoch 20.
+# Plain HER (the reference cell) with baselines' setup for the Fetch tasks, 8 workers x 2
+# rollouts, T = 50, an epoch of 800 episodes, beside the published median of the PyTorch
+# port of baselines' HER (bonus_her.benchmark): results/benchmark-push-bf16/benchmark.csv and
+# figures/benchmark.pdf. About 55 min per seed on one core of a 2-core Xeon per 20 epochs.
+run: benchmark-push-bf16
+series:
+  - {bonus: 0, stage: REF, probabilities: [100]}
+train_seeds: [0, 1]
+test_seeds: [1001]
+test_episodes: 100
+published_curve: her-pytorch/FetchPush-v1
+resources:
+  train_mem_mb: 4000
+  train_runtime: 240
+training:
+  env_id: FetchPush-v4
+  horizon: 50
+  episodes: 16000
+  n_workers: 8
+  precision: bf16
+

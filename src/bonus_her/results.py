@@ -1,0 +1,209 @@
+"""One training seed's result files, checked and condensed into a run record.
+
+The pipeline's collect_run job reads the train.json, curve.csv and evaluation JSONs of one
+(cell, training seed), checks each of them (every key, type and range that later stages
+rely on) and writes run.json. The aggregate job reads run records only. So a damaged or
+hand-edited per-cell file stops its own small job with one line that names the file and
+the command that rebuilds it, and the run's tables, which Snakemake deletes before a job
+that would rewrite them, are never touched.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from bonus_her.atomic import write_json_atomic
+from bonus_her.cells import Cell
+from bonus_her.errors import UserError
+from bonus_her.run_files import CURVE_COLUMNS, REPLAY_KEYS, STAGES
+
+RUN_RECORD_FORMAT = "bonus-her-run/1"
+_TOLERANCE = 1e-9
+
+
+class ResultFileError(UserError):
+    def __init__(self, path: Path, problem: str, remedy: str) -> None:
+        super().__init__(f"{path} {problem}; {remedy}")
+
+
+def retrain_hint(model: Path) -> str:
+    """The pipeline command that retrains the cell of `model` (and rewrites its four files)."""
+    return f"retrain that cell: rerun your snakemake command with --forcerun {model}"
+
+
+def rerun_hint(path: Path) -> str:
+    """The pipeline command that rebuilds `path` (and every file of its job)."""
+    return f"rebuild it: rerun your snakemake command with --forcerun {path}"
+
+
+class _Checker:
+    """Checks on one file's parsed content; the first failure becomes a ResultFileError."""
+
+    def __init__(self, path: Path, remedy: str) -> None:
+        self.path, self.remedy = Path(path), remedy
+
+    def fail(self, problem: str) -> ResultFileError:
+        return ResultFileError(self.path, problem, self.remedy)
+
+    def get(self, mapping: Any, key: str, where: str = "") -> Any:
+        if not isinstance(mapping, dict) or key not in mapping:
+            raise self.fail(f"has no {where}{key!r}")
+        return mapping[key]
+
+    def integer(self, mapping: Any, key: str, low: int = 0, where: str = "") -> int:
+        value = self.get(mapping, key, where)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise self.fail(f"has {where}{key!r} = {value!r}, not an integer >= {low}")
+        return value
+
+    def number(self, mapping: Any, key: str, low: float = -math.inf, high: float = math.inf, where: str = "") -> float:
+        value = self.get(mapping, key, where)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                or not low <= value <= high:
+            raise self.fail(f"has {where}{key!r} = {value!r}, not a finite number in [{low:g}, {high:g}]")
+        return float(value)
+
+    def equal(self, mapping: Any, key: str, expected: Any) -> None:
+        value = self.get(mapping, key)
+        if value != expected:
+            raise self.fail(f"has {key!r} = {value!r} where {expected!r} belongs (it is another run's file)")
+
+
+def _read_json_object(path: Path, remedy: str) -> dict:
+    try:
+        content = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ResultFileError(path, "does not exist", remedy) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ResultFileError(path, f"is not valid JSON ({error})", remedy) from None
+    if not isinstance(content, dict):
+        raise ResultFileError(path, "is not a JSON object", remedy)
+    return content
+
+
+def read_train_summary(path: Path, cell: Cell, seed: int, remedy: str) -> dict:
+    summary = _read_json_object(path, remedy)
+    check = _Checker(path, remedy)
+    check.equal(summary, "cell", cell.label)
+    check.equal(summary, "seed", seed)
+    if not isinstance(check.get(summary, "env"), str) or not isinstance(check.get(summary, "device"), str):
+        raise check.fail("has an env or device that is not a string")
+    check.integer(check.get(summary, "config"), "horizon", low=1, where="config.")
+    check.integer(summary, "episodes", low=1)
+    check.number(summary, "train_reward")
+    check.number(summary, "train_success_rate", 0.0, 1.0)
+    check.number(summary, "seconds", 0.0)
+    for stage in STAGES:
+        totals = check.get(check.get(summary, "stage_rewards"), stage, "stage_rewards.")
+        steps = check.integer(totals, "steps", where=f"stage_rewards.{stage}.")
+        check.number(totals, "reward_sum", where=f"stage_rewards.{stage}.")
+        if check.integer(totals, "bonus_steps", where=f"stage_rewards.{stage}.") > steps:
+            raise check.fail(f"has more bonus steps than steps in stage {stage}")
+    for key in REPLAY_KEYS:
+        totals = check.get(check.get(summary, "replay_rewards"), key, "replay_rewards.")
+        where = f"replay_rewards.{key}."
+        count = check.integer(totals, "transitions", where=where)
+        check.number(totals, "reward_sum", where=where)
+        for name in ("bonus_transitions", "drawn_transitions"):
+            if check.integer(totals, name, where=where) > count:
+                raise check.fail(f"has {where}{name} above its transitions")
+    return summary
+
+
+def read_curve(path: Path, remedy: str) -> list[dict]:
+    check = _Checker(path, remedy)
+    try:
+        with open(path, newline="") as file:
+            reader = csv.DictReader(file)
+            header = tuple(reader.fieldnames or ())
+            rows = list(reader)
+    except FileNotFoundError:
+        raise check.fail("does not exist") from None
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise check.fail(f"is not a readable CSV file ({error})") from None
+    if header != CURVE_COLUMNS:
+        raise check.fail(f"has the columns {', '.join(header) or '(none)'}, not {', '.join(CURVE_COLUMNS)}")
+    if not rows:
+        raise check.fail("has no epochs")
+    curve = []
+    for index, row in enumerate(rows):
+        try:
+            parsed = {name: (int(row[name]) if name in ("epoch", "episodes", "updates") else float(row[name]))
+                      for name in CURVE_COLUMNS}
+        except (TypeError, ValueError):
+            raise check.fail(f"has a value that is not a number in epoch row {index}") from None
+        if parsed["epoch"] != index or not all(math.isfinite(parsed[name]) for name in CURVE_COLUMNS):
+            raise check.fail(f"has a malformed epoch row {index} (epochs count from 0, values are finite)")
+        if not (0 <= parsed["train_success_rate"] <= 1 and 0 <= parsed["test_success_rate"] <= 1):
+            raise check.fail(f"has a success rate outside [0, 1] in epoch row {index}")
+        if curve and (parsed["episodes"] <= curve[-1]["episodes"] or parsed["updates"] < curve[-1]["updates"]):
+            raise check.fail(f"has episodes or updates that do not grow at epoch row {index}")
+        curve.append(parsed)
+    return curve
+
+
+def read_evaluation(path: Path, cell: Cell, seed: int, test_seed: int, remedy: str) -> dict:
+    result = _read_json_object(path, remedy)
+    check = _Checker(path, remedy)
+    check.equal(result, "cell", cell.label)
+    check.equal(result, "train_seed", seed)
+    check.equal(result, "seed", test_seed)
+    returns, successes = check.get(result, "returns"), check.get(result, "successes")
+    if not isinstance(returns, list) or not isinstance(successes, list) or not returns \
+            or len(returns) != len(successes):
+        raise check.fail("has no episodes, or returns and successes of different lengths")
+    if any(isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+           for value in returns):
+        raise check.fail("has a return that is not a finite number")
+    if any(value not in (0, 1) or isinstance(value, float) for value in successes):
+        raise check.fail("has a success that is not 0 or 1")
+    mean_reward, rate = sum(returns) / len(returns), sum(successes) / len(successes)
+    if abs(check.number(result, "test_reward") - mean_reward) > _TOLERANCE * max(1.0, abs(mean_reward)) \
+            or abs(check.number(result, "test_success_rate", 0.0, 1.0) - rate) > _TOLERANCE:
+        raise check.fail("has a test_reward or test_success_rate that is not the mean of its episodes")
+    return {"test_seed": test_seed, "episodes": len(successes), "successes": int(sum(successes)),
+            "test_reward": mean_reward, "test_success_rate": rate}
+
+
+def run_record(cell: Cell, seed: int, summary: Path, curve: Path, model: Path,
+               evaluations: dict[int, Path]) -> dict:
+    """The checked content of one training seed's files (see the module docstring)."""
+    retrain = retrain_hint(model)
+    train = read_train_summary(summary, cell, seed, retrain)
+    points = read_curve(curve, retrain)
+    if points[-1]["episodes"] != train["episodes"]:
+        raise ResultFileError(curve, f"ends at {points[-1]['episodes']} episodes, its train.json at "
+                                     f"{train['episodes']} (files of different trainings)", retrain)
+    return {
+        "format": RUN_RECORD_FORMAT,
+        "cell": cell.label,
+        "seed": seed,
+        "env": train["env"],
+        "horizon": train["config"]["horizon"],
+        "episodes": train["episodes"],
+        "train_reward": train["train_reward"],
+        "train_success_rate": train["train_success_rate"],
+        "seconds": train["seconds"],
+        "device": train["device"],
+        "stage_rewards": train["stage_rewards"],
+        "replay_rewards": train["replay_rewards"],
+        "provenance": train.get("provenance", {}),
+        "curve": points,
+        "evaluations": [read_evaluation(path, cell, seed, test_seed, rerun_hint(path))
+                        for test_seed, path in sorted(evaluations.items())],
+    }
+
+
+def write_run_record(record: dict, path: Path) -> None:
+    write_json_atomic(path, record)
+
+
+def read_run_record(path: Path) -> dict:
+    record = _read_json_object(path, rerun_hint(path))
+    if record.get("format") != RUN_RECORD_FORMAT:
+        raise ResultFileError(path, f"is not a run record (format {RUN_RECORD_FORMAT!r} expected)", rerun_hint(path))
+    return record

@@ -1,0 +1,72 @@
+"""The software stack holds: one lock of every package, agreeing with pyproject.toml and the
+conda env file, and a conda env file that names no path Snakemake's copy could break."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+import yaml
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def lock() -> dict[str, str]:
+    entries = re.findall(r"^([A-Za-z0-9_.-]+)==(\S+) \\\n\s+--hash=sha256:[0-9a-f]{64}$",
+                         (REPO / "envs" / "requirements.lock").read_text(), re.MULTILINE)
+    return {canonicalize_name(name): version for name, version in entries}
+
+
+def test_every_lock_entry_has_a_hash():
+    text = (REPO / "envs" / "requirements.lock").read_text()
+    pins = [line for line in text.splitlines() if "==" in line and not line.startswith("#")]
+    assert len(pins) == len(lock()) > 50
+
+
+def test_the_lock_holds_every_pin_of_pyproject():
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    direct = [*project["dependencies"], *(item for extra in project["optional-dependencies"].values() for item in extra)]
+    locked = lock()
+    for text in direct:
+        requirement = Requirement(text)
+        (specifier,) = requirement.specifier
+        assert specifier.operator == "==", f"{text} is not an exact pin"
+        name = canonicalize_name(requirement.name)
+        # The lock records the local build tag of the wheel installed here (torch's +cpu).
+        assert locked[name].split("+")[0] == specifier.version, (name, locked[name], specifier.version)
+
+
+def pip_section() -> list[str]:
+    env = yaml.safe_load((REPO / "envs" / "bonus-her.yaml").read_text())
+    assert "python=3.11" in env["dependencies"]
+    (pip,) = [entry["pip"] for entry in env["dependencies"] if isinstance(entry, dict)]
+    return pip
+
+
+def test_the_conda_env_pins_exactly_the_lock():
+    pins = {}
+    for line in pip_section():
+        if line.startswith("--extra-index-url"):
+            assert line.startswith("--extra-index-url https://"), line
+        elif "==" in line:
+            name, version = line.split("==")
+            pins[canonicalize_name(name)] = version
+    assert pins == lock()
+
+
+def test_the_conda_envs_package_path_resolves_from_snakemakes_copy(tmp_path):
+    """Snakemake copies the env file to .snakemake/conda/<hash>.yaml of the working directory
+    and conda runs its pip section from the copy's folder (snakemake/deployment/conda.py,
+    create_env; conda's pip installer): the package's path must resolve from there to the
+    checkout, for a checkout anywhere."""
+    (editable,) = [line for line in pip_section() if "-e " in line]
+    relative = editable.split("-e ", 1)[1].strip()
+    for checkout in (REPO, tmp_path / "elsewhere" / "bonus-her"):
+        copy_folder = checkout / ".snakemake" / "conda"
+        resolved = (copy_folder / relative).resolve()
+        assert resolved == checkout.resolve(), (relative, resolved)
+    assert (REPO / relative.replace("../..", ".") / "pyproject.toml").exists()
+    assert "--no-deps" in editable  # every dependency comes from the pins above it

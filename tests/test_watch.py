@@ -1,0 +1,119 @@
+"""A training can be watched and traced: TensorBoard scalars per epoch, provenance in every
+result file, a live bar at a terminal and plain timestamped lines in a log."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+from pathlib import Path
+
+import pytest
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from bonus_her import cli
+from bonus_her.display import EpochDisplay
+from bonus_her.provenance import provenance
+
+SETTINGS = "episodes: 8\nn_cycles: 1\nn_batches: 2\nbatch_size: 16\nn_test_rollouts: 1\nhidden_units: 16\n" \
+           "buffer_size: 600\nenv_id: FetchReach-v4\nhorizon: 10\n"
+SCALARS = {"test/success_rate", "test/reward", "train/success_rate", "train/reward", "loss/critic", "loss/actor",
+           "train/mean_Q", "stats_o/mean_norm", "stats_o/std_norm", "stats_g/mean_norm", "stats_g/std_norm",
+           "speed/episodes_per_second"}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("watched")
+    (root / "settings.yaml").write_text(SETTINGS)
+    assert cli.main(["train", "--cell", "50:-1:B", "--config", str(root / "settings.yaml"), "--out", str(root / "cell"),
+                     "--tensorboard", str(root / "events")]) == 0
+    return root
+
+
+def test_tensorboard_events_hold_every_scalar_of_every_epoch(trained):
+    events = EventAccumulator(str(trained / "events"))
+    events.Reload()
+    assert set(events.Tags()["scalars"]) == SCALARS
+    curve = (trained / "cell" / "curve.csv").read_text().splitlines()[1:]
+    success = events.Scalars("test/success_rate")
+    assert [event.step for event in success] == [int(line.split(",")[1]) for line in curve]  # episodes
+    assert [round(event.value, 6) for event in success] == [round(float(line.split(",")[6]), 6) for line in curve]
+    assert all(event.value > 0 for event in events.Scalars("loss/critic"))
+
+
+def test_a_resumed_run_keeps_one_event_per_step(tmp_path):
+    from bonus_her.tensorboard_log import EpochLog
+
+    first = EpochLog(tmp_path)
+    for step in (10, 20, 30):
+        first.scalars(step, {"x": float(step)})
+    first.close()
+    # Resumed from the checkpoint of step 20: the event of step 30 was written after it.
+    second = EpochLog(tmp_path, resumed_at_episode=20)
+    second.scalars(30, {"x": 31.0})
+    second.close()
+    events = EventAccumulator(str(tmp_path))
+    events.Reload()
+    assert [(event.step, event.value) for event in events.Scalars("x")] == [(10, 10.0), (20, 20.0), (30, 31.0)]
+
+
+def test_train_and_evaluation_results_record_where_they_were_computed(trained):
+    summary = json.loads((trained / "cell" / "train.json").read_text())
+    record = summary["provenance"]
+    for key in ("git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "platform", "device", "device_name",
+                "versions"):
+        assert key in record, key
+    assert record["torch_threads"] == 1 and record["versions"]["torch"].startswith("2.13")
+    assert re.fullmatch(r"[0-9a-f]{40}", record["git_commit"])  # the tests run from a checkout
+    out = trained / "eval.json"
+    assert cli.main(["evaluate", "--model", str(trained / "cell" / "model.safetensors"), "--seed", "5",
+                     "--episodes", "2", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["provenance"]["hostname"] == record["hostname"]
+
+
+def test_provenance_outside_a_checkout_gives_the_package_version(monkeypatch):
+    from bonus_her import provenance as module
+
+    module.code_version.cache_clear()
+    monkeypatch.setattr(module, "_git", lambda *args: None)
+    try:
+        record = provenance()
+        assert record["git_commit"] is None and record["package"] == module.versions()["bonus-her"]
+    finally:
+        module.code_version.cache_clear()
+
+
+ROW = {"episodes": 40, "train_reward": -9.5, "test_success_rate": 0.25, "test_reward": -7.0}
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_log_file_gets_one_timestamped_line_per_epoch():
+    stream = io.StringIO()
+    display = EpochDisplay(stream, "50:-1:B seed 3", total_cycles=4, done_cycles=0)
+    for cycle in range(1, 5):
+        display.cycle_done()
+        if cycle % 2 == 0:
+            display.epoch_done(cycle // 2, 2, cycle, ROW)
+    display.close()
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 2
+    assert re.match(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d \[50:-1:B seed 3\] epoch 1/2 episodes 40 .*test_success 0\.250 "
+                    r".*\(\d+:\d\d:\d\d left\)$", lines[0]), lines[0]
+    assert "\r" not in stream.getvalue()
+
+
+def test_a_terminal_gets_a_live_bar_with_the_time_left():
+    stream = Terminal()
+    display = EpochDisplay(stream, "50:-1:B seed 3", total_cycles=4, done_cycles=0)
+    for cycle in range(1, 5):
+        display.cycle_done()
+    display.epoch_done(2, 2, 4, ROW)
+    display.close()
+    text = stream.getvalue()
+    assert "\r" in text and "4/4" in text and "test_success=0.250" in text
+    assert "epoch 2/2 episodes 40" in text  # the epoch's summary line, printed above the bar

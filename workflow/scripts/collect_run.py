@@ -1,0 +1,18 @@
+from pathlib import Path
+
+from bonus_her.jobs import logged_job
+
+with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
+    from bonus_her.cells import Cell
+    from bonus_her.results import run_record, write_run_record
+
+    inputs = snakemake.input  # noqa: F821
+    record = run_record(
+        Cell.from_dirname(snakemake.wildcards.cell),  # noqa: F821
+        int(snakemake.wildcards.seed),  # noqa: F821
+        summary=Path(inputs.summary),
+        curve=Path(inputs.curve),
+        model=Path(inputs.model),
+        evaluations=dict(zip(snakemake.params.test_seeds, map(Path, inputs.evaluations))),  # noqa: F821
+    )
+    write_run_record(record, Path(snakemake.output[0]))  # noqa: F821
