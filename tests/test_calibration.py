@@ -98,6 +98,16 @@ def test_the_quick_shape_is_the_quick_preset() -> None:
     assert quick.epoch_test_episodes == study.training.n_test_rollouts * study.training.episodes_per_cycle
 
 
+def test_the_study_shape_is_the_study_preset() -> None:
+    study = read_study(REPO, [REPO / "config" / "study.yaml"])
+    shape = simulate.SHAPES["study"]
+    assert shape.cells == study.cells and shape.seeds == len(study.train_seeds)
+    assert shape.test_episodes == len(study.test_seeds) * study.test_episodes
+    assert shape.epochs == study.training.total_epochs
+    assert shape.epoch_episodes == study.training.episodes_per_epoch
+    assert shape.epoch_test_episodes == study.training.n_test_rollouts * study.training.episodes_per_cycle
+
+
 def test_the_paper_shape_is_the_paper_grid() -> None:
     study = read_study(REPO)
     paper = simulate.SHAPES["paper"]

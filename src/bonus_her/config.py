@@ -28,6 +28,8 @@ DEVICES = ("auto", "cpu", "cuda")
 PRECISIONS = ("fp32", "bf16")
 
 
+# Not mutated: input validation, checked by the bad-input catalogue; of this file the science core is the derived values (gamma, episodes per cycle and epoch).
+# pragma: no mutate start
 @dataclass(frozen=True)
 class Allowed:
     """The values a setting may take: a closed or half-open interval, or a list of choices."""
@@ -65,6 +67,7 @@ class Allowed:
 
 def setting(default: Any, doc: str, **allowed: Any) -> Any:
     return field(default=default, metadata={"doc": doc, "allowed": Allowed(**allowed)})
+# pragma: no mutate end
 
 
 # Upper bounds keep a typo (an extra zero, an exponent) from turning into an allocation of
@@ -108,6 +111,8 @@ class TrainConfig:
     device: str = setting("cpu", "where the networks train; rollouts stay on the CPU", choices=DEVICES)
     precision: str = setting("fp32", "fp32, or bf16 autocast for the update's matrix products", choices=PRECISIONS)
 
+    # Not mutated: input validation, checked by the bad-input catalogue.
+    # pragma: no mutate start
     def __post_init__(self) -> None:
         for spec in fields(self):
             value = getattr(self, spec.name)
@@ -133,6 +138,7 @@ class TrainConfig:
                 raise UserError(f"{spec.name} = {value!r} is not allowed; it must be {allowed.describe()}")
         if self.buffer_size < self.horizon:
             raise UserError(f"buffer_size = {self.buffer_size} is not allowed; it must hold one episode of {self.horizon} steps")
+    # pragma: no mutate end
 
     @property
     def gamma(self) -> float:
@@ -155,6 +161,8 @@ class TrainConfig:
     def total_epochs(self) -> int:
         return -(-self.total_cycles // self.n_cycles)
 
+    # Not mutated: settings I/O and the schema, checked by the config tests.
+    # pragma: no mutate start
     def with_overrides(self, **overrides: Any) -> "TrainConfig":
         return dataclasses.replace(self, **{k: v for k, v in overrides.items() if v is not None})
 
@@ -210,3 +218,4 @@ def load_config(path: Path | None) -> TrainConfig:
     if not isinstance(mapping, dict):
         raise UserError(f"config file {str(path)!r} must hold a mapping of setting: value")
     return config_from_mapping(mapping)
+# pragma: no mutate end

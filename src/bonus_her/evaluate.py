@@ -70,6 +70,8 @@ def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | Non
     return result
 
 
+# Not mutated: writing the result file and its provenance (the CLI and pipeline tests).
+# pragma: no mutate start
 def evaluate_to_file(model_path: Path, seed: int, episodes: int, out: Path, threads: int = 1,
                      env_id: str | None = None) -> dict:
     """Evaluate and write the result JSON (atomically), with where it was computed."""
@@ -77,3 +79,4 @@ def evaluate_to_file(model_path: Path, seed: int, episodes: int, out: Path, thre
     result["provenance"] = provenance("cpu")
     write_json_atomic(out, result)
     return result
+# pragma: no mutate end

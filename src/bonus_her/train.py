@@ -115,6 +115,8 @@ class Progress:
     seconds: float = 0.0
     threads: list[int] = field(default_factory=list)  # torch thread counts used, in order of use
 
+    # Not mutated: the checkpoint's plain-data form, pinned bit for bit by the slow resume tests.
+    # pragma: no mutate start
     def to_dict(self) -> dict:
         return asdict(self)
 
@@ -131,6 +133,7 @@ class Progress:
                 value = {key: type(default[key])(**item) for key, item in value.items()}
             values[spec.name] = value
         return cls(**values)
+    # pragma: no mutate end
 
 
 def episode_statistics(episodes: Episodes, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
@@ -189,6 +192,8 @@ class Trainer:
         self.update_sums = torch.zeros(3)
 
     # --- checkpoint -------------------------------------------------------------------
+    # Not mutated: checkpoint state, pinned bit for bit by the slow resume tests.
+    # pragma: no mutate start
     def identity(self) -> dict:
         """What a checkpoint must match to be resumed: a run is a function of these alone."""
         return {"cell": self.cell.label, "config": self.config.to_dict(), "seed": self.seed,
@@ -224,6 +229,7 @@ class Trainer:
             raise CorruptCheckpoint(f"its contents are malformed ({type(error).__name__}: {error})") from None
         if self.threads not in self.progress.threads:
             self.progress.threads.append(self.threads)
+    # pragma: no mutate end
 
     # --- the loop ---------------------------------------------------------------------
     def exploring_policy(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -295,6 +301,8 @@ class Trainer:
         progress.epoch = EpochTotals()
         return row
 
+    # Not mutated: TensorBoard scalars only: nothing of them feeds back into training.
+    # pragma: no mutate start
     def monitoring(self, row: dict, seconds: float, episodes: int) -> dict[str, float]:
         """The epoch's TensorBoard scalars (baselines' logger keys, in TensorBoard groups)."""
         updates = max(1, self.config.n_batches * self.config.n_cycles)
@@ -311,6 +319,7 @@ class Trainer:
             "stats_g/std_norm": float(np.linalg.norm(agent.goal_normalizer.std)),
             "speed/episodes_per_second": episodes / seconds if seconds > 0 else float("nan"),
         }
+    # pragma: no mutate end
 
     def run(self, checkpoint_path: Path | None, log: TextIO | None = None, tensorboard: Path | None = None) -> None:
         log = log or sys.stderr
@@ -435,6 +444,8 @@ def finished_training(outputs: TrainOutputs, cell: Cell, seed: int, config: Trai
     return True
 
 
+# Not mutated: checkpoint handling, checked by the slow resume and damage tests.
+# pragma: no mutate start
 def _resume(trainer: Trainer, checkpoint_path: Path, log: TextIO) -> bool:
     """Load the checkpoint into the trainer; False if it is proven unusable (start over).
 
@@ -457,6 +468,7 @@ def _resume(trainer: Trainer, checkpoint_path: Path, log: TextIO) -> bool:
         print(f"warning: resuming with {trainer.threads} torch threads where the checkpoint used "
               f"{state.get('threads')}: the result will not be bit-identical to an uninterrupted run", file=log)
     return True
+# pragma: no mutate end
 
 
 def train_cell(
