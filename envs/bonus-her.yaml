@@ -99,6 +99,7 @@ dependencies:
       - safetensors==0.8.0
       - scipy==1.17.1
       - seaborn==0.13.2
+      - setuptools==84.2.1
       - setproctitle==1.3.8
       - shfmt-py==4.2.0
       - smart_open==7.7.1
