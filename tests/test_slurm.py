@@ -55,14 +55,17 @@ def test_tiny_preset_on_slurm_matches_the_local_run(cluster, tiny_run, tmp_path)
 
 def test_a_failing_slurm_job_is_reported_not_waited_on(cluster, tmp_path):
     cwd = workdir(tmp_path / "failing")
+    # A bad config is refused before anything is submitted, so the failure is injected into
+    # the job itself: this copy's train script exits non-zero on the compute node.
+    (cwd / "workflow" / "scripts" / "train.py").write_text('raise SystemExit("injected failure of the train job")\n')
 
-    def broken_env(config):
+    def reference_only(config):
         config["series"] = [{"bonus": 0, "stage": "REF", "probabilities": [100]}]
-        config["training"]["env_id"] = "FetchNowhere-v4"
 
     start = time.monotonic()
-    result = through_slurm(cwd, tiny_override(cwd, "broken", broken_env), timeout=400)
+    result = through_slurm(cwd, tiny_override(cwd, "broken", reference_only), timeout=400)
     elapsed = time.monotonic() - start
+    output = result.stdout + result.stderr
     assert result.returncode != 0
-    assert "Error in rule train" in result.stdout + result.stderr
+    assert re.search(r"Error in (rule train|group cell)", output), output[-4000:]
     assert elapsed < 300, f"failure took {elapsed:.0f} s to be reported"

@@ -1,0 +1,132 @@
+"""Builds validation/benchmark/: the committed learning benchmark, from the trainings' files.
+
+For each task it copies every seed's curve.csv and train.json, and writes benchmark.csv and
+benchmark.pdf with the package's own functions (bonus_her.benchmark.benchmark_table and
+bonus_her.figures.plot_benchmark, the same ones the pipeline's benchmark presets run).
+Then it writes comparison.csv and comparison.pdf, every curve of the investigation per
+epoch: this trainer (Xavier initialisation, baselines'), this trainer with PyTorch's default
+initialisation (validation/init_ablation.py), the PyTorch port run here on -v4 (its log), and
+the published median. Run from the repository root:
+
+    .venv/bin/python validation/make_benchmark.py RUNS_DIR
+
+RUNS_DIR holds <task>/seed<S>/ training directories (bonus-her train --out), with tasks
+push, push-bf16, slide, init-ablation, and port/seed<S>.log.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import sys
+from pathlib import Path
+
+import matplotlib
+import pandas as pd
+from matplotlib.figure import Figure
+
+from bonus_her.atomic import write_atomic
+from bonus_her.benchmark import benchmark_table, largest_gap
+from bonus_her.figures import PDF_METADATA, STYLE, plot_benchmark
+from bonus_her.frames import write_csv
+
+TASKS = {"push": "her-pytorch/FetchPush-v1", "push-bf16": "her-pytorch/FetchPush-v1",
+         "slide": "her-pytorch/FetchSlide-v1"}
+OUT = Path(__file__).resolve().parent / "benchmark"
+
+
+def finished_runs(directory: Path) -> list[Path]:
+    """The seed directories of finished trainings (a running one has no curve.csv yet)."""
+    return [path for path in sorted(directory.glob("seed*")) if (path / "curve.csv").exists()]
+
+
+def curves_of(directory: Path) -> pd.DataFrame:
+    frames = []
+    for seed_dir in finished_runs(directory):
+        curve = pd.read_csv(seed_dir / "curve.csv")
+        curve.insert(0, "train_seed", int(seed_dir.name.removeprefix("seed")))
+        curve.insert(0, "cell", "100:0:REF")
+        frames.append(curve)
+    return pd.concat(frames, ignore_index=True)
+
+
+def copy_runs(source: Path, target: Path) -> None:
+    for seed_dir in finished_runs(source):
+        (target / seed_dir.name).mkdir(parents=True, exist_ok=True)
+        for name in ("curve.csv", "train.json", "timing.csv"):
+            if (seed_dir / name).exists():
+                shutil.copy(seed_dir / name, target / seed_dir.name / name)
+
+
+def port_curve(log: Path) -> pd.DataFrame:
+    """The port prints 'epoch is: E, eval success rate is: S' after epoch E (0-based)."""
+    points = re.findall(r"epoch is: (\d+), eval success rate is: ([0-9.]+)", log.read_text())
+    return pd.DataFrame({"epochs_trained": [int(e) + 1 for e, _ in points], "port": [float(s) for _, s in points]})
+
+
+def comparison(runs: Path) -> pd.DataFrame:
+    ours = benchmark_table(curves_of(runs / "push"), TASKS["push"])
+    table = ours[["epochs_trained", "median", "low", "high", "published"]].rename(
+        columns={"median": "xavier_median", "low": "xavier_low", "high": "xavier_high"})
+    if (runs / "init-ablation").exists() and finished_runs(runs / "init-ablation"):
+        ablation = benchmark_table(curves_of(runs / "init-ablation"), TASKS["push"])
+        table = table.merge(ablation[["epochs_trained", "median", "low", "high"]].rename(
+            columns={"median": "default_init_median", "low": "default_init_low", "high": "default_init_high"}),
+            on="epochs_trained", how="left")
+    for log in sorted((runs / "port").glob("seed*.log")):
+        table = table.merge(port_curve(log).rename(columns={"port": f"port_{log.stem}"}), on="epochs_trained",
+                            how="left")
+    return table
+
+
+def plot_comparison(table: pd.DataFrame, path: Path) -> None:
+    with matplotlib.rc_context(STYLE):
+        figure = Figure(figsize=(4.6, 3.0), layout="constrained")
+        axes = figure.subplots()
+        epochs = table["epochs_trained"]
+        axes.fill_between(epochs, table["xavier_low"], table["xavier_high"], color="#4c72b0", alpha=0.2, linewidth=0)
+        axes.plot(epochs, table["xavier_median"], color="#4c72b0", label="this trainer (Xavier init, as baselines)")
+        if "default_init_median" in table:
+            rows = table.dropna(subset=["default_init_median"])
+            axes.fill_between(rows["epochs_trained"], rows["default_init_low"], rows["default_init_high"],
+                              color="#dd8452", alpha=0.2, linewidth=0)
+            axes.plot(rows["epochs_trained"], rows["default_init_median"], color="#dd8452",
+                      label="this trainer, PyTorch default init")
+        for column in [name for name in table if name.startswith("port_")]:
+            rows = table.dropna(subset=[column])
+            axes.plot(rows["epochs_trained"], rows[column], color="#55a868", marker=".",
+                      label=f"PyTorch port on -v4, {column.removeprefix('port_')}")
+        published = table.dropna(subset=["published"])
+        axes.plot(published["epochs_trained"], published["published"], color="black", linestyle="--", marker="o",
+                  markersize=3, label="published median (port, -v1)")
+        axes.set_xlabel("epochs trained (800 episodes each)")
+        axes.set_ylabel("test success rate")
+        axes.set_title("FetchPush: where the curves part")
+        axes.legend(loc="lower right", frameon=False)
+        write_atomic(path, lambda file: figure.savefig(file, format="pdf", metadata=PDF_METADATA), mode="wb")
+
+
+def main(runs: Path) -> None:
+    OUT.mkdir(exist_ok=True)
+    for task, name in TASKS.items():
+        if not (runs / task).exists() or not finished_runs(runs / task):
+            continue
+        target = OUT / task
+        copy_runs(runs / task, target)
+        table = benchmark_table(curves_of(runs / task), name)
+        write_csv(table, target / "benchmark.csv")
+        plot_benchmark(table, target / "benchmark.pdf")
+        print(f"{task}: {table['seeds'].max()} seeds, {table['epochs_trained'].max()} epochs; largest gap to the "
+              f"published median at epochs 10-20: {largest_gap(table, 10, 20):.3f}")
+    if (runs / "init-ablation").exists() and finished_runs(runs / "init-ablation"):
+        copy_runs(runs / "init-ablation", OUT / "init-ablation")
+    for log in sorted((runs / "port").glob("seed*.log")):
+        (OUT / "port").mkdir(exist_ok=True)
+        shutil.copy(log, OUT / "port" / log.name)
+    table = comparison(runs)
+    write_csv(table, OUT / "comparison.csv")
+    plot_comparison(table, OUT / "comparison.pdf")
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]))
