@@ -310,3 +310,15 @@ def test_bad_input_is_refused_with_its_reason() -> None:
         claims.check_claims(pd.concat([seeds, seeds.iloc[:1]]), curves)
     with pytest.raises(UserError, match="n_permutations"):
         claims.check_claims(seeds, curves, n_permutations=0)
+
+
+def test_runs_with_no_spread_at_all_leave_the_claims_inconclusive_not_failing() -> None:
+    """Every seed of every cell at 0 success, one curve point each (a first epoch, or a task
+    nothing learns): no comparison has a variance, so none has a p-value."""
+    seeds, curves = _frames({"100:0:REF": [0.0] * 3, "50:-5:NG": [0.0] * 3, "0:-1:B": [0.0] * 3,
+                             "0:+1:B": [0.0] * 3})
+    curves = curves.drop_duplicates(["cell", "train_seed"])
+    table = claims.check_claims(seeds, curves, n_permutations=PERMUTATIONS).set_index("claim")
+    assert (table.loc[[2, 4, 5], "verdict"] == "inconclusive").all(), table["verdict"].to_dict()
+    assert np.isnan(table.loc[2, "p_value"])
+    assert "no cell could be compared" in table.loc[2, "note"]

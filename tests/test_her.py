@@ -3,7 +3,7 @@ import numpy as np
 from bonus_her.cells import Cell
 from bonus_her.her import future_probability, sample_her_indices
 from bonus_her.episodes import Episodes
-from bonus_her.replay import HerSampler, ReplayBuffer
+from bonus_her.replay import HerSampler, ReplayBuffer, her_transitions
 
 T = 60
 
@@ -87,3 +87,77 @@ def test_full_buffer_overwrites_random_slots(rng):
     assert slots[0] == 2 and 0 <= slots[1] < 2
     assert buffer.size == 3
     assert ((buffer.storage_slots(4, rng) >= 0) & (buffer.storage_slots(4, rng) < 3)).all()
+
+
+def labelled_episodes(count: int, horizon: int) -> Episodes:
+    """Every stored value says where it was stored: obs[e, t] = (e, t, 0), action[e, t] =
+    (e, t, 1), goal[e, t] = (e, t, 2), achieved_goal[e, t] = (e, t, 3)."""
+    e, t = np.meshgrid(np.arange(count), np.arange(horizon + 1), indexing="ij")
+
+    def label(kind: int, steps: int) -> np.ndarray:
+        return np.stack([e[:, :steps], t[:, :steps], np.full_like(e[:, :steps], kind)], axis=-1).astype(np.float32)
+
+    return Episodes(obs=label(0, horizon + 1), achieved_goal=label(3, horizon + 1), goal=label(2, horizon),
+                    action=label(1, horizon), bonus_drawn=np.zeros((count, horizon), bool),
+                    success=np.zeros((count, horizon), np.float32), reward=np.zeros((count, horizon), np.float32))
+
+
+def test_each_transition_is_gathered_from_its_own_episode_and_step(rng):
+    horizon = 7
+    episodes = labelled_episodes(5, horizon)
+    indices = sample_her_indices(rng, 5, horizon, 2000, 0.5)
+    seen = {}
+
+    def recording_reward(achieved, goal, info):
+        seen["achieved"], seen["goal"] = achieved.copy(), goal.copy()
+        return np.zeros(len(achieved), np.float32)
+
+    batch = her_transitions(episodes, indices, recording_reward, Cell(100, 0, "REF"))
+    e, t, future = indices.episode, indices.t, indices.future_t
+
+    def at(kind, steps):
+        return np.stack([e, steps, np.full_like(e, kind)], axis=-1).astype(np.float32)
+
+    np.testing.assert_array_equal(batch.obs, at(0, t))
+    np.testing.assert_array_equal(batch.next_obs, at(0, t + 1))
+    np.testing.assert_array_equal(batch.action, at(1, t))
+    expected_goal = np.where(indices.relabelled[:, None], at(3, future), at(2, t))
+    np.testing.assert_array_equal(batch.goal, expected_goal)
+    # The reward is computed on (ag', the goal used): the achieved goal after the step.
+    np.testing.assert_array_equal(seen["achieved"], at(3, t + 1))
+    np.testing.assert_array_equal(seen["goal"], expected_goal)
+    np.testing.assert_array_equal(batch.episode, e)
+    np.testing.assert_array_equal(batch.t, t)
+
+
+def test_stored_and_replayed_values_are_float32_as_in_baselines(rng):
+    """baselines keeps its buffers in float32; a float64 buffer doubles the replay memory
+    (the README's 2 x 150 MB) and keeps digits the env's float32 path never had."""
+    buffer = ReplayBuffer(4, T, 5, 3, 4)
+    for name in ("obs", "achieved_goal", "goal", "action", "success", "reward"):
+        assert getattr(buffer.storage, name).dtype == np.float32, name
+    buffer.store(episodes_far_from_goal(rng, 4, np.zeros((4, T), bool)), rng)
+    batch = buffer.sample(rng, 64, HerSampler(lambda a, g, i: -np.ones(len(a)), Cell(50, -5, "NG"), 0.8))
+    for name in ("obs", "next_obs", "goal", "action", "reward", "original_reward"):
+        assert getattr(batch, name).dtype == np.float32, name
+
+
+def test_storage_slots_give_one_slot_per_episode_and_reach_every_slot_when_full(rng):
+    buffer = ReplayBuffer(4, T, 5, 3, 4)
+    np.testing.assert_array_equal(buffer.storage_slots(4, rng), [0, 1, 2, 3])  # exactly full: no draw
+    assert buffer.size == 4
+    crossing = ReplayBuffer(4, T, 5, 3, 4)
+    crossing.storage_slots(3, rng)
+    slots = crossing.storage_slots(3, rng)
+    assert len(slots) == 3 and slots[0] == 3 and set(slots[1:]) <= {0, 1, 2}
+    # Once full, new episodes overwrite uniformly random slots, the first and last included.
+    drawn = buffer.storage_slots(4000, rng)
+    assert len(drawn) == 4000
+    counts = np.bincount(drawn, minlength=4)
+    assert len(counts) == 4 and (np.abs(counts - 1000) < 5 * np.sqrt(1000 * 0.75)).all(), counts
+    # A draw that crosses the end overwrites only slots already in use.
+    partial = ReplayBuffer(4, T, 5, 3, 4)
+    partial.storage_slots(2, rng)
+    spill = partial.storage_slots(2 + 1000, np.random.default_rng(5))
+    np.testing.assert_array_equal(spill[:2], [2, 3])
+    assert set(spill[2:]) == {0, 1}

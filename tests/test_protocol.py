@@ -11,6 +11,8 @@ on (test seed, index) alone, not on how many envs run side by side.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -19,6 +21,8 @@ from bonus_her.config import TrainConfig
 from bonus_her.envs import EVALUATION_STREAM, episode_seed, make_env
 from bonus_her.evaluate import evaluate_model, evaluate_policy, load_policy
 from bonus_her.episodes import Episodes
+from bonus_her.errors import UserError
+from bonus_her.model import ModelFileError, load_model, save_model
 from bonus_her.run_files import TrainOutputs
 from bonus_her.train import Trainer, train_cell
 
@@ -178,3 +182,29 @@ def test_evaluation_is_deterministic_and_steps_with_the_policys_own_actions(bonu
     assert first == second
     # One batched policy call per step, and each env steps with its row of it, unchanged.
     np.testing.assert_array_equal(np.concatenate(chosen), np.stack(stepped))
+
+
+def test_the_evaluation_record_names_its_model_env_and_episodes(bonus_model):
+    result = evaluate_model(bonus_model, seed=5, episodes=3)
+    assert set(result) == {"test_reward", "test_success_rate", "episodes", "seed", "env", "horizon", "returns",
+                           "successes", "cell", "train_seed"}
+    assert (result["cell"], result["train_seed"], result["seed"], result["episodes"]) == ("0:+10:B", 1, 5, 3)
+    assert (result["env"], result["horizon"]) == ("FetchReach-v4", 20)
+    assert len(result["returns"]) == len(result["successes"]) == 3
+    assert all(type(value) is int and value in (0, 1) for value in result["successes"])
+    assert result["test_success_rate"] == np.mean(result["successes"])
+    assert result["test_reward"] == np.mean(result["returns"])
+
+
+@pytest.mark.parametrize("episodes", [0, -3])
+def test_evaluating_no_episodes_is_refused(bonus_model, episodes):
+    with pytest.raises(UserError, match=f"episodes = {episodes} is not allowed"):
+        evaluate_model(bonus_model, seed=5, episodes=episodes)
+
+
+def test_a_model_whose_tensors_do_not_fit_its_settings_names_the_first_line_of_the_reason(bonus_model, tmp_path):
+    model = load_model(bonus_model)
+    wider = dataclasses.replace(model, config=model.config.with_overrides(hidden_units=32))
+    save_model(tmp_path / "model.safetensors", wider)
+    with pytest.raises(ModelFileError, match=r"does not fit its own settings \(Error\(s\) in loading state_dict for Actor:\)"):
+        load_policy(tmp_path / "model.safetensors")

@@ -3,9 +3,9 @@
 For each task it copies every seed's curve.csv and train.json, and writes benchmark.csv and
 benchmark.pdf with the package's own functions (bonus_her.benchmark.benchmark_table and
 bonus_her.figures.plot_benchmark, the same ones the pipeline's benchmark presets run).
-Then it writes comparison.csv and comparison.pdf, every curve of the investigation per
+Then it writes comparison.csv and comparison.pdf (and .png), every curve of the investigation per
 epoch: this trainer (Xavier initialisation, baselines'), this trainer with PyTorch's default
-initialisation (validation/init_ablation.py), the PyTorch port run here on -v4 (its log), and
+initialisation (validation/init_ablation.py), this trainer with bf16 updates, the PyTorch port run here on -v4 (its log), and
 the published median. Run from the repository root:
 
     .venv/bin/python validation/make_benchmark.py RUNS_DIR
@@ -68,11 +68,12 @@ def comparison(runs: Path) -> pd.DataFrame:
     ours = benchmark_table(curves_of(runs / "push"), TASKS["push"])
     table = ours[["epochs_trained", "median", "low", "high", "published"]].rename(
         columns={"median": "xavier_median", "low": "xavier_low", "high": "xavier_high"})
-    if (runs / "init-ablation").exists() and finished_runs(runs / "init-ablation"):
-        ablation = benchmark_table(curves_of(runs / "init-ablation"), TASKS["push"])
-        table = table.merge(ablation[["epochs_trained", "median", "low", "high"]].rename(
-            columns={"median": "default_init_median", "low": "default_init_low", "high": "default_init_high"}),
-            on="epochs_trained", how="left")
+    for task, label in (("init-ablation", "default_init"), ("push-bf16", "bf16")):
+        if (runs / task).exists() and finished_runs(runs / task):
+            other = benchmark_table(curves_of(runs / task), TASKS["push"])
+            table = table.merge(other[["epochs_trained", "median", "low", "high"]].rename(
+                columns={"median": f"{label}_median", "low": f"{label}_low", "high": f"{label}_high"}),
+                on="epochs_trained", how="left")
     for log in sorted((runs / "port").glob("seed*.log")):
         table = table.merge(port_curve(log).rename(columns={"port": f"port_{log.stem}"}), on="epochs_trained",
                             how="left")
@@ -86,12 +87,13 @@ def plot_comparison(table: pd.DataFrame, path: Path) -> None:
         epochs = table["epochs_trained"]
         axes.fill_between(epochs, table["xavier_low"], table["xavier_high"], color="#4c72b0", alpha=0.2, linewidth=0)
         axes.plot(epochs, table["xavier_median"], color="#4c72b0", label="this trainer (Xavier init, as baselines)")
-        if "default_init_median" in table:
-            rows = table.dropna(subset=["default_init_median"])
-            axes.fill_between(rows["epochs_trained"], rows["default_init_low"], rows["default_init_high"],
-                              color="#dd8452", alpha=0.2, linewidth=0)
-            axes.plot(rows["epochs_trained"], rows["default_init_median"], color="#dd8452",
-                      label="this trainer, PyTorch default init")
+        for label, color, text in (("default_init", "#dd8452", "this trainer, PyTorch default init"),
+                                   ("bf16", "#8172b3", "this trainer, bf16 updates")):
+            if f"{label}_median" in table:
+                rows = table.dropna(subset=[f"{label}_median"])
+                axes.fill_between(rows["epochs_trained"], rows[f"{label}_low"], rows[f"{label}_high"],
+                                  color=color, alpha=0.2, linewidth=0)
+                axes.plot(rows["epochs_trained"], rows[f"{label}_median"], color=color, label=text)
         for column in [name for name in table if name.startswith("port_")]:
             rows = table.dropna(subset=[column])
             axes.plot(rows["epochs_trained"], rows[column], color="#55a868", marker=".",
@@ -104,6 +106,8 @@ def plot_comparison(table: pd.DataFrame, path: Path) -> None:
         axes.set_title("FetchPush: where the curves part")
         axes.legend(loc="lower right", frameon=False)
         write_atomic(path, lambda file: figure.savefig(file, format="pdf", metadata=PDF_METADATA), mode="wb")
+        # A PNG beside it for the README, which cannot show a PDF inline.
+        write_atomic(path.with_suffix(".png"), lambda file: figure.savefig(file, format="png", dpi=160), mode="wb")
 
 
 def main(runs: Path) -> None:

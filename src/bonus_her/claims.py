@@ -479,9 +479,12 @@ def _note(number: int, result: ClaimTest, seeds: pd.DataFrame, data: StudyArrays
     if number == 1:
         parts.append(_realised_note(seeds, data))
     elif number == 2:
-        per_cell = np.asarray(result.details["per_cell"])
-        best = int(np.nanargmin(per_cell))
-        parts.append(f"strongest cell {result.details['cells'][best].label} (both tests: p = {per_cell[best]:.3g})")
+        per_cell = np.asarray(result.details["per_cell"], float)
+        if np.isnan(per_cell).all():
+            parts.append("no cell could be compared: no spread over seeds nor evaluation noise in success or speed")
+        else:
+            best = int(np.nanargmin(per_cell))
+            parts.append(f"strongest cell {result.details['cells'][best].label} (both tests: p = {per_cell[best]:.3g})")
     elif number == 3:
         parts.append(f"seed sd, arcsine scale: negative-bonus cells {float(result.details['sd_negative']):.4f}, "
                      f"reference {float(result.details['sd_reference']):.4f}")

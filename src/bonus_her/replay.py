@@ -50,7 +50,6 @@ class ReplayBuffer:
 
     def __init__(self, capacity_episodes: int, horizon: int, obs_dim: int, goal_dim: int, action_dim: int):
         self.capacity = capacity_episodes
-        self.horizon = horizon
         # np.zeros maps pages lazily, so a short run does not pay for the full capacity.
         self.storage = Episodes(
             obs=np.zeros((capacity_episodes, horizon + 1, obs_dim), np.float32),
