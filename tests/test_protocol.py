@@ -208,3 +208,15 @@ def test_a_model_whose_tensors_do_not_fit_its_settings_names_the_first_line_of_t
     save_model(tmp_path / "model.safetensors", wider)
     with pytest.raises(ModelFileError, match=r"does not fit its own settings \(Error\(s\) in loading state_dict for Actor:\)"):
         load_policy(tmp_path / "model.safetensors")
+
+
+def test_a_model_is_evaluated_on_another_env_of_the_same_sizes_and_refused_on_others(tmp_path):
+    out = tmp_path / "push"
+    config = TrainConfig(env_id="FetchPush-v4", horizon=10, episodes=4, n_cycles=1, n_batches=1, batch_size=16,
+                         n_test_rollouts=1, hidden_units=8, buffer_size=10 * 8)
+    train_cell(Cell.parse("100:0:REF"), config, seed=0, outputs=TrainOutputs.in_directory(out))
+    # FetchSlide has FetchPush's observation, goal and action sizes.
+    result = evaluate_model(out / "model.safetensors", seed=5, episodes=2, env_id="FetchSlide-v4")
+    assert result["env"] == "FetchSlide-v4" and len(result["returns"]) == 2
+    with pytest.raises(UserError, match="'FetchReach-v4' has other observation/goal/action sizes than 'FetchPush-v4'"):
+        evaluate_model(out / "model.safetensors", seed=5, episodes=2, env_id="FetchReach-v4")
