@@ -41,7 +41,7 @@ def test_normalizer_matches_numpy_reference(rng):
     assert normalizer.std[3] == 0.01
     probe = np.array([[3.0, 100.0, -100.0, 7.0]])
     np.testing.assert_allclose(normalizer.normalize(probe), np.clip((probe - mean) / std, -5, 5))
-    restored = Normalizer(4)
+    restored = Normalizer(4, eps=0.01, clip_range=5.0)
     restored.load_state_dict(normalizer.state_dict())
     np.testing.assert_array_equal(restored.std, normalizer.std)
 
@@ -103,3 +103,16 @@ def test_exploration_noise_stays_within_bounds_and_randomises_a_share(rng):
     far = (np.abs(explored) > 0.8).any(axis=1).mean()
     expected = 0.3 * (1 - 0.8**4)
     assert abs(far - expected) < 5 * np.sqrt(expected * (1 - expected) / len(actions)) + 0.001
+
+
+def test_normalizer_sums_float32_observations_in_float64(rng):
+    """Observations arrive in float32; the sums are kept in float64 (a documented departure:
+    baselines sums in float32). A float32 sum of 20,000 values is off by about 1e-4 of the
+    mean; the float64 path matches the exact mean to 1e-12."""
+    chunks = [rng.normal(3.0, 2.0, (10_000, 2)).astype(np.float32) for _ in range(2)]
+    normalizer = Normalizer(2, eps=0.01, clip_range=5.0)
+    for chunk in chunks:
+        normalizer.update(chunk)
+    exact = np.concatenate(chunks).astype(np.float64)
+    np.testing.assert_allclose(normalizer.mean, exact.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(normalizer.std, exact.std(axis=0), rtol=1e-9)

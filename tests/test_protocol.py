@@ -220,3 +220,10 @@ def test_a_model_is_evaluated_on_another_env_of_the_same_sizes_and_refused_on_ot
     assert result["env"] == "FetchSlide-v4" and len(result["returns"]) == 2
     with pytest.raises(UserError, match="'FetchReach-v4' has other observation/goal/action sizes than 'FetchPush-v4'"):
         evaluate_model(out / "model.safetensors", seed=5, episodes=2, env_id="FetchReach-v4")
+
+
+def test_a_model_trained_on_a_gpu_is_evaluated_on_the_cpu(bonus_model, tmp_path):
+    model = load_model(bonus_model)
+    save_model(tmp_path / "model.safetensors", dataclasses.replace(model, config=model.config.with_overrides(device="cuda")))
+    agent, _ = load_policy(tmp_path / "model.safetensors")
+    assert agent.device.type == "cpu" and next(agent.actor.parameters()).device.type == "cpu"

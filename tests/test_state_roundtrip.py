@@ -132,7 +132,7 @@ def test_a_restored_normaliser_has_the_same_statistics_and_keeps_counting(rng):
      ({"sum": np.zeros(4)}, "shape"), ({"sumsq": np.zeros(2)}, "shape")],
 )
 def test_damaged_normaliser_statistics_are_refused(rng, change, complaint):
-    normalizer = Normalizer(3)
+    normalizer = Normalizer(3, eps=0.01, clip_range=5.0)
     normalizer.update(rng.normal(size=(5, 3)))
     with pytest.raises(ValueError, match=complaint):
-        Normalizer(3).load_state_dict(normalizer.state_dict() | change)
+        Normalizer(3, eps=0.01, clip_range=5.0).load_state_dict(normalizer.state_dict() | change)

@@ -258,6 +258,16 @@ def claim_pressure(data: StudyArrays, n_permutations: int = N_PERMUTATIONS, seed
 # ---- claim 2: some cell beats the reference --------------------------------------------
 
 
+def _against_reference(data: StudyArrays, reference: int, cells: list[int]) -> tuple[np.ndarray, ...]:
+    """Per cell (last axis), the one-sided Welch p-values that it is better, faster, worse and
+    slower than the reference."""
+    def per_cell(test, cell_first: bool) -> np.ndarray:
+        return np.stack([test(data, c, reference) if cell_first else test(data, reference, c) for c in cells], axis=-1)
+
+    return (per_cell(_welch_success, True), per_cell(_welch_faster, True),
+            per_cell(_welch_success, False), per_cell(_welch_faster, False))
+
+
 def claim_best_cell(data: StudyArrays) -> ClaimTest:
     reference = data.reference()
     others = data.index(lambda cell: not cell.is_reference)
@@ -265,10 +275,7 @@ def claim_best_cell(data: StudyArrays) -> ClaimTest:
         return _not_run(_lead(data), MIN_SEEDS_WELCH, missing="the reference and another cell")
     if data.seeds_of([reference, *others]) < MIN_SEEDS_WELCH:
         return _not_run(_lead(data), MIN_SEEDS_WELCH, short=True)
-    better = np.stack([_welch_success(data, c, reference) for c in others], axis=-1)
-    faster = np.stack([_welch_faster(data, c, reference) for c in others], axis=-1)
-    worse = np.stack([_welch_success(data, reference, c) for c in others], axis=-1)
-    slower = np.stack([_welch_faster(data, reference, c) for c in others], axis=-1)
+    better, faster, worse, slower = _against_reference(data, reference, others)
     per_cell = np.maximum(better, faster)
     gains = np.stack([_mean(data.success, c) - _mean(data.success, reference) for c in others], axis=-1)
     return ClaimTest(
@@ -379,10 +386,7 @@ def claim_positive_bonus(data: StudyArrays) -> ClaimTest:
         return _not_run(_lead(data), MIN_SEEDS_WELCH, missing="the reference and a positive-bonus cell")
     if data.seeds_of([reference, *positives]) < MIN_SEEDS_WELCH:
         return _not_run(_lead(data), MIN_SEEDS_WELCH, short=True)
-    worse = np.stack([_welch_success(data, reference, c) for c in positives], axis=-1)
-    slower = np.stack([_welch_faster(data, reference, c) for c in positives], axis=-1)
-    better = np.stack([_welch_success(data, c, reference) for c in positives], axis=-1)
-    faster = np.stack([_welch_faster(data, c, reference) for c in positives], axis=-1)
+    better, faster, worse, slower = _against_reference(data, reference, positives)
     losses = np.stack([_mean(data.success, c) - _mean(data.success, reference) for c in positives], axis=-1)
     return ClaimTest(
         estimate=losses.mean(axis=-1),

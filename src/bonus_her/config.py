@@ -20,9 +20,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from bonus_her.errors import UserError
+from bonus_her.yamlfile import read_mapping
 
 DEVICES = ("auto", "cpu", "cuda")
 PRECISIONS = ("fp32", "bf16")
@@ -202,20 +202,6 @@ def load_config(path: Path | None) -> TrainConfig:
     """Read a YAML file of TrainConfig fields; no file means the paper's defaults."""
     if path is None:
         return TrainConfig()
-    path = Path(path)
-    if path.is_dir():
-        raise UserError(f"config file {str(path)!r} is a directory; expected a YAML file of training settings")
-    try:
-        mapping = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"config file {str(path)!r} does not exist") from None
-    except UnicodeDecodeError:
-        raise UserError(f"config file {str(path)!r} is not text; expected a YAML file of training settings") from None
-    except yaml.YAMLError as error:
-        raise UserError(f"config file {str(path)!r} is not valid YAML: {' '.join(str(error).split())}") from None
-    if mapping is None:
-        return TrainConfig()
-    if not isinstance(mapping, dict):
-        raise UserError(f"config file {str(path)!r} must hold a mapping of setting: value")
+    mapping = read_mapping(path, "a YAML file of training settings")
     return config_from_mapping(mapping)
 # pragma: no mutate end

@@ -11,7 +11,7 @@ import numpy as np
 
 
 class Normalizer:
-    def __init__(self, size: int, eps: float = 0.01, clip_range: float = 5.0) -> None:
+    def __init__(self, size: int, eps: float, clip_range: float) -> None:
         self.eps = eps
         self.clip_range = clip_range
         self.sum = np.zeros(size, np.float64)

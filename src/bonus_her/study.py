@@ -22,6 +22,7 @@ from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig, config_from_mapping, training_schema
 from bonus_her.envs import check_env_id
 from bonus_her.errors import MAX_SEED, UserError
+from bonus_her.yamlfile import read_mapping
 
 
 @dataclass(frozen=True)
@@ -151,28 +152,11 @@ def merged(base: dict, override: dict) -> dict:
     return result
 
 
-def read_config_file(path: Path) -> dict[str, Any]:
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"config file {str(path)!r} does not exist")
-    try:
-        config = yaml.safe_load(path.read_text())
-    except UnicodeDecodeError:
-        raise UserError(f"config file {str(path)!r} is not text; expected YAML") from None
-    except yaml.YAMLError as error:
-        raise UserError(f"config file {str(path)!r} is not valid YAML: {' '.join(str(error).split())}") from None
-    if config is None:
-        return {}
-    if not isinstance(config, dict):
-        raise UserError(f"config file {str(path)!r} must hold a mapping of key: value")
-    return config
-
-
 def read_study(root: Path, configfiles: list[Path] | None = None) -> Study:
     """The study as `snakemake --configfile F...` run in `root` sees it: the workflow's
     config.yaml, then each file merged on top."""
     root = Path(root)
     config: dict[str, Any] = {}
     for path in [root / "config.yaml", *(configfiles or [])]:
-        config = merged(config, read_config_file(path))
+        config = merged(config, read_mapping(path, "a YAML file of study settings"))
     return load_study(config)
