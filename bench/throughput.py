@@ -38,7 +38,7 @@ def timed(function, *args, repeat: int = 1) -> float:
 
 
 def raw_env_steps_per_s(env_id: str, steps: int) -> float:
-    env = make_env(env_id, 60)
+    env = make_env(env_id)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (steps, env.action_space.shape[0])).astype(np.float32)
     env.reset(seed=0)
@@ -52,7 +52,7 @@ def raw_env_steps_per_s(env_id: str, steps: int) -> float:
 
 def replayed_env_steps_per_s(agent, config: TrainConfig, seed: int, episodes: int) -> float:
     """The env alone, stepping the evaluation's own actions from the same initial states."""
-    envs = [make_env(config.env_id, config.horizon) for _ in range(10)]
+    envs = [make_env(config.env_id) for _ in range(10)]
     seeds = [episode_seed(seed, EVALUATION_STREAM, index) for index in range(episodes)]
     recorded = [
         run_episodes(envs, seeds[start : start + len(envs)], config.horizon, agent.act).action

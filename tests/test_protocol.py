@@ -131,7 +131,7 @@ def test_episode_j_of_a_test_seed_starts_from_its_own_seed():
             return super().act(obs, goal)
 
     evaluate_policy(Recording(5), "FetchReach-v4", 5, seed=1234, episodes=5, parallel=2)
-    env = make_env("FetchReach-v4", 5)
+    env = make_env("FetchReach-v4")
     assert len(goals) == 5
     for index, goal in enumerate(goals):
         expected = env.reset(seed=episode_seed(1234, EVALUATION_STREAM, index))[0]["desired_goal"]
@@ -167,8 +167,8 @@ def test_evaluation_is_deterministic_and_steps_with_the_policys_own_actions(bonu
         chosen.append(actions.copy())
         return actions
 
-    def recording_env(env_id, horizon):
-        env = make_env(env_id, horizon)
+    def recording_env(env_id):
+        env = make_env(env_id)
         step = env.step
         env.step = lambda action: (stepped.append(np.array(action, copy=True)), step(action))[1]
         return env

@@ -129,10 +129,30 @@ def test_a_restored_normaliser_has_the_same_statistics_and_keeps_counting(rng):
 @pytest.mark.parametrize(
     "change, complaint",
     [({"count": -1}, "count -1"), ({"count": 2.5}, "count 2.5"), ({"count": True}, "count True"),
-     ({"sum": np.zeros(4)}, "shape"), ({"sumsq": np.zeros(2)}, "shape")],
+     ({"sum": np.zeros(4)}, "statistics of shape"), ({"sumsq": np.zeros(2)}, "statistics of shape")],
 )
 def test_damaged_normaliser_statistics_are_refused(rng, change, complaint):
     normalizer = Normalizer(3, eps=0.01, clip_range=5.0)
     normalizer.update(rng.normal(size=(5, 3)))
     with pytest.raises(ValueError, match=complaint):
         Normalizer(3, eps=0.01, clip_range=5.0).load_state_dict(normalizer.state_dict() | change)
+
+
+def test_normaliser_statistics_load_as_float64_whatever_the_file_holds_and_from_zero_count(rng):
+    fresh = Normalizer(3, eps=0.01, clip_range=5.0)
+    restored = Normalizer(3, eps=0.01, clip_range=5.0)
+    restored.load_state_dict(fresh.state_dict())  # a normaliser that has seen nothing yet
+    assert restored.count == 0
+    state = {"sum": np.ones(3, np.float32), "sumsq": np.full(3, 2.0, np.float32), "count": 2}
+    restored.load_state_dict(state)
+    assert restored.sum.dtype == restored.sumsq.dtype == np.float64
+
+
+@pytest.mark.parametrize("episodes", [0, 10])
+def test_an_empty_or_full_replay_buffer_restores(rng, episodes):
+    buffer = ReplayBuffer(10, T, 5, 3, 4)
+    if episodes:
+        buffer.store(episodes_far_from_goal(rng, episodes, np.zeros((episodes, T), bool)), rng)
+    restored = ReplayBuffer(10, T, 5, 3, 4)
+    restored.load_state_dict(buffer.state_dict())
+    assert restored.size == episodes

@@ -53,12 +53,13 @@ def check_env_id(env_id: object) -> str:
     raise UserError(f"env id {env_id!r} {reason}; allowed: {', '.join(allowed)}")
 
 
-def make_env(env_id: str, horizon: int):
-    """The unwrapped goal env; the caller runs exactly `horizon` steps per episode."""
+def make_env(env_id: str):
+    """The unwrapped goal env: no time limit, since every caller runs its own number of
+    steps per episode (the config's horizon)."""
     check_env_id(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        env = gymnasium.make(env_id, max_episode_steps=horizon)
+        env = gymnasium.make(env_id)
     return env.unwrapped
 
 

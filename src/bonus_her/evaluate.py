@@ -25,7 +25,7 @@ def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
     model = load_model(model_path)
     torch.set_num_threads(threads)
     config = model.config.with_overrides(device="cpu")
-    env = make_env(config.env_id, config.horizon)
+    env = make_env(config.env_id)
     agent = DDPG(config, *env_dimensions(env), generator=torch.Generator().manual_seed(0))
     try:
         agent.actor.load_state_dict(model.actor)
@@ -39,7 +39,7 @@ def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
 
 def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes: int, parallel: int = 10) -> dict:
     """Per-episode returns and final-step successes of `episodes` test episodes."""
-    envs = [make_env(env_id, horizon) for _ in range(min(parallel, episodes))]
+    envs = [make_env(env_id) for _ in range(min(parallel, episodes))]
     seeds = [episode_seed(seed, EVALUATION_STREAM, index) for index in range(episodes)]
     returns, successes = test_episodes(envs, seeds, horizon, agent.act)
     return {
@@ -62,7 +62,7 @@ def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | Non
     agent, model = load_policy(model_path, threads)
     env_id = env_id or agent.config.env_id
     trained_on = agent.config.env_id
-    if env_id != trained_on and env_dimensions(make_env(env_id, 1)) != env_dimensions(make_env(trained_on, 1)):
+    if env_id != trained_on and env_dimensions(make_env(env_id)) != env_dimensions(make_env(trained_on)):
         raise UserError(f"env id {env_id!r} has other observation/goal/action sizes than {trained_on!r}, the model's env")
     result = evaluate_policy(agent, env_id, agent.config.horizon, seed, episodes)
     result["cell"] = model.cell.label

@@ -21,7 +21,7 @@ def episode_example(model_path: Path, seed: int) -> pd.DataFrame:
     """The trained policy's first evaluation episode of `seed`, and a 50% draw of +1 bonuses."""
     agent, _ = load_policy(model_path)
     config = agent.config
-    env = make_env(config.env_id, config.horizon)
+    env = make_env(config.env_id)
     episode = run_episodes([env], [episode_seed(seed, EVALUATION_STREAM, 0)], config.horizon, agent.act)
     drawn = draw_bonus(np.random.default_rng(seed).random(config.horizon), ILLUSTRATED_CELL.probability)
     reward = episode.reward[0]

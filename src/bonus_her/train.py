@@ -177,7 +177,7 @@ class Trainer:
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(True)
         self.cell, self.config, self.seed, self.threads = cell, config, seed, threads
-        self.envs = [make_env(config.env_id, config.horizon) for _ in range(config.episodes_per_cycle)]
+        self.envs = [make_env(config.env_id) for _ in range(config.episodes_per_cycle)]
         self.reward_function = self.envs[0].compute_reward
         obs_dim, goal_dim, action_dim = env_dimensions(self.envs[0])
         check_replay_fits(config, obs_dim, goal_dim, action_dim)
