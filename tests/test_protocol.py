@@ -227,3 +227,17 @@ def test_a_model_trained_on_a_gpu_is_evaluated_on_the_cpu(bonus_model, tmp_path)
     save_model(tmp_path / "model.safetensors", dataclasses.replace(model, config=model.config.with_overrides(device="cuda")))
     agent, _ = load_policy(tmp_path / "model.safetensors")
     assert agent.device.type == "cpu" and next(agent.actor.parameters()).device.type == "cpu"
+
+
+def test_evaluation_means_are_exact_fractions_of_the_episodes(bonus_model, monkeypatch):
+    """47 of 50 is 0.94 exactly as the episodes say, not float32's 0.9399999976 (which the
+    pipeline's file check rejects as not the mean of its episodes)."""
+    import bonus_her.evaluate
+
+    successes = np.array([1.0] * 47 + [0.0] * 3, np.float32)
+    returns = np.linspace(-50, -3, 50).astype(np.float32)
+    monkeypatch.setattr(bonus_her.evaluate, "test_episodes", lambda envs, seeds, horizon, act: (returns, successes))
+    agent, _ = load_policy(bonus_model)
+    result = evaluate_policy(agent, "FetchReach-v4", 20, seed=9, episodes=50, parallel=1)
+    assert result["test_success_rate"] == 47 / 50
+    assert result["test_reward"] == sum(result["returns"]) / 50

@@ -43,8 +43,10 @@ def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes:
     seeds = [episode_seed(seed, EVALUATION_STREAM, index) for index in range(episodes)]
     returns, successes = test_episodes(envs, seeds, horizon, agent.act)
     return {
-        "test_reward": float(np.mean(returns)),
-        "test_success_rate": float(np.mean(successes)),
+        # In float64: a float32 mean of 47 successes in 50 is 0.9399999976, not the 0.94 that
+        # the episodes give, and the run's file check compares the two.
+        "test_reward": float(np.mean(returns, dtype=np.float64)),
+        "test_success_rate": float(np.mean(successes, dtype=np.float64)),
         "episodes": episodes,
         "seed": seed,
         "env": env_id,
