@@ -116,3 +116,23 @@ def test_normalizer_sums_float32_observations_in_float64(rng):
     exact = np.concatenate(chunks).astype(np.float64)
     np.testing.assert_allclose(normalizer.mean, exact.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(normalizer.std, exact.std(axis=0), rtol=1e-9)
+
+
+def test_exploration_is_noise_then_clip_then_whole_action_replacement_draw_for_draw():
+    """baselines' get_actions: u + noise_eps * max_u * N(0, 1), clipped to [-max_u, max_u],
+    then the whole action replaced by a uniform one with probability random_eps. Recomputed
+    here with the same generator, at max_u = 2 and with actions on the bounds, so the scale,
+    the clip and the order all show."""
+    config = TrainConfig(hidden_units=8, hidden_layers=1, max_u=2.0, noise_eps=0.3, random_eps=0.25)
+    agent = DDPG(config, 6, 3, 4, torch.Generator().manual_seed(3))
+    actions = np.random.default_rng(1).uniform(-2.0, 2.0, (400, 4))
+    actions[:100] = 2.0
+    actions[100:200] = -2.0
+    explored = agent.explore(actions, np.random.default_rng(5))
+    draws = np.random.default_rng(5)
+    noisy = np.clip(actions + 0.3 * 2.0 * draws.standard_normal(actions.shape), -2.0, 2.0)
+    uniform = draws.uniform(-2.0, 2.0, actions.shape)
+    replaced = draws.binomial(1, 0.25, (len(actions), 1)).astype(bool)
+    assert explored.dtype == np.float32
+    np.testing.assert_array_equal(explored, np.where(replaced, uniform, noisy).astype(np.float32))
+    assert (explored[:100][~replaced[:100, 0]] == 2.0).any()  # the upper bound was reached and held
