@@ -62,6 +62,7 @@ def uninterrupted(tmp_path_factory) -> dict:
     return deterministic_outputs(tmp_path / "out")
 
 
+@pytest.mark.slow
 def test_two_runs_are_bit_identical(tmp_path, uninterrupted):
     run(train_command(tmp_path, tmp_path / "out"))
     outputs = deterministic_outputs(tmp_path / "out")
@@ -84,6 +85,7 @@ def kill_after_first_checkpoint(tmp_path: Path, out: Path) -> Path:
     return checkpoints[0]
 
 
+@pytest.mark.slow
 def test_sigkill_then_rerun_resumes_bit_identical(tmp_path, uninterrupted):
     out = tmp_path / "out"
     kill_after_first_checkpoint(tmp_path, out)
@@ -92,6 +94,7 @@ def test_sigkill_then_rerun_resumes_bit_identical(tmp_path, uninterrupted):
     assert_identical(deterministic_outputs(out), uninterrupted)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("damage", "complaint"),
     [
