@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from bonus_her.config import TrainConfig
 from bonus_her.errors import UserError
 from bonus_her.study import load_study, read_study
 
@@ -115,3 +116,14 @@ def test_snakemake_refuses_a_bad_config_in_one_line(tmp_path):
     lines = [line for line in result.stderr.splitlines() if "invalid configuration" in line]
     assert lines == ["bonus-her: invalid configuration: config.series[0]: probability 150 is out of range; "
                      "allowed: 0..100"]
+
+
+def test_derived_values_follow_baselines_definitions():
+    """gamma = 1 - 1/T, an epoch of n_cycles x n_workers x rollouts episodes, budgets rounded up."""
+    config = TrainConfig(horizon=50, n_workers=8, rollouts_per_worker=3, n_cycles=40, episodes=20_100)
+    assert config.gamma == 1.0 - 1.0 / 50
+    assert config.episodes_per_cycle == 24
+    assert config.episodes_per_epoch == 960
+    assert config.total_cycles == 838  # 20,100 / 24 = 837.5: the last cycle is partial
+    assert config.total_epochs == 21  # 838 / 40 = 20.95: the last epoch is partial
+    assert TrainConfig(horizon=60, episodes=960, n_cycles=10, n_workers=2, rollouts_per_worker=2).total_epochs == 24

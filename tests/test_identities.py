@@ -22,14 +22,14 @@ def cycle_returns(config, label: str, cycles: int = 3):
 def test_always_minus_one_at_the_goal_gives_exactly_minus_60(tiny_config):
     returns, plain, trainer = cycle_returns(tiny_config, "0:-1:G")
     np.testing.assert_array_equal(returns, -60.0)
-    assert trainer.progress.run.mean_reward == -60.0
+    assert trainer.progress.run.mean_reward() == -60.0
     assert len(returns) == 12 and tiny_config.horizon == 60
 
 
 def test_always_plus_one_off_the_goal_gives_exactly_zero(tiny_config):
     returns, _, trainer = cycle_returns(tiny_config, "0:+1:NG")
     np.testing.assert_array_equal(returns, 0.0)
-    assert trainer.progress.run.mean_reward == 0.0
+    assert trainer.progress.run.mean_reward() == 0.0
 
 
 def test_reference_cell_is_the_plain_env_return(tiny_config):
@@ -131,7 +131,7 @@ def test_partial_bonus_lands_on_drawn_goal_steps_only():
 def test_success_is_the_final_steps_success():
     trainer, episodes, _ = scripted_cycle("100:0:REF")
     assert episodes.success[:, -1].all()
-    assert trainer.progress.run.success_rate == 1.0
+    assert trainer.progress.run.success_rate() == 1.0
 
 
 def test_replayed_rewards_on_real_episodes():

@@ -70,6 +70,15 @@ def setting(default: Any, doc: str, **allowed: Any) -> Any:
 # pragma: no mutate end
 
 
+def discount_factor(horizon: int) -> float:
+    """baselines' gamma for episodes of T steps: 1 - 1/T (her/experiment/config.py)."""
+    return 1.0 - 1.0 / horizon
+
+
+def ceil_div(numerator: int, denominator: int) -> int:
+    return -(-numerator // denominator)
+
+
 # Upper bounds keep a typo (an extra zero, an exponent) from turning into an allocation of
 # terabytes or a run of centuries; they are far above anything baselines or the paper use.
 _MANY = 1_000_000_000
@@ -140,9 +149,11 @@ class TrainConfig:
             raise UserError(f"buffer_size = {self.buffer_size} is not allowed; it must hold one episode of {self.horizon} steps")
     # pragma: no mutate end
 
+    # The divisions live in module functions because mutmut skips decorated functions,
+    # properties included; test_config pins every derived value.
     @property
     def gamma(self) -> float:
-        return 1.0 - 1.0 / self.horizon
+        return discount_factor(self.horizon)
 
     @property
     def episodes_per_cycle(self) -> int:
@@ -155,11 +166,11 @@ class TrainConfig:
     @property
     def total_cycles(self) -> int:
         """Cycles that cover the episode budget (the last epoch may be partial)."""
-        return -(-self.episodes // self.episodes_per_cycle)
+        return ceil_div(self.episodes, self.episodes_per_cycle)
 
     @property
     def total_epochs(self) -> int:
-        return -(-self.total_cycles // self.n_cycles)
+        return ceil_div(self.total_cycles, self.n_cycles)
 
     # Not mutated: settings I/O and the schema, checked by the config tests.
     # pragma: no mutate start

@@ -75,11 +75,12 @@ class DDPG:
         self.obs_normalizer.update(np.clip(transitions.obs, -clip, clip))
         self.goal_normalizer.update(np.clip(transitions.goal, -clip, clip))
 
-    @torch.inference_mode()
     def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The deterministic policy's actions for a batch of (o, g)."""
-        inputs = torch.from_numpy(self.normalized_inputs(obs, goal))
-        return self.rollout_actor(inputs).numpy()
+        # A context manager, not a decorator: mutmut skips decorated functions.
+        with torch.inference_mode():
+            inputs = torch.from_numpy(self.normalized_inputs(obs, goal))
+            return self.rollout_actor(inputs).numpy()
 
     def explore(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Gaussian noise, clipping, then a uniform random action with probability random_eps."""
@@ -136,12 +137,12 @@ class DDPG:
         self.actor_optimizer.step()
         return torch.stack([critic_loss / n_workers, actor_objective / n_workers, q.float().mean()]).detach()
 
-    @torch.no_grad()
     def update_targets(self) -> None:
         polyak = self.config.polyak
-        for main, target in ((self.actor, self.target_actor), (self.critic, self.target_critic)):
-            for p, tp in zip(main.parameters(), target.parameters()):
-                tp.mul_(polyak).add_(p, alpha=1.0 - polyak)
+        with torch.no_grad():
+            for main, target in ((self.actor, self.target_actor), (self.critic, self.target_critic)):
+                for p, tp in zip(main.parameters(), target.parameters()):
+                    tp.mul_(polyak).add_(p, alpha=1.0 - polyak)
 
     def sync_rollout_actor(self) -> None:
         if self.rollout_actor is not self.actor:

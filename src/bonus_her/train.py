@@ -69,11 +69,10 @@ class EpochTotals:
         self.reward += float(np.sum(returns, dtype=np.float64))
         self.successes += float(np.sum(successes, dtype=np.float64))
 
-    @property
+    # Methods, not properties: mutmut skips decorated functions.
     def mean_reward(self) -> float:
         return self.reward / self.episodes
 
-    @property
     def success_rate(self) -> float:
         return self.successes / self.episodes
 
@@ -292,8 +291,8 @@ class Trainer:
             "epoch": epoch,
             "episodes": progress.run.episodes,
             "updates": progress.updates,
-            "train_reward": progress.epoch.mean_reward,
-            "train_success_rate": progress.epoch.success_rate,
+            "train_reward": progress.epoch.mean_reward(),
+            "train_success_rate": progress.epoch.success_rate(),
             "test_reward": test_reward,
             "test_success_rate": test_success,
         }
@@ -371,8 +370,8 @@ class Trainer:
             "cell": self.cell.label,
             "seed": self.seed,
             "env": self.config.env_id,
-            "train_reward": progress.run.mean_reward,
-            "train_success_rate": progress.run.success_rate,
+            "train_reward": progress.run.mean_reward(),
+            "train_success_rate": progress.run.success_rate(),
             "episodes": progress.run.episodes,
             "updates": progress.updates,
             "epochs": len(progress.curve),
