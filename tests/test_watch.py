@@ -117,3 +117,23 @@ def test_a_terminal_gets_a_live_bar_with_the_time_left():
     text = stream.getvalue()
     assert "\r" in text and "4/4" in text and "test_success=0.250" in text
     assert "epoch 2/2 episodes 40" in text  # the epoch's summary line, printed above the bar
+
+
+def test_loss_scalars_are_means_over_the_updates_made_in_a_partial_epoch():
+    from bonus_her.cells import Cell
+    from bonus_her.config import TrainConfig
+    from bonus_her.train import Trainer
+
+    # Two cycles of an epoch of five: the last (only) epoch is partial.
+    config = TrainConfig(env_id="FetchReach-v4", horizon=10, episodes=8, n_cycles=5, n_batches=3, batch_size=16,
+                         n_test_rollouts=1, hidden_units=16, buffer_size=600)
+    trainer = Trainer(Cell.parse("50:-1:B"), config, seed=3)
+    returned = []
+    update = trainer.agent.update
+    trainer.agent.update = lambda batches: returned.append(update(batches)) or returned[-1]
+    for _ in range(config.total_cycles):
+        trainer.run_cycle()
+    scalars = trainer.monitoring(trainer.finish_epoch(), seconds=1.0, episodes=8)
+    assert len(returned) == 6
+    critic, actor, mean_q = (sum(returned) / len(returned)).tolist()
+    assert (scalars["loss/critic"], scalars["loss/actor"], scalars["train/mean_Q"]) == pytest.approx((critic, actor, mean_q))

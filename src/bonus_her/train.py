@@ -187,8 +187,10 @@ class Trainer:
         self.rngs = {name: np.random.default_rng([seed, index]) for index, name in enumerate(_RNG_PURPOSES)}
         self.sampler = HerSampler(self.reward_function, cell, future_probability(config.replay_k))
         self.progress = Progress(threads=[threads])
-        # Sums of (critic loss, actor loss, mean Q) over the epoch's updates, for monitoring only.
-        self.update_sums = torch.zeros(3)
+        # Sums of (critic loss, actor loss, mean Q) over the updates since the last epoch's
+        # scalars, for monitoring only; on the agent's device, where the update returns them.
+        self.update_sums = torch.zeros(3, device=self.agent.device)
+        self.updates_summed = 0
 
     # --- checkpoint -------------------------------------------------------------------
     # Not mutated: checkpoint state, pinned bit for bit by the slow resume tests.
@@ -260,6 +262,7 @@ class Trainer:
         for _ in range(config.n_batches):
             batches = [buffer.sample(self.rngs["her"], config.batch_size, self.sampler) for buffer in self.buffers]
             self.update_sums += self.agent.update(batches)
+            self.updates_summed += 1
             for buffer, batch in zip(self.buffers, batches):
                 add_replay_totals(progress.replay, batch, buffer.storage.bonus_drawn[batch.episode, batch.t])
         progress.updates += config.n_batches
@@ -283,7 +286,7 @@ class Trainer:
         return float(np.mean(returns)), float(np.mean(successes))
 
     def finish_epoch(self) -> dict:
-        """Test, append the learning-curve point and return it with the monitoring scalars."""
+        """Test, append the learning-curve point and return it."""
         progress = self.progress
         epoch = len(progress.curve)
         test_reward, test_success = self.test_epoch(epoch)
@@ -304,9 +307,10 @@ class Trainer:
     # pragma: no mutate start
     def monitoring(self, row: dict, seconds: float, episodes: int) -> dict[str, float]:
         """The epoch's TensorBoard scalars (baselines' logger keys, in TensorBoard groups)."""
-        updates = max(1, self.config.n_batches * self.config.n_cycles)
-        critic_loss, actor_loss, mean_q = (self.update_sums / updates).tolist()
+        # A partial last epoch, or one resumed part-way, has summed fewer updates than n_cycles x n_batches.
+        critic_loss, actor_loss, mean_q = (self.update_sums / max(1, self.updates_summed)).tolist()
         self.update_sums.zero_()
+        self.updates_summed = 0
         agent = self.agent
         return {
             "test/success_rate": row["test_success_rate"], "test/reward": row["test_reward"],
