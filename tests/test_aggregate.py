@@ -14,7 +14,8 @@ from bonus_her import aggregate, stats
 from bonus_her.cells import Cell
 from bonus_her.frames import write_csv
 from bonus_her.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
-from bonus_her.results import run_record
+from bonus_her.errors import UserError
+from bonus_her.results import ResultFileError, read_run_record, run_record, write_run_record
 from bonus_her.run_files import CURVE_COLUMNS
 
 CELLS = (Cell.parse("50:-1:B"), Cell.parse("100:0:REF"))
@@ -145,3 +146,25 @@ def test_tables_are_byte_identical_twice(results: Path, tmp_path: Path) -> None:
         write_csv(pd.concat([seeds, table], axis=1), tmp_path / name)
         texts.append((tmp_path / name).read_bytes())
     assert texts[0] == texts[1]
+
+
+def test_a_run_record_changed_after_collect_run_is_refused(results: Path, tmp_path: Path) -> None:
+    record = next(iter(_records(results).records.values()))
+    path = tmp_path / "run.json"
+    write_run_record(record, path)
+    assert read_run_record(path) == record
+    edited = json.loads(path.read_text())
+    edited["evaluations"][0]["test_success_rate"] = 1.0
+    path.write_text(json.dumps(edited))
+    with pytest.raises(ResultFileError, match="does not match its checksum.*--forcerun"):
+        read_run_record(path)
+    del edited["sha256"]
+    path.write_text(json.dumps(edited))
+    with pytest.raises(ResultFileError, match="checksum"):
+        read_run_record(path)
+
+
+def test_two_records_of_one_cell_and_seed_are_refused(results: Path) -> None:
+    record = next(iter(_records(results).records.values()))
+    with pytest.raises(UserError, match=f"two run records of cell {record['cell']} seed {record['seed']}"):
+        aggregate.Runs([record, dict(record)])

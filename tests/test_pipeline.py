@@ -97,12 +97,13 @@ AFTER_ANALYSIS = {"analysis": 1, "figures": 1, "paper": 1, "all": 1}
 # The README's rerun table, row by row: editing the module reruns exactly these jobs.
 CODE_EDITS = {
     "figures": {"figures": 1, "paper": 1, "all": 1},
+    "figure_specs": {"figures": 1, "paper": 1, "all": 1},
     "aggregate": DOWNSTREAM,
     "stats": DOWNSTREAM,
     "results": {"collect_run": 3, **DOWNSTREAM},
     "claims": AFTER_ANALYSIS,
     "compare": AFTER_ANALYSIS,
-    "reward_check": AFTER_ANALYSIS,
+    "reward_check": DOWNSTREAM,  # aggregate subtracts its stage rewards to get the bonus totals
     "analysis": AFTER_ANALYSIS,
     "latex": {**AFTER_ANALYSIS, "tables": 1},
     "report": {"tables": 1, "paper": 1, "all": 1},
@@ -111,6 +112,7 @@ CODE_EDITS = {
     # itself (README: force it with --forcerun train).
     "train": {},
     "ddpg": {},
+    "evaluate": {},
 }
 
 

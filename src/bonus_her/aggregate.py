@@ -20,6 +20,7 @@ import pandas as pd
 
 from bonus_her import stats
 from bonus_her.cells import REFERENCE, Cell
+from bonus_her.errors import UserError
 from bonus_her.frames import write_csv
 from bonus_her.results import read_run_record
 from bonus_her.reward_check import STAGE_REWARD
@@ -56,7 +57,12 @@ class Runs:
     """The run records of a study, keyed by (cell, training seed), in the given order."""
 
     def __init__(self, records: Sequence[dict]) -> None:
-        self.records = {(Cell.parse(record["cell"]), int(record["seed"])): record for record in records}
+        self.records = {}
+        for record in records:
+            key = (Cell.parse(record["cell"]), int(record["seed"]))
+            if key in self.records:
+                raise UserError(f"two run records of cell {record['cell']} seed {record['seed']}; each (cell, seed) has one")
+            self.records[key] = record
         self.cells = tuple(dict.fromkeys(cell for cell, _ in self.records))
 
     @classmethod
@@ -217,7 +223,7 @@ def collect_provenance(runs: Runs) -> pd.DataFrame:
 
 
 def aggregate_run(run_records: Sequence[Path], outputs: dict[str, Path]) -> None:
-    """Read every run record, then write the six tables; nothing is written if a record is bad."""
+    """Read every run record, then write the tables; nothing is written if a record is bad."""
     runs = Runs.read(run_records)
     curves, evaluations = collect_curves(runs), collect_evaluations(runs)
     seeds = build_seeds(runs, curves, evaluations)

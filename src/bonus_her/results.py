@@ -5,12 +5,14 @@ The pipeline's collect_run job reads the train.json, curve.csv and evaluation JS
 rely on) and writes run.json. The aggregate job reads run records only. So a damaged or
 hand-edited per-cell file stops its own small job with one line that names the file and
 the command that rebuilds it, and the run's tables, which Snakemake deletes before a job
-that would rewrite them, are never touched.
+that would rewrite them, are never touched. The run record carries a checksum of its
+content, so one changed after collect_run wrote it stops aggregate with the same command.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -198,12 +200,22 @@ def run_record(cell: Cell, seed: int, summary: Path, curve: Path, model: Path,
     }
 
 
+def _record_digest(record: dict) -> str:
+    canonical = json.dumps(record, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
 def write_run_record(record: dict, path: Path) -> None:
-    write_json_atomic(path, record)
+    write_json_atomic(path, {**record, "sha256": _record_digest(record)})
 
 
 def read_run_record(path: Path) -> dict:
+    """A run record as collect_run wrote it: its content was checked then, and its checksum
+    shows that nothing has changed it since."""
     record = _read_json_object(path, rerun_hint(path))
     if record.get("format") != RUN_RECORD_FORMAT:
         raise ResultFileError(path, f"is not a run record (format {RUN_RECORD_FORMAT!r} expected)", rerun_hint(path))
+    digest = record.pop("sha256", None)
+    if digest != _record_digest(record):
+        raise ResultFileError(path, "does not match its checksum (changed after collect_run wrote it)", rerun_hint(path))
     return record

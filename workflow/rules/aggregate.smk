@@ -1,7 +1,7 @@
 rule aggregate:
     input:
         runs=run_records(),
-        code=module_files("aggregate", "stats", "results"),
+        code=module_files("aggregate", "stats", "results", "reward_check"),
     output:
         table=report(
             result("table.csv"),
