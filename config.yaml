@@ -27,7 +27,7 @@ test_episodes: 1000
 threads: 1
 
 # Scheduler resources of the heavy rules default to bonus_her.study.Resources (sized for a
-# paper cell, README "Cost"); a preset or site config may set any of them under `resources:`.
+# paper cell, README "Scaling out"); a preset or site config may set any of them under `resources:`.
 
 # The paper's protocol (SPEC section 2). Every other training setting is OpenAI baselines'
 # `her` default, defined and documented once in bonus_her.config.TrainConfig; set one here

@@ -11,12 +11,13 @@ share is the number to read: whole-run times on a shared machine differ by more 
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import tempfile
 import time
 from pathlib import Path
 
 from bonus_her import tensorboard_log
+from bonus_her.atomic import write_json_atomic
 from bonus_her.cells import REFERENCE
 from bonus_her.config import TrainConfig
 from bonus_her.run_files import TrainOutputs
@@ -49,8 +50,9 @@ def one_run(config: TrainConfig, events: bool, root: Path) -> tuple[float, float
     TimedEpochLog.seconds = 0.0
     directory = Path(tempfile.mkdtemp(dir=root))
     start = time.perf_counter()
-    train_cell(REFERENCE, config, 0, TrainOutputs.in_directory(directory / "out"), log=open("/dev/null", "w"),
-               tensorboard=directory / "events" if events else None)
+    with open(os.devnull, "w") as log:
+        train_cell(REFERENCE, config, 0, TrainOutputs.in_directory(directory / "out"), log=log,
+                   tensorboard=directory / "events" if events else None)
     return time.perf_counter() - start, TimedEpochLog.seconds
 
 
@@ -85,7 +87,7 @@ def main() -> None:
     print(f"writer's share of a run with events: {100 * result['writer_share']:.3f}%; "
           f"runs with / without events: {result['run_time_ratio']:.3f}")
     OUT.mkdir(exist_ok=True)
-    (OUT / "tensorboard_overhead.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_json_atomic(OUT / "tensorboard_overhead.json", result)
 
 
 if __name__ == "__main__":

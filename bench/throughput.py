@@ -8,6 +8,7 @@ comparable even on a shared, noisy machine.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -109,7 +110,8 @@ def measure(precision: str, epochs: int) -> dict:
 
     fresh = Trainer(Cell.parse("50:-1:B"), config, seed=0)
     start = time.perf_counter()
-    fresh.run(checkpoint_path=None, log=open("/dev/null", "w"))
+    with open(os.devnull, "w") as log:
+        fresh.run(checkpoint_path=None, log=log)
     loop_seconds = time.perf_counter() - start
     results["whole_loop_episodes_per_s"] = fresh.progress.run.episodes / loop_seconds
     results["whole_loop_vs_reference_port"] = results["whole_loop_episodes_per_s"] / REFERENCE_PORT_EPISODES_PER_S

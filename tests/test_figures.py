@@ -66,7 +66,8 @@ PLOTTERS: dict[str, Callable[[Path], Path]] = {
 
 def test_the_registry_names_a_builder_for_every_figure_and_every_builder_once() -> None:
     builders = {name for name in dir(figures) if name.startswith("plot_")}
-    assert sorted(spec.builder for spec in FIGURES) == sorted(builders)
+    assert sorted(spec.builder for spec in FIGURES) == sorted(builders) == sorted(figures.BUILDERS)
+    assert all(figures.BUILDERS[name] is getattr(figures, name) for name in builders)
     assert len({spec.name for spec in FIGURES}) == len(FIGURES)
     assert [spec.name for spec in FIGURES if spec.paper] == [
         "rr_step.pdf", "rr_rew_vs_sr_testing.pdf", "rr_prob_vs_sr_1B_testing.pdf", "rr_rew_vs_sr_training.pdf",

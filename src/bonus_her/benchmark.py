@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bonus_her.cells import REFERENCE
 from bonus_her.errors import UserError
 from bonus_her.frames import require_columns, write_csv
 
@@ -47,11 +48,13 @@ def published_curve(name: str) -> pd.DataFrame:
     return chosen[["epoch", "test_success"]].reset_index(drop=True)
 
 
-def benchmark_table(curves: pd.DataFrame, name: str, cell: str = "100:0:REF") -> pd.DataFrame:
-    """Per epoch: the cell's median, lowest and highest test success over training seeds, and
-    the published curve `name` where its figure was read (its difference to this median)."""
+def benchmark_table(curves: pd.DataFrame, name: str) -> pd.DataFrame:
+    """Per epoch: the reference cell's median, lowest and highest test success over training
+    seeds, and the published curve `name` where its figure was read (its difference to this
+    median)."""
     published = published_curve(name)
     require_columns(curves, NEEDED_CURVE_COLUMNS, "learning curves")
+    cell = REFERENCE.label
     runs = curves[curves["cell"] == cell]
     if runs.empty:
         raise UserError(f"the learning curves have no rows of cell {cell}; the benchmark compares that cell")
@@ -78,7 +81,5 @@ def largest_gap(table: pd.DataFrame, first_epoch: int, last_epoch: int) -> float
     return float(gaps.max()) if len(gaps) else float("nan")
 
 
-def write_benchmark(curves: Path, name: str, out: Path) -> pd.DataFrame:
-    table = benchmark_table(pd.read_csv(curves), name)
-    write_csv(table, out)
-    return table
+def write_benchmark(curves: Path, name: str, out: Path) -> None:
+    write_csv(benchmark_table(pd.read_csv(curves), name), out)

@@ -106,8 +106,9 @@ class DDPG:
     def update(self, worker_batches: list[Transitions]) -> torch.Tensor:
         """One gradient step of actor and critic on every worker's batch.
 
-        Returns (critic loss, actor loss, mean Q of the batch), per worker, as a detached
-        tensor for the run's monitoring; nothing of it feeds back into training.
+        Returns the critic loss, the actor loss (each the mean of the workers' losses) and the
+        mean Q of the stacked batch, as one detached tensor of shape (3,) on the agent's
+        device, for the run's monitoring; nothing of it feeds back into training.
         """
         batch = self._batch(worker_batches)
         n_workers = len(worker_batches)

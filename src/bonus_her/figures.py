@@ -574,16 +574,16 @@ def plot_reward_check(check: pd.DataFrame, path: Path) -> Path:
     return _save(lambda: _reward_check_figure(check), path)
 
 
+NEEDED_BENCHMARK_COLUMNS = ("epochs_trained", "seeds", "median", "low", "high", "published", "published_curve")
+
+
 def plot_benchmark(benchmark: pd.DataFrame, path: Path) -> Path:
     """The learning benchmark: this run's median test success over training seeds with the
     range of its seeds, beside the published median it is compared with."""
-    require_columns(benchmark, BENCHMARK_COLUMNS, "benchmark table")
+    require_columns(benchmark, NEEDED_BENCHMARK_COLUMNS, "benchmark table")
     if benchmark.empty:
         raise UserError("benchmark table has no rows; nothing to plot")
     return _save(lambda: _benchmark_figure(benchmark), path)
-
-
-BENCHMARK_COLUMNS = ("epochs_trained", "seeds", "median", "low", "high", "published", "published_curve")
 
 
 def _benchmark_figure(benchmark: pd.DataFrame) -> Figure:
@@ -605,6 +605,14 @@ def _benchmark_figure(benchmark: pd.DataFrame) -> Figure:
     return figure
 
 
+# Each FigureSpec names its builder: figure_specs is read by the Snakefile, which must not
+# import matplotlib.
+BUILDERS = {builder.__name__: builder for builder in (
+    plot_learning_curves, plot_test_reward_bars, plot_probability_panels, plot_train_scatter, plot_test_scatter,
+    plot_step_rewards, plot_interval_estimates, plot_reward_check, plot_benchmark,
+)}
+
+
 def draw_figures(inputs: dict[str, Path], outputs: dict[str, Path]) -> None:
     """Draw every figure the rule declares (outputs by stem, see bonus_her.figure_specs) from
     the tables it was given (inputs by name)."""
@@ -615,4 +623,4 @@ def draw_figures(inputs: dict[str, Path], outputs: dict[str, Path]) -> None:
         for name in spec.inputs:
             if name not in frames:
                 frames[name] = pd.read_csv(inputs[name])
-        globals()[spec.builder](*(frames[name] for name in spec.inputs), Path(path))
+        BUILDERS[spec.builder](*(frames[name] for name in spec.inputs), Path(path))

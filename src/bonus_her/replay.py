@@ -83,7 +83,7 @@ class ReplayBuffer:
         return sampler.sample(self.storage, self.size, rng, batch_size)
 
     def state_dict(self) -> dict:
-        """The filled part of the buffer; views, since pickling a view stores just its data."""
+        """The filled part of the buffer, as views: the checkpoint writer copies out just those bytes."""
         used = slice(0, self.size)
         return {"size": self.size, **{name: getattr(self.storage, name)[used] for name in Episodes.__dataclass_fields__}}
 

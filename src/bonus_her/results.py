@@ -21,7 +21,7 @@ from typing import Any
 from bonus_her.atomic import write_json_atomic
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
-from bonus_her.run_files import CURVE_COLUMNS, REPLAY_KEYS, STAGES
+from bonus_her.run_files import CURVE_COLUMNS, REPLAY_KEYS, REWARD_STAGES
 
 RUN_RECORD_FORMAT = "bonus-her-run/1"
 _TOLERANCE = 1e-9
@@ -99,7 +99,7 @@ def read_train_summary(path: Path, cell: Cell, seed: int, remedy: str) -> dict:
     check.number(summary, "train_reward")
     check.number(summary, "train_success_rate", 0.0, 1.0)
     check.number(summary, "seconds", 0.0)
-    for stage in STAGES:
+    for stage in REWARD_STAGES:
         totals = check.get(check.get(summary, "stage_rewards"), stage, "stage_rewards.")
         steps = check.integer(totals, "steps", where=f"stage_rewards.{stage}.")
         check.number(totals, "reward_sum", where=f"stage_rewards.{stage}.")

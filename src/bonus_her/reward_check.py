@@ -32,11 +32,10 @@ import pandas as pd
 from bonus_her.cells import Cell
 from bonus_her.errors import UserError
 from bonus_her.frames import require_columns
+from bonus_her.run_files import REPLAY_GOALS, REWARD_STAGES
 
 STAGE_REWARD = {"NG": -1.0, "G": 0.0}
-STAGE_ORDER = ("NG", "G")
 SOURCES = ("rollout", "replay")
-GOALS = ("original", "relabelled")
 Z_LIMIT = 4.0
 EXACT_TOLERANCE = 1e-9
 
@@ -63,14 +62,14 @@ def expected_bonus_rate(cell: Cell, stage: str, goal: str = "original") -> float
 def expected_per_step(cell: Cell, stage: str, goal: str = "original") -> float:
     """Expected training reward of one step of the stage: r_s + B (1 - P/100) where the bonus applies."""
     if stage not in STAGE_REWARD:
-        raise UserError(f"stage {stage!r} is unknown; allowed: {', '.join(STAGE_ORDER)}")
+        raise UserError(f"stage {stage!r} is unknown; allowed: {', '.join(REWARD_STAGES)}")
     return STAGE_REWARD[stage] + cell.bonus * expected_bonus_rate(cell, stage, goal)
 
 
 def _validated(stage_rewards: pd.DataFrame) -> pd.DataFrame:
     require_columns(stage_rewards, STAGE_REWARD_COLUMNS, "stage rewards")
     frame = stage_rewards.copy()
-    for column, allowed in (("stage", STAGE_ORDER), ("source", SOURCES), ("goal", GOALS)):
+    for column, allowed in (("stage", REWARD_STAGES), ("source", SOURCES), ("goal", REPLAY_GOALS)):
         unknown = sorted(set(frame[column].astype(str)) - set(allowed))
         if unknown:
             raise UserError(f"stage rewards have unknown {column}(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}")
@@ -90,7 +89,7 @@ def _pooled(frame: pd.DataFrame) -> pd.DataFrame:
     pooled = frame.groupby(keys, sort=False)[["steps", "reward_sum", "bonus_steps", "drawn_steps"]].sum(min_count=1)
     pooled = pooled.reset_index()
     cells = {label: position for position, label in enumerate(dict.fromkeys(frame["cell"]))}
-    order = [(cells[c], SOURCES.index(s), GOALS.index(g), STAGE_ORDER.index(t))
+    order = [(cells[c], SOURCES.index(s), REPLAY_GOALS.index(g), REWARD_STAGES.index(t))
              for c, s, g, t in zip(pooled["cell"], pooled["source"], pooled["goal"], pooled["stage"])]
     return pooled.iloc[sorted(range(len(pooled)), key=order.__getitem__)].reset_index(drop=True)
 

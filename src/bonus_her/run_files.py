@@ -11,9 +11,11 @@ CURVE_COLUMNS = (
     "epoch", "episodes", "updates", "train_reward", "train_success_rate", "test_reward", "test_success_rate",
 )
 # Stages of the original reward: NG where the goal is not reached (r = -1), G where it is.
-STAGES = ("NG", "G")
-# train.json's replay totals: goal kept or relabelled by HER, and stage of the original reward.
-REPLAY_KEYS = tuple(f"{goal}/{stage}" for goal in ("original", "relabelled") for stage in STAGES)
+REWARD_STAGES = ("NG", "G")
+# Replayed transitions keep their original goal or get one relabelled by HER.
+REPLAY_GOALS = ("original", "relabelled")
+# train.json's replay totals: by goal, and by stage of the original reward.
+REPLAY_KEYS = tuple(f"{goal}/{stage}" for goal in REPLAY_GOALS for stage in REWARD_STAGES)
 
 
 @dataclass(frozen=True)

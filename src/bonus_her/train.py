@@ -48,7 +48,7 @@ from bonus_her.provenance import provenance
 from bonus_her.replay import HerSampler, ReplayBuffer
 from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
 from bonus_her.rollout import run_episodes, test_episodes
-from bonus_her.run_files import CURVE_COLUMNS, REPLAY_KEYS, STAGES, TrainOutputs
+from bonus_her.run_files import CURVE_COLUMNS, REPLAY_KEYS, REWARD_STAGES, TrainOutputs
 from bonus_her.tensorboard_log import EpochLog
 
 
@@ -107,7 +107,7 @@ class Progress:
     updates: int = 0
     epoch: EpochTotals = field(default_factory=EpochTotals)
     run: EpochTotals = field(default_factory=EpochTotals)
-    stages: dict[str, StageTotals] = field(default_factory=lambda: {stage: StageTotals() for stage in STAGES})
+    stages: dict[str, StageTotals] = field(default_factory=lambda: {stage: StageTotals() for stage in REWARD_STAGES})
     replay: dict[str, ReplayTotals] = field(default_factory=lambda: {key: ReplayTotals() for key in REPLAY_KEYS})
     curve: list[dict] = field(default_factory=list)
     timings: list[float] = field(default_factory=list)
