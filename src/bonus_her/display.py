@@ -17,9 +17,9 @@ class EpochDisplay:
         self.label, self.total_cycles, self.stream = label, total_cycles, stream
         self.started, self.done_at_start = time.perf_counter(), done_cycles
         self.bar = None
-        self.logger = logging.getLogger(f"bonus_her.train.{id(self)}")
-        self.logger.propagate = False
-        self.logger.setLevel(logging.INFO)
+        # Not registered with logging (getLogger would keep one per run for ever), and so
+        # without a parent: nothing propagates to the root logger.
+        self.logger = logging.Logger("bonus_her.train", logging.INFO)
         self.handler = logging.StreamHandler(stream)
         self.handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%Y-%m-%d %H:%M:%S"))
         self.logger.addHandler(self.handler)

@@ -2,7 +2,7 @@ import sys
 from importlib.util import find_spec
 
 from bonus_her import layout
-from bonus_her.cells import REFERENCE
+from bonus_her.cells import REFERENCE, Cell
 from bonus_her.errors import UserError
 from bonus_her.figure_specs import figures_of
 from bonus_her.study import load_study
@@ -59,8 +59,6 @@ def example_model():
 
 
 def checkpoint_of(wildcards):
-    from bonus_her.cells import Cell
-
     cell = Cell.from_dirname(wildcards.cell)
     return str(
         layout.checkpoint_path(RESULTS, cell, int(wildcards.seed), STUDY.training)

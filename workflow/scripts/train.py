@@ -1,3 +1,4 @@
+from dataclasses import fields
 from pathlib import Path
 
 from bonus_her.jobs import logged_job
@@ -15,7 +16,7 @@ with logged_job(snakemake.log[0]) as log:  # noqa: F821 - Snakemake provides `sn
         Cell.from_dirname(snakemake.wildcards.cell),  # noqa: F821
         config_from_mapping(snakemake.params.training),  # noqa: F821
         int(snakemake.wildcards.seed),  # noqa: F821
-        TrainOutputs(**{name: Path(snakemake.output[name]) for name in ("model", "curve", "summary", "timing")}),  # noqa: F821
+        TrainOutputs(**{field.name: Path(snakemake.output[field.name]) for field in fields(TrainOutputs)}),  # noqa: F821
         checkpoint=Path(snakemake.params.checkpoint),  # noqa: F821
         threads=snakemake.threads,  # noqa: F821
         log=log,
