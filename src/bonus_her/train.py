@@ -230,6 +230,14 @@ class Trainer:
             raise CorruptCheckpoint(f"its contents are malformed ({type(error).__name__}: {error})") from None
         if self.threads not in self.progress.threads:
             self.progress.threads.append(self.threads)
+
+    def save(self, checkpoint_path: Path) -> None:
+        """The checkpoint, then the progress file that `bonus-her status` reads."""
+        progress = self.progress
+        save_checkpoint(checkpoint_path, self.state_dict())
+        write_json_atomic(progress_path(checkpoint_path), {
+            "epoch": len(progress.curve), "episodes": progress.run.episodes, "seconds": round(progress.seconds, 3),
+        })
     # pragma: no mutate end
 
     # --- the loop ---------------------------------------------------------------------
@@ -346,12 +354,7 @@ class Trainer:
                     segment_start = epoch_start = now
                     epoch_first_episode = row["episodes"]
                     if checkpoint_path is not None:
-                        save_checkpoint(checkpoint_path, self.state_dict())
-                        write_json_atomic(
-                            progress_path(checkpoint_path),
-                            {"epoch": len(progress.curve), "episodes": progress.run.episodes,
-                             "seconds": round(progress.seconds, 3)},
-                        )
+                        self.save(checkpoint_path)
         finally:
             display.close()
             events.close()
