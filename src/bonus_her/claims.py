@@ -474,31 +474,37 @@ def _realised_note(seeds: pd.DataFrame, data: StudyArrays) -> str:
     return f"realised pressure: rho = {rho:.3f} (descriptive)"
 
 
+def _strongest_cell_note(result: ClaimTest) -> str:
+    per_cell = np.asarray(result.details["per_cell"], float)
+    if np.isnan(per_cell).all():
+        return "no cell could be compared: no spread over seeds nor evaluation noise in success or speed"
+    best = int(np.nanargmin(per_cell))
+    return f"strongest cell {result.details['cells'][best].label} (both tests: p = {per_cell[best]:.3g})"
+
+
+def _spread_note(result: ClaimTest) -> str:
+    return (f"seed sd, arcsine scale: negative-bonus cells {float(result.details['sd_negative']):.4f}, "
+            f"reference {float(result.details['sd_reference']):.4f}")
+
+
+def _series_note(result: ClaimTest) -> str:
+    return "p per series: " + "; ".join(
+        f"{name} {p:.3g}" for name, p in zip(result.details["series"], np.asarray(result.details["per_series"])))
+
+
+def _positive_cells_note(result: ClaimTest) -> str:
+    below = int(np.sum(np.asarray(result.details["losses"]) < 0))
+    return f"{below} of {len(result.details['cells'])} positive cells below the reference"
+
+
 def _note(number: int, result: ClaimTest, seeds: pd.DataFrame, data: StudyArrays) -> str:
     if result.needs_seeds:
         return f"needs {result.needs_seeds} training seeds per cell; this run has {data.seeds_of(list(range(len(data.cells))))}"
     if result.missing:
         return f"needs {result.missing}"
-    parts = []
     if number == 1:
-        parts.append(_realised_note(seeds, data))
-    elif number == 2:
-        per_cell = np.asarray(result.details["per_cell"], float)
-        if np.isnan(per_cell).all():
-            parts.append("no cell could be compared: no spread over seeds nor evaluation noise in success or speed")
-        else:
-            best = int(np.nanargmin(per_cell))
-            parts.append(f"strongest cell {result.details['cells'][best].label} (both tests: p = {per_cell[best]:.3g})")
-    elif number == 3:
-        parts.append(f"seed sd, arcsine scale: negative-bonus cells {float(result.details['sd_negative']):.4f}, "
-                     f"reference {float(result.details['sd_reference']):.4f}")
-    elif number == 4:
-        parts.append("p per series: " + "; ".join(f"{name} {p:.3g}" for name, p in
-                                                 zip(result.details["series"], np.asarray(result.details["per_series"]))))
-    elif number == 5:
-        below = int(np.sum(np.asarray(result.details["losses"]) < 0))
-        parts.append(f"{below} of {len(result.details['cells'])} positive cells below the reference")
-    return "; ".join(part for part in parts if part)
+        return _realised_note(seeds, data)
+    return {2: _strongest_cell_note, 3: _spread_note, 4: _series_note, 5: _positive_cells_note}[number](result)
 
 
 def check_claims(seeds: pd.DataFrame, curves: pd.DataFrame, seed: int = 0,
