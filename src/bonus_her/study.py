@@ -106,25 +106,36 @@ def expand_cells(series: list[dict]) -> tuple[Cell, ...]:
     return tuple(cells)
 
 
-def load_study(config: dict[str, Any]) -> Study:
-    validate_schema(config)
-    train_seeds, test_seeds = tuple(config["train_seeds"]), tuple(config["test_seeds"])
-    shared = sorted(set(train_seeds) & set(test_seeds))
-    if shared:
-        raise UserError(f"config.test_seeds: seed {shared[0]} is also a training seed; test seeds must be ones training never used")
+def _training_settings(config: dict[str, Any]) -> TrainConfig:
     try:
         training = config_from_mapping(config.get("training", {}))
         check_env_id(training.env_id)
     except UserError as error:
         raise UserError(f"config.training: {error}") from None
+    return training
+
+
+def _published_curve_name(config: dict[str, Any]) -> str | None:
     published = config.get("published_curve")
     if published is not None:
+        # Imported here: the benchmark module needs pandas, which a plain study need not load.
         from bonus_her.benchmark import published_curve
 
         try:
             published_curve(published)
         except UserError as error:
             raise UserError(f"config.published_curve: {error}") from None
+    return published
+
+
+def load_study(config: dict[str, Any]) -> Study:
+    validate_schema(config)
+    train_seeds, test_seeds = tuple(config["train_seeds"]), tuple(config["test_seeds"])
+    shared = sorted(set(train_seeds) & set(test_seeds))
+    if shared:
+        raise UserError(f"config.test_seeds: seed {shared[0]} is also a training seed; test seeds must be ones training never used")
+    training = _training_settings(config)
+    published = _published_curve_name(config)
     return Study(
         run=config["run"],
         cells=expand_cells(config["series"]),
