@@ -67,9 +67,9 @@ def _tex_minus(text: str) -> str:
     return text.replace("-", "$-$")
 
 
-def _rounded(value: float) -> float:
+def _rounded(value: float, decimals: int = DECIMALS) -> float:
     """The value as printed; adding 0.0 turns -0.0 into 0.0 so it never prints '-0.000'."""
-    return round(float(value), DECIMALS) + 0.0
+    return round(float(value), decimals) + 0.0
 
 
 def _number(value: object, decimals: int = DECIMALS, plus: bool = False, bold: bool = False) -> str:
@@ -80,7 +80,7 @@ def _number(value: object, decimals: int = DECIMALS, plus: bool = False, bold: b
     number = float(value)
     if math.isinf(number):
         return "$-\\infty$" if number < 0 else ("$+\\infty$" if plus else "$\\infty$")
-    number = round(number, decimals) + 0.0  # + 0.0 turns -0.0 into 0.0: never '-0.000'
+    number = _rounded(number, decimals)
     text = _tex_minus(f"{number:+.{decimals}f}" if plus and number != 0 else f"{number:.{decimals}f}")
     return rf"\textbf{{{text}}}" if bold else text
 
