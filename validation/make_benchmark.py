@@ -17,7 +17,6 @@ push, push-bf16, slide, init-ablation, and port/seed<S>.log.
 from __future__ import annotations
 
 import re
-import shutil
 import sys
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import matplotlib
 import pandas as pd
 from matplotlib.figure import Figure
 
-from bonus_her.atomic import write_atomic
+from bonus_her.atomic import write_atomic, write_bytes_atomic
 from bonus_her.benchmark import benchmark_table, largest_gap
 from bonus_her.figures import PDF_METADATA, STYLE, plot_benchmark
 from bonus_her.frames import write_csv
@@ -55,7 +54,7 @@ def copy_runs(source: Path, target: Path) -> None:
         (target / seed_dir.name).mkdir(parents=True, exist_ok=True)
         for name in ("curve.csv", "train.json", "timing.csv"):
             if (seed_dir / name).exists():
-                shutil.copy(seed_dir / name, target / seed_dir.name / name)
+                write_bytes_atomic(target / seed_dir.name / name, (seed_dir / name).read_bytes())
 
 
 def port_curve(log: Path) -> pd.DataFrame:
@@ -120,13 +119,14 @@ def main(runs: Path) -> None:
         table = benchmark_table(curves_of(runs / task), name)
         write_csv(table, target / "benchmark.csv")
         plot_benchmark(table, target / "benchmark.pdf")
-        print(f"{task}: {table['seeds'].max()} seeds, {table['epochs_trained'].max()} epochs; largest gap to the "
-              f"published median at epochs 10-20: {largest_gap(table, 10, 20):.3f}")
+        last = int(table["epochs_trained"].max())
+        print(f"{task}: {table['seeds'].max()} seeds, {last} epochs; largest gap to the published median at "
+              f"epochs 10-20: {largest_gap(table, 10, 20):.3f}, at epochs 10-{last}: {largest_gap(table, 10, last):.3f}")
     if (runs / "init-ablation").exists() and finished_runs(runs / "init-ablation"):
         copy_runs(runs / "init-ablation", OUT / "init-ablation")
     for log in sorted((runs / "port").glob("seed*.log")):
         (OUT / "port").mkdir(exist_ok=True)
-        shutil.copy(log, OUT / "port" / log.name)
+        write_bytes_atomic(OUT / "port" / log.name, log.read_bytes())
     table = comparison(runs)
     write_csv(table, OUT / "comparison.csv")
     plot_comparison(table, OUT / "comparison.pdf")
