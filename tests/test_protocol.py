@@ -113,6 +113,22 @@ def test_success_is_read_at_the_final_step():
     assert leaves["test_success_rate"] == 0.0
     # Leaving the goal after reaching it: the returns show the goal steps, the success does not.
     assert max(leaves["returns"]) > -30
+    # Leaving at the last action only: at the goal one step before the end, not at the end.
+    last = evaluate_policy(ScriptedAgent(30, leave_after=29), "FetchReach-v4", 30, seed=7, episodes=6, parallel=6)
+    assert last["test_success_rate"] == 0.0
+    assert [r - 1 for r in last["returns"]] == [r for r in evaluate_policy(
+        ScriptedAgent(30, leave_after=28), "FetchReach-v4", 30, seed=7, episodes=6, parallel=6)["returns"]]
+
+
+def test_the_epoch_test_reward_is_the_exact_mean_of_its_episodes_returns():
+    config = TrainConfig(env_id="FetchReach-v4", horizon=12, n_workers=1, rollouts_per_worker=3, n_test_rollouts=1,
+                         hidden_units=16, buffer_size=120)
+    trainer = Trainer(Cell.parse("100:0:REF"), config, seed=0)
+    trainer.agent.act = ScriptedAgent(12).act
+    test_reward, _ = trainer.test_epoch(0)
+    # Three integer returns: their float64 mean times 3 is an integer, a float32 mean's is not.
+    assert test_reward * 3 == round(test_reward * 3)
+    assert test_reward * 3 != round(test_reward) * 3, "the returns happen to have a mean of whole steps"
 
 
 def test_episodes_do_not_depend_on_how_many_run_at_once():
