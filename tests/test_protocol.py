@@ -23,6 +23,7 @@ from bonus_her.evaluate import evaluate_model, evaluate_policy, load_policy
 from bonus_her.episodes import Episodes
 from bonus_her.errors import UserError
 from bonus_her.model import ModelFileError, load_model, save_model
+from bonus_her.rollout import run_episodes
 from bonus_her.run_files import TrainOutputs
 from bonus_her.train import Trainer, train_cell
 
@@ -257,3 +258,20 @@ def test_evaluation_means_are_exact_fractions_of_the_episodes(bonus_model, monke
     result = evaluate_policy(agent, "FetchReach-v4", 20, seed=9, episodes=50, parallel=1)
     assert result["test_success_rate"] == 47 / 50
     assert result["test_reward"] == sum(result["returns"]) / 50
+
+
+def test_the_policy_acts_on_the_float32_observations_that_are_stored():
+    """baselines' rollout worker keeps o and g in float32 arrays and feeds the policy those."""
+    seen = []
+
+    def policy(obs, goal):
+        seen.append((obs.copy(), goal.copy()))
+        return np.full((len(obs), 4), 0.5, np.float32)
+
+    episodes = run_episodes([make_env("FetchReach-v4") for _ in range(2)], [1, 2], 4, policy)
+    assert episodes.obs.dtype == episodes.goal.dtype == episodes.achieved_goal.dtype == np.float32
+    assert len(seen) == 4
+    for t, (obs, goal) in enumerate(seen):
+        assert obs.dtype == goal.dtype == np.float32
+        np.testing.assert_array_equal(obs, episodes.obs[:, t])
+        np.testing.assert_array_equal(goal, episodes.goal[:, t])
