@@ -99,21 +99,30 @@ def read_train_summary(path: Path, cell: Cell, seed: int, remedy: str) -> dict:
     check.number(summary, "train_reward")
     check.number(summary, "train_success_rate", 0.0, 1.0)
     check.number(summary, "seconds", 0.0)
+    _check_stage_rewards(check, check.get(summary, "stage_rewards"))
+    _check_replay_rewards(check, check.get(summary, "replay_rewards"))
+    return summary
+
+
+def _check_stage_rewards(check: _Checker, stage_rewards: Any) -> None:
     for stage in REWARD_STAGES:
-        totals = check.get(check.get(summary, "stage_rewards"), stage, "stage_rewards.")
-        steps = check.integer(totals, "steps", where=f"stage_rewards.{stage}.")
-        check.number(totals, "reward_sum", where=f"stage_rewards.{stage}.")
-        if check.integer(totals, "bonus_steps", where=f"stage_rewards.{stage}.") > steps:
+        where = f"stage_rewards.{stage}."
+        totals = check.get(stage_rewards, stage, "stage_rewards.")
+        steps = check.integer(totals, "steps", where=where)
+        check.number(totals, "reward_sum", where=where)
+        if check.integer(totals, "bonus_steps", where=where) > steps:
             raise check.fail(f"has more bonus steps than steps in stage {stage}")
+
+
+def _check_replay_rewards(check: _Checker, replay_rewards: Any) -> None:
     for key in REPLAY_KEYS:
-        totals = check.get(check.get(summary, "replay_rewards"), key, "replay_rewards.")
         where = f"replay_rewards.{key}."
+        totals = check.get(replay_rewards, key, "replay_rewards.")
         count = check.integer(totals, "transitions", where=where)
         check.number(totals, "reward_sum", where=where)
         for name in ("bonus_transitions", "drawn_transitions"):
             if check.integer(totals, name, where=where) > count:
                 raise check.fail(f"has {where}{name} above its transitions")
-    return summary
 
 
 def read_curve(path: Path, remedy: str) -> list[dict]:
@@ -131,21 +140,25 @@ def read_curve(path: Path, remedy: str) -> list[dict]:
         raise check.fail(f"has the columns {', '.join(header) or '(none)'}, not {', '.join(CURVE_COLUMNS)}")
     if not rows:
         raise check.fail("has no epochs")
-    curve = []
+    curve: list[dict] = []
     for index, row in enumerate(rows):
-        try:
-            parsed = {name: (int(row[name]) if name in ("epoch", "episodes", "updates") else float(row[name]))
-                      for name in CURVE_COLUMNS}
-        except (TypeError, ValueError):
-            raise check.fail(f"has a value that is not a number in epoch row {index}") from None
-        if parsed["epoch"] != index or not all(math.isfinite(parsed[name]) for name in CURVE_COLUMNS):
-            raise check.fail(f"has a malformed epoch row {index} (epochs count from 0, values are finite)")
-        if not (0 <= parsed["train_success_rate"] <= 1 and 0 <= parsed["test_success_rate"] <= 1):
-            raise check.fail(f"has a success rate outside [0, 1] in epoch row {index}")
-        if curve and (parsed["episodes"] <= curve[-1]["episodes"] or parsed["updates"] < curve[-1]["updates"]):
-            raise check.fail(f"has episodes or updates that do not grow at epoch row {index}")
-        curve.append(parsed)
+        curve.append(_curve_point(check, row, index, curve[-1] if curve else None))
     return curve
+
+
+def _curve_point(check: _Checker, row: dict, index: int, previous: dict | None) -> dict:
+    try:
+        point = {name: (int(row[name]) if name in ("epoch", "episodes", "updates") else float(row[name]))
+                 for name in CURVE_COLUMNS}
+    except (TypeError, ValueError):
+        raise check.fail(f"has a value that is not a number in epoch row {index}") from None
+    if point["epoch"] != index or not all(math.isfinite(point[name]) for name in CURVE_COLUMNS):
+        raise check.fail(f"has a malformed epoch row {index} (epochs count from 0, values are finite)")
+    if not (0 <= point["train_success_rate"] <= 1 and 0 <= point["test_success_rate"] <= 1):
+        raise check.fail(f"has a success rate outside [0, 1] in epoch row {index}")
+    if previous is not None and (point["episodes"] <= previous["episodes"] or point["updates"] < previous["updates"]):
+        raise check.fail(f"has episodes or updates that do not grow at epoch row {index}")
+    return point
 
 
 def read_evaluation(path: Path, cell: Cell, seed: int, test_seed: int, remedy: str) -> dict:
