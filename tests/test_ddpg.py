@@ -136,3 +136,18 @@ def test_exploration_is_noise_then_clip_then_whole_action_replacement_draw_for_d
     assert explored.dtype == np.float32
     np.testing.assert_array_equal(explored, np.where(replaced, uniform, noisy).astype(np.float32))
     assert (explored[:100][~replaced[:100, 0]] == 2.0).any()  # the upper bound was reached and held
+
+
+def test_the_rollout_copy_of_the_actor_takes_the_trained_weights():
+    """On a GPU the rollouts act with a CPU copy of the actor, synced after every cycle's updates."""
+    import copy
+
+    agent = DDPG(TrainConfig(hidden_units=8, hidden_layers=1), 6, 3, 2, torch.Generator().manual_seed(4))
+    agent.rollout_actor = copy.deepcopy(agent.actor)  # what a CUDA agent holds
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.add_(0.5)
+    agent.sync_rollout_actor()
+    for trained, copied in zip(agent.actor.parameters(), agent.rollout_actor.parameters()):
+        torch.testing.assert_close(copied, trained)
+    assert agent.rollout_actor is not agent.actor
