@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import torch
 
@@ -151,3 +153,46 @@ def test_the_rollout_copy_of_the_actor_takes_the_trained_weights():
     for trained, copied in zip(agent.actor.parameters(), agent.rollout_actor.parameters()):
         torch.testing.assert_close(copied, trained)
     assert agent.rollout_actor is not agent.actor
+
+
+def test_raw_inputs_are_clipped_on_both_sides_before_normalising():
+    # norm_clip far out, so that only the raw clip can make two inputs alike.
+    config = TrainConfig(hidden_units=8, hidden_layers=1, clip_obs=2.0, norm_clip=1e9)
+    agent = DDPG(config, 6, 3, 2, torch.Generator().manual_seed(5))
+    for sign in (-1.0, 1.0):
+        far, edge = np.full((1, 6), sign * 1e6), np.full((1, 6), sign * 2.0)
+        np.testing.assert_array_equal(agent.normalized_obs(far), agent.normalized_obs(edge))
+        np.testing.assert_array_equal(agent.normalized_goal(far[:, :3]), agent.normalized_goal(edge[:, :3]))
+        assert not np.array_equal(agent.normalized_obs(edge), agent.normalized_obs(edge * 0.5))
+
+
+def test_the_update_batch_is_float32_as_in_baselines(rng):
+    agent = DDPG(TrainConfig(hidden_units=8, hidden_layers=1), 6, 3, 2, torch.Generator().manual_seed(6))
+    batch = random_batch(rng, 4)
+    batch = dataclasses.replace(batch, reward=batch.reward.astype(np.float64))  # what a caller may hand in
+    tensors = agent._batch([batch])
+    assert {name: tensor.dtype for name, tensor in tensors.items()} == dict.fromkeys(tensors, torch.float32)
+
+
+def test_a_bf16_update_runs_its_products_in_bfloat16_and_stays_near_fp32(rng):
+    batches = [random_batch(rng, 16), random_batch(rng, 16)]
+    after = {}
+    for precision in ("fp32", "bf16"):
+        agent = DDPG(TrainConfig(hidden_units=16, hidden_layers=2, precision=precision), 6, 3, 2,
+                     torch.Generator().manual_seed(7))
+        agent.update(batches)
+        after[precision] = torch.cat([p.detach().flatten() for p in [*agent.actor.parameters(), *agent.critic.parameters()]])
+    assert not torch.equal(after["fp32"], after["bf16"])
+    torch.testing.assert_close(after["bf16"], after["fp32"], rtol=0, atol=5e-3)
+
+
+def test_the_monitoring_losses_are_per_transition_means_however_the_workers_split(rng):
+    """(critic loss, actor loss, mean Q): two workers' batches give what their stack gives as one."""
+    batches = [random_batch(rng, 8), random_batch(rng, 8)]
+    stacked = Transitions(**{name: np.concatenate([getattr(b, name) for b in batches])
+                             for name in Transitions.__dataclass_fields__})
+    returned = []
+    for worker_batches in (batches, [stacked]):
+        agent = DDPG(TrainConfig(hidden_units=16, hidden_layers=1), 6, 3, 2, torch.Generator().manual_seed(8))
+        returned.append(agent.update(worker_batches))
+    torch.testing.assert_close(returned[0], returned[1])
