@@ -1,10 +1,13 @@
 import dataclasses
+import os
 
 import numpy as np
+import pytest
 import torch
 
 from bonus_her.config import TrainConfig
-from bonus_her.ddpg import DDPG, actor_loss, clipped_target
+from bonus_her.ddpg import DDPG, actor_loss, clipped_target, resolve_device
+from bonus_her.errors import UserError
 from bonus_her.normalizer import Normalizer
 from bonus_her.episodes import Transitions
 
@@ -196,3 +199,21 @@ def test_the_monitoring_losses_are_per_transition_means_however_the_workers_spli
         agent = DDPG(TrainConfig(hidden_units=16, hidden_layers=1), 6, 3, 2, torch.Generator().manual_seed(8))
         returned.append(agent.update(worker_batches))
     torch.testing.assert_close(returned[0], returned[1])
+
+
+@pytest.mark.parametrize(("gpu", "asked", "expected"), [
+    (True, "auto", "cuda"), (True, "cuda", "cuda"), (True, "cpu", "cpu"),
+    (False, "auto", "cpu"), (False, "cpu", "cpu"),
+])
+def test_the_device_follows_the_setting_and_what_the_machine_has(monkeypatch, gpu, asked, expected):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: gpu)
+    monkeypatch.delenv("CUBLAS_WORKSPACE_CONFIG", raising=False)
+    assert resolve_device(asked) == expected
+    # A deterministic cuBLAS needs its workspace fixed before CUDA starts.
+    assert (os.environ.get("CUBLAS_WORKSPACE_CONFIG") == ":4096:8") == (expected == "cuda")
+
+
+def test_cuda_on_a_machine_without_one_is_refused_in_one_line(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(UserError, match="device 'cuda' was asked for but no CUDA device is available"):
+        resolve_device("cuda")
