@@ -217,3 +217,19 @@ def test_cuda_on_a_machine_without_one_is_refused_in_one_line(monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     with pytest.raises(UserError, match="device 'cuda' was asked for but no CUDA device is available"):
         resolve_device("cuda")
+
+
+def test_layers_start_glorot_uniform_with_zero_biases_as_in_baselines():
+    """baselines/her/util.py `nn`: tf.layers.dense with xavier_initializer, U(-b, b) with
+    b = sqrt(6 / (fan_in + fan_out)), and zero biases."""
+    agent = DDPG(TrainConfig(hidden_units=256, hidden_layers=3), 10, 3, 4, torch.Generator().manual_seed(9))
+    layers = [layer for network in (agent.actor, agent.critic) for layer in network.modules()
+              if isinstance(layer, torch.nn.Linear)]
+    assert len(layers) == 8
+    for layer in layers:
+        bound = (6.0 / (layer.in_features + layer.out_features)) ** 0.5
+        weight = layer.weight.detach()
+        assert weight.abs().max() <= bound
+        # At least 256 draws per layer: both ends of the interval are reached.
+        assert weight.max() > 0.9 * bound and weight.min() < -0.9 * bound
+        assert torch.count_nonzero(layer.bias) == 0
