@@ -233,3 +233,10 @@ def test_layers_start_glorot_uniform_with_zero_biases_as_in_baselines():
         # At least 256 draws per layer: both ends of the interval are reached.
         assert weight.max() > 0.9 * bound and weight.min() < -0.9 * bound
         assert torch.count_nonzero(layer.bias) == 0
+
+
+def test_the_critic_gives_one_value_per_observation_goal_and_action(rng):
+    agent = DDPG(TrainConfig(hidden_units=8, hidden_layers=1), 6, 3, 2, torch.Generator().manual_seed(10))
+    batch = agent._batch([random_batch(rng, 5)])
+    assert agent.critic(batch["inputs"], batch["action"]).shape == (5, 1)
+    assert agent.target_critic(batch["inputs"], batch["action"]).shape == (5, 1)

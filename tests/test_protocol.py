@@ -269,7 +269,11 @@ def test_the_policy_acts_on_the_float32_observations_that_are_stored():
         return np.full((len(obs), 4), 0.5, np.float32)
 
     episodes = run_episodes([make_env("FetchReach-v4") for _ in range(2)], [1, 2], 4, policy)
-    assert episodes.obs.dtype == episodes.goal.dtype == episodes.achieved_goal.dtype == np.float32
+    for name in ("obs", "goal", "achieved_goal", "action", "reward", "success"):
+        assert getattr(episodes, name).dtype == np.float32, name
+    for index, seed in enumerate([1, 2]):  # the first achieved goal is the reset's, as baselines stores it
+        first = make_env("FetchReach-v4").reset(seed=seed)[0]
+        np.testing.assert_array_equal(episodes.achieved_goal[index, 0], first["achieved_goal"].astype(np.float32))
     assert len(seen) == 4
     for t, (obs, goal) in enumerate(seen):
         assert obs.dtype == goal.dtype == np.float32
