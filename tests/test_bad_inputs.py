@@ -119,7 +119,10 @@ TRAIN_SETTINGS = [
 ]
 
 
-@pytest.mark.parametrize(("text", "fragments"), TRAIN_SETTINGS, ids=[text.strip() for text, _ in TRAIN_SETTINGS])
+# Ids without tabs or newlines: pytest cannot select a test by an id holding their escapes,
+# and mutmut selects every test by id.
+@pytest.mark.parametrize(("text", "fragments"), TRAIN_SETTINGS,
+                         ids=[" ".join(text.split()) for text, _ in TRAIN_SETTINGS])
 def test_bad_training_settings(tmp_path, capsys, finished, text, fragments):
     before = fingerprint(finished)
     code = cli.main(["train", "--cell", "50:-1:B", "--config", str(write_config(tmp_path, text)),
@@ -178,6 +181,17 @@ def test_out_with_unreadable_train_json_is_refused(tmp_path, capsys, finished):
     code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
                      "--out", str(cell)])
     assert_one_line(capsys, code, "without a readable train.json", "--force")
+    assert fingerprint(tmp_path) == before
+
+
+def test_out_holding_an_incomplete_training_is_refused(tmp_path, capsys, finished):
+    cell = tmp_path / "cell"
+    shutil.copytree(finished / "cell", cell)
+    (cell / "curve.csv").unlink()
+    before = fingerprint(tmp_path)
+    code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
+                     "--out", str(cell)])
+    assert_one_line(capsys, code, "holds an incomplete training (no curve.csv)", "--force")
     assert fingerprint(tmp_path) == before
 
 

@@ -33,3 +33,24 @@ def test_parse_and_label(text, cell, label):
 def test_bad_cells_name_the_bad_value(text, message):
     with pytest.raises(UserError, match=message.replace("(", r"\(").replace(".", r"\.")):
         Cell.parse(text)
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ((101, -1, "NG"), "probability 101 is out of range; allowed: 0..100"),
+        ((True, -1, "NG"), "probability True is not an integer"),
+        ((50, True, "NG"), "bonus True is not an integer"),
+        ((50, 1001, "G"), "bonus 1001 is out of range; allowed: -1000..1000"),
+    ],
+    ids=["probability-101", "probability-bool", "bonus-bool", "bonus-1001"],
+)
+def test_cells_built_in_python_are_checked_like_parsed_ones(fields, message):
+    # bool is an int subclass: True would otherwise pass as probability 1 or bonus +1.
+    with pytest.raises(UserError, match=message.replace(".", r"\.")):
+        Cell(*fields)
+
+
+def test_the_bounds_themselves_are_allowed():
+    assert Cell.parse("0:-1000:NG") == Cell(0, -1000, "NG")
+    assert Cell.parse("100:+1000:B") == Cell(100, 1000, "B")

@@ -399,8 +399,8 @@ def curve_csv(rows: list[dict]) -> str:
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=CURVE_COLUMNS, lineterminator="\n")
     writer.writeheader()
-    for row in rows:
-        writer.writerow({key: repr(value) if isinstance(value, float) else value for key, value in row.items()})
+    # csv writes each (Python) float with str(): the shortest text that reads back as the same float.
+    writer.writerows(rows)
     return text.getvalue()
 
 

@@ -1,0 +1,128 @@
+"""The training loop spends exactly the configured budget, one learning-curve point per
+epoch (the last one partial), and reports each epoch to the log it is given; a run resumed
+after a crash keeps one TensorBoard event per step."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+
+import pytest
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from bonus_her.cells import Cell
+from bonus_her.config import TrainConfig
+from bonus_her.run_files import TrainOutputs
+from bonus_her.train import Trainer, train_cell
+
+CELL = Cell.parse("50:-1:B")
+# 4 episodes per cycle (2 workers x 2 rollouts); 20 episodes are 5 cycles, so the epochs of
+# 2 cycles end after cycles 2, 4 and 5: the last epoch is partial.
+CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=10, episodes=20, n_workers=2, rollouts_per_worker=2,
+                     n_cycles=2, n_batches=3, batch_size=16, n_test_rollouts=1, hidden_units=16, buffer_size=10 * 40)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("loop")
+    log = io.StringIO()
+    summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(out), log=log,
+                         tensorboard=out / "events")
+    return out, summary, log.getvalue()
+
+
+def test_the_run_spends_the_configured_episodes_and_updates(run):
+    _, summary, _ = run
+    assert (summary["episodes"], summary["updates"], summary["epochs"]) == (20, 5 * 3, 3)
+
+
+def test_one_curve_point_per_epoch_the_last_one_partial(run):
+    out, summary, _ = run
+    with open(out / "curve.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert [(int(row["epoch"]), int(row["episodes"]), int(row["updates"])) for row in rows] == [
+        (0, 8, 6), (1, 16, 12), (2, 20, 15)]
+    timings = (out / "timing.csv").read_text().splitlines()
+    assert timings[0] == "epoch,seconds" and [line.split(",")[0] for line in timings[1:]] == ["0", "1", "2"]
+
+
+def test_each_epoch_is_reported_to_the_given_log(run):
+    _, _, log = run
+    lines = log.splitlines()
+    assert len(lines) == 3, log
+    for number, (line, episodes) in enumerate(zip(lines, (8, 16, 20)), start=1):
+        assert re.search(rf"\[50:-1:B seed 0\] epoch {number}/3 episodes {episodes} ", line), line
+
+
+def test_the_speed_scalar_is_each_epochs_episodes_over_its_time(run):
+    out, _, _ = run
+    events = EventAccumulator(str(out / "events"))
+    events.Reload()
+    speeds = [event.value for event in events.Scalars("speed/episodes_per_second")]
+    seconds = [float(line.split(",")[1]) for line in (out / "timing.csv").read_text().splitlines()[1:]]
+    assert speeds == pytest.approx([8 / seconds[0], 8 / seconds[1], 4 / seconds[2]], rel=0.02)
+
+
+def test_a_run_resumed_after_a_crash_keeps_one_event_per_step(tmp_path, monkeypatch):
+    """The crash comes after the second epoch's events were written and before its checkpoint:
+    the resumed run redoes that epoch, and its events replace the first try's."""
+    checkpoint, events = tmp_path / "run.ckpt", tmp_path / "events"
+    original_save, saves = Trainer.save, []
+
+    def save_then_crash(trainer, path):
+        saves.append(path)
+        if len(saves) == 2:
+            raise KeyboardInterrupt
+        original_save(trainer, path)
+
+    monkeypatch.setattr(Trainer, "save", save_then_crash)
+    with pytest.raises(KeyboardInterrupt):
+        train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"), checkpoint=checkpoint,
+                   log=io.StringIO(), tensorboard=events)
+    monkeypatch.setattr(Trainer, "save", original_save)
+    log = io.StringIO()
+    summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"),
+                         checkpoint=checkpoint, log=log, tensorboard=events)
+    assert "resuming 50:-1:B seed 0" in log.getvalue() and summary["episodes"] == 20
+    # It went on from the first epoch's checkpoint: only the second and third epochs ran again.
+    assert re.findall(r"\] epoch (\d)/3", log.getvalue()) == ["2", "3"]
+    accumulator = EventAccumulator(str(events))
+    accumulator.Reload()
+    assert [event.step for event in accumulator.Scalars("test/success_rate")] == [8, 16, 20]
+    assert not checkpoint.exists()
+
+
+def test_train_json_is_the_returned_summary_with_every_field(run):
+    out, summary, _ = run
+    on_disk = json.loads((out / "train.json").read_text())
+    assert on_disk == json.loads(json.dumps(summary))
+    assert set(on_disk) == {"cell", "seed", "env", "train_reward", "train_success_rate", "episodes", "updates",
+                            "epochs", "stage_rewards", "replay_rewards", "seconds", "device", "threads", "config",
+                            "config_sha256", "provenance"}
+    assert (on_disk["cell"], on_disk["seed"], on_disk["env"], on_disk["threads"]) == ("50:-1:B", 0, "FetchReach-v4", [1])
+    assert on_disk["config"] == CONFIG.to_dict() and on_disk["config_sha256"] == CONFIG.sha256()
+    assert on_disk["device"] == "cpu" and on_disk["provenance"]["device"] == "cpu"
+    # Every training step is in one stage; every replayed transition of 15 updates x 2 workers x 16 in one row.
+    assert sum(totals["steps"] for totals in on_disk["stage_rewards"].values()) == 20 * 10
+    assert sum(totals["transitions"] for totals in on_disk["replay_rewards"].values()) == 15 * 2 * 16
+    # The wall time of the epochs, to the millisecond.
+    timings = [float(line.split(",")[1]) for line in (out / "timing.csv").read_text().splitlines()[1:]]
+    assert isinstance(on_disk["seconds"], float) and on_disk["seconds"] == round(on_disk["seconds"], 3)
+    assert on_disk["seconds"] == pytest.approx(sum(timings), abs=0.01)
+
+
+def test_curve_csv_has_plain_newlines_and_shortest_float_text(run):
+    out, _, _ = run
+    raw = (out / "curve.csv").read_bytes()
+    assert b"\r" not in raw
+    for row in csv.DictReader(io.StringIO(raw.decode())):
+        for key in ("train_reward", "test_reward", "test_success_rate"):
+            assert row[key] == repr(float(row[key]))
+
+
+def test_the_thread_count_given_is_used_and_recorded(tmp_path):
+    summary = train_cell(CELL, CONFIG.with_overrides(episodes=4), seed=0, outputs=TrainOutputs.in_directory(tmp_path),
+                         threads=2, log=io.StringIO())
+    assert summary["threads"] == [2] and summary["provenance"]["torch_threads"] == 2
