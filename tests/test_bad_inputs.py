@@ -160,7 +160,7 @@ def test_out_holding_another_cells_training_is_refused(capsys, finished):
     before = fingerprint(finished)
     code = cli.main(["train", "--cell", "0:+1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
                      "--out", str(finished / "cell")])
-    assert_one_line(capsys, code, "holds the finished training of cell 50:-1:B", "--force")
+    assert_one_line(capsys, code, "holds the finished training of cell 50:-1:B", "; choose another --out, or pass --force to replace them")
     assert fingerprint(finished) == before
 
 
@@ -180,7 +180,7 @@ def test_out_with_unreadable_train_json_is_refused(tmp_path, capsys, finished):
     before = fingerprint(tmp_path)
     code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
                      "--out", str(cell)])
-    assert_one_line(capsys, code, "without a readable train.json", "--force")
+    assert_one_line(capsys, code, "without a readable train.json; choose another --out, or pass --force to replace them")
     assert fingerprint(tmp_path) == before
 
 
@@ -191,7 +191,7 @@ def test_out_holding_an_incomplete_training_is_refused(tmp_path, capsys, finishe
     before = fingerprint(tmp_path)
     code = cli.main(["train", "--cell", "50:-1:B", "--seed", "3", "--config", str(finished / "tiny.yaml"),
                      "--out", str(cell)])
-    assert_one_line(capsys, code, "holds an incomplete training (no curve.csv)", "--force")
+    assert_one_line(capsys, code, "holds an incomplete training (no curve.csv); pass --force to train it again")
     assert fingerprint(tmp_path) == before
 
 

@@ -227,6 +227,17 @@ def test_a_model_whose_tensors_do_not_fit_its_settings_names_the_first_line_of_t
         load_policy(tmp_path / "model.safetensors")
 
 
+def test_a_reason_without_a_message_is_named_by_its_type(bonus_model, monkeypatch):
+    from bonus_her.normalizer import Normalizer
+
+    def refuses(self, state):
+        raise KeyError()
+
+    monkeypatch.setattr(Normalizer, "load_state_dict", refuses)
+    with pytest.raises(ModelFileError, match=r"does not fit its own settings \(KeyError\)"):
+        load_policy(bonus_model)
+
+
 def test_a_model_is_evaluated_on_another_env_of_the_same_sizes_and_refused_on_others(tmp_path):
     out = tmp_path / "push"
     config = TrainConfig(env_id="FetchPush-v4", horizon=10, episodes=4, n_cycles=1, n_batches=1, batch_size=16,

@@ -24,9 +24,12 @@ CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=10, episodes=20, n_workers=
                      n_cycles=2, n_batches=3, batch_size=16, n_test_rollouts=1, hidden_units=16, buffer_size=10 * 40)
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("loop")
+# Function-scoped although one run would serve every test: mutmut charges the code a fixture
+# calls to the first test that sets it up, so a shared run would leave the other tests'
+# checks out of every mutant's test selection. A run takes about half a second.
+@pytest.fixture
+def run(tmp_path):
+    out = tmp_path / "loop"
     log = io.StringIO()
     summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(out), log=log,
                          tensorboard=out / "events")
@@ -126,3 +129,17 @@ def test_the_thread_count_given_is_used_and_recorded(tmp_path):
     summary = train_cell(CELL, CONFIG.with_overrides(episodes=4), seed=0, outputs=TrainOutputs.in_directory(tmp_path),
                          threads=2, log=io.StringIO())
     assert summary["threads"] == [2] and summary["provenance"]["torch_threads"] == 2
+
+
+def test_a_damaged_checkpoint_starts_over_as_a_fresh_run_of_the_same_seed_and_threads(tmp_path):
+    fresh = tmp_path / "fresh"
+    train_cell(CELL, CONFIG, seed=4, outputs=TrainOutputs.in_directory(fresh), threads=2, log=io.StringIO())
+    checkpoint, log = tmp_path / "run.ckpt", io.StringIO()
+    checkpoint.write_bytes(b"not a checkpoint")
+    restarted = tmp_path / "restarted"
+    summary = train_cell(CELL, CONFIG, seed=4, outputs=TrainOutputs.in_directory(restarted), checkpoint=checkpoint,
+                         threads=2, log=log)
+    assert "is unusable" in log.getvalue() and "starting over" in log.getvalue()
+    assert (summary["seed"], summary["threads"]) == (4, [2])
+    assert (restarted / "curve.csv").read_bytes() == (fresh / "curve.csv").read_bytes()
+    assert not checkpoint.exists()

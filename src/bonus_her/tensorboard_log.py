@@ -12,7 +12,27 @@ run started over) are dropped through TensorBoard's purge_step, so every step ap
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
+
+EVENT_FILE_PREFIX = "events.out.tfevents."
+# The longest wait for the clock to pass an earlier event file's second; a file stamped
+# further ahead (written under a clock ahead of this one) is not waited for.
+MAX_WAIT_SECONDS = 2.0
+
+
+def wait_past_newest_event_file(directory: Path) -> None:
+    """TensorBoard reads a run's event files in name order, and a name starts with the second
+    its writer opened (then host, pid, counter). A writer opened in the same second as an
+    earlier one can sort before it, and the earlier file's later steps would then replace the
+    ones this writer purged: so wait until that second has passed."""
+    stamps = [int(stamp) for name in os.listdir(directory) if name.startswith(EVENT_FILE_PREFIX)
+              and (stamp := name[len(EVENT_FILE_PREFIX):].split(".")[0]).isdigit()]
+    if stamps:
+        delay = max(stamps) + 1 - time.time()
+        if 0 < delay <= MAX_WAIT_SECONDS:
+            time.sleep(delay)
 
 
 class EpochLog:
@@ -24,6 +44,7 @@ class EpochLog:
             from torch.utils.tensorboard import SummaryWriter
 
             Path(directory).mkdir(parents=True, exist_ok=True)
+            wait_past_newest_event_file(Path(directory))
             self.writer = SummaryWriter(str(directory), purge_step=resumed_at_episode + 1)
 
     def scalars(self, episodes: int, values: dict[str, float]) -> None:
