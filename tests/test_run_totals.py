@@ -57,6 +57,15 @@ def test_stage_totals_sum_in_float64_where_float32_would_round():
     assert totals.reward_sum == 20_021_001
 
 
+def test_replay_totals_sum_in_float64_where_float32_would_round():
+    n = 20_001
+    batch = transitions(relabelled=np.zeros(n, bool), original_reward=np.full(n, -1), reward=np.full(n, 1001))
+    assert float(batch.reward.sum()) != 1001 * n, "float32 happens to be exact here"
+    replay = {key: ReplayTotals() for key in REPLAY_KEYS}
+    add_replay_totals(replay, batch, np.ones(n, bool))
+    assert replay["original/NG"].reward_sum == 1001 * n
+
+
 def test_episode_statistics_give_bonus_returns_and_the_final_steps_success():
     horizon = 4
     episodes = Episodes(
