@@ -4,6 +4,7 @@ small hand-made arrays, where every count and sum can be worked out by hand."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from bonus_her.cells import Cell
 from bonus_her.episodes import Episodes, Transitions
@@ -80,3 +81,25 @@ def test_episode_statistics_give_bonus_returns_and_the_final_steps_success():
     np.testing.assert_array_equal(returns, [1 + 0 + 0 + 1, -1 + 1 + 1 + 0])
     np.testing.assert_array_equal(successes, [0, 1])
     assert returns.dtype == np.float64
+
+
+def test_the_memory_check_counts_exactly_the_replay_buffers_bytes(monkeypatch):
+    import os
+
+    from bonus_her.config import TrainConfig
+    from bonus_her.errors import UserError
+    from bonus_her.replay import ReplayBuffer
+    from bonus_her.train import check_replay_fits
+
+    # 75 // 10 = 7 episodes a worker: a true division would count 7.5.
+    config = TrainConfig(env_id="FetchReach-v4", horizon=10, n_workers=3, buffer_size=75)
+    dims = (10, 3, 4)
+    storage = ReplayBuffer(7, 10, *dims).storage
+    needed = 3 * sum(getattr(storage, name).nbytes for name in Episodes.__dataclass_fields__)
+    for memory, fits in ((needed, True), (needed - 1, False)):
+        monkeypatch.setattr(os, "sysconf", {"SC_PAGE_SIZE": 1, "SC_PHYS_PAGES": memory}.get)
+        if fits:
+            check_replay_fits(config, *dims)
+        else:
+            with pytest.raises(UserError, match="buffer_size = 75 is not allowed here"):
+                check_replay_fits(config, *dims)

@@ -47,6 +47,10 @@ def test_one_curve_point_per_epoch_the_last_one_partial(run):
         rows = list(csv.DictReader(file))
     assert [(int(row["epoch"]), int(row["episodes"]), int(row["updates"])) for row in rows] == [
         (0, 8, 6), (1, 16, 12), (2, 20, 15)]
+    # Rates of 8, 8 and 4 episodes: multiples of 1/8 or 1/4 in [0, 1] (never NaN).
+    for row, episodes in zip(rows, (8, 8, 4)):
+        rate = float(row["train_success_rate"])
+        assert 0 <= rate <= 1 and (rate * episodes).is_integer(), row
     timings = (out / "timing.csv").read_text().splitlines()
     assert timings[0] == "epoch,seconds" and [line.split(",")[0] for line in timings[1:]] == ["0", "1", "2"]
 
