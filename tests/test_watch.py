@@ -43,40 +43,42 @@ def test_tensorboard_events_hold_every_scalar_of_every_epoch(trained):
     assert all(event.value > 0 for event in events.Scalars("loss/critic"))
 
 
-def test_a_resumed_run_keeps_one_event_per_step(tmp_path):
+def write_steps_10_20_30(directory: Path) -> None:
     from bonus_her.tensorboard_log import EpochLog
 
-    first = EpochLog(tmp_path)
+    first = EpochLog(directory)
     for step in (10, 20, 30):
         first.scalars(step, {"x": float(step)})
     first.close()
-    # Resumed from the checkpoint of step 20: the event of step 30 was written after it.
-    second = EpochLog(tmp_path, resumed_at_episode=20)
+
+
+def resume_at_20_and_read(directory: Path) -> list[tuple[int, float]]:
+    """Resumed from the checkpoint of step 20: the event of step 30 was written after it."""
+    from bonus_her.tensorboard_log import EpochLog
+
+    second = EpochLog(directory, resumed_at_episode=20)
     second.scalars(30, {"x": 31.0})
     second.close()
-    events = EventAccumulator(str(tmp_path))
+    events = EventAccumulator(str(directory))
     events.Reload()
-    assert [(event.step, event.value) for event in events.Scalars("x")] == [(10, 10.0), (20, 20.0), (30, 31.0)]
+    return [(event.step, event.value) for event in events.Scalars("x")]
+
+
+def test_a_resumed_run_keeps_one_event_per_step(tmp_path):
+    write_steps_10_20_30(tmp_path)
+    assert resume_at_20_and_read(tmp_path) == [(10, 10.0), (20, 20.0), (30, 31.0)]
 
 
 def test_a_run_resumed_within_the_second_of_the_earlier_file_still_sorts_after_it(tmp_path):
     """TensorBoard reads event files in name order, and a name starts with its writer's second.
     Forced here: the first file is stamped a second ahead, with a tail that sorts after any
     counter, so a writer that did not wait for that second to pass would sort before it."""
-    from bonus_her.tensorboard_log import EVENT_FILE_PREFIX, EpochLog
+    from bonus_her.tensorboard_log import EVENT_FILE_PREFIX
 
-    first = EpochLog(tmp_path)
-    for step in (10, 20, 30):
-        first.scalars(step, {"x": float(step)})
-    first.close()
+    write_steps_10_20_30(tmp_path)
     [written] = list(tmp_path.iterdir())
     written.rename(tmp_path / f"{EVENT_FILE_PREFIX}{int(time.time()) + 1:010d}.host.1.~")
-    second = EpochLog(tmp_path, resumed_at_episode=20)
-    second.scalars(30, {"x": 31.0})
-    second.close()
-    events = EventAccumulator(str(tmp_path))
-    events.Reload()
-    assert [(event.step, event.value) for event in events.Scalars("x")] == [(10, 10.0), (20, 20.0), (30, 31.0)]
+    assert resume_at_20_and_read(tmp_path) == [(10, 10.0), (20, 20.0), (30, 31.0)]
 
 
 def test_train_and_evaluation_results_record_where_they_were_computed(trained):
