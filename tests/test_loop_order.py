@@ -1,0 +1,107 @@
+"""The order of baselines' training loop, recorded on a real short training (FetchReach physics).
+
+Per cycle (baselines/her/experiment/train.py and ddpg.py): the workers roll out, each stores
+its new episodes and updates the normalisers from a HER sample of those episodes, then
+n_batches gradient steps, then one target update, after which the rollout actor takes the
+new weights. After an epoch's last cycle, one set of test rollouts. The agent's, the buffers'
+and the rollouts' calls are recorded by wrappers that call the real code through.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from bonus_her import train
+from bonus_her.cells import Cell
+from bonus_her.config import TrainConfig
+from bonus_her.ddpg import DDPG
+from bonus_her.replay import ReplayBuffer
+
+CELL = Cell.parse("50:-1:B")
+# 2 workers x 2 rollouts: 20 episodes are 5 cycles; epochs of 2 cycles end after cycles 2, 4, 5.
+CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=10, episodes=20, n_workers=2, rollouts_per_worker=2,
+                     n_cycles=2, n_batches=3, batch_size=16, n_test_rollouts=1, hidden_units=16, buffer_size=10 * 40)
+CYCLE = ["rollout", "store", "normalizers", "store", "normalizers", "update", "update", "update", "targets", "sync"]
+
+
+def record(monkeypatch, owner, name: str, calls: list, label: str, before=None):
+    """Replace owner.name by a wrapper that appends (label, detail) and calls the original."""
+    original = getattr(owner, name)
+
+    def wrapper(*args, **kwargs):
+        calls.append((label, before(*args, **kwargs) if before else None))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, wrapper)
+
+
+@pytest.fixture
+def recorded(monkeypatch):
+    calls: list = []
+    record(monkeypatch, train, "run_episodes", calls, "rollout")
+    record(monkeypatch, train, "test_episodes", calls, "test")
+    record(monkeypatch, ReplayBuffer, "store", calls, "store", before=lambda buffer, episodes, rng: episodes.obs.copy())
+    record(monkeypatch, DDPG, "update_normalizers", calls, "normalizers",
+           before=lambda agent, transitions: transitions.obs.copy())
+    record(monkeypatch, DDPG, "update", calls, "update")
+    record(monkeypatch, DDPG, "update_targets", calls, "targets", before=lambda agent: snapshot(agent))
+    record(monkeypatch, DDPG, "sync_rollout_actor", calls, "sync")
+    trainer = train.Trainer(CELL, CONFIG, seed=0)
+    trainer.run(checkpoint_path=None, log=io.StringIO())
+    return calls, trainer
+
+
+def snapshot(agent: DDPG) -> dict[str, list[torch.Tensor]]:
+    return {name: [p.detach().clone() for p in getattr(agent, name).parameters()]
+            for name in ("actor", "critic", "target_actor", "target_critic")}
+
+
+def test_each_cycle_and_epoch_runs_in_baselines_order(recorded):
+    calls, _ = recorded
+    order = [label for label, _ in calls]
+    expected = CYCLE * 2 + ["test"] + CYCLE * 2 + ["test"] + CYCLE + ["test"]
+    assert order == expected
+
+
+def test_the_normalizers_learn_from_the_episodes_just_stored(recorded):
+    """Each normaliser update sees T transitions per new episode of its own worker, taken from
+    the episodes that worker has just stored, before any gradient step of the cycle."""
+    calls, _ = recorded
+    for index, (label, sampled_obs) in enumerate(calls):
+        if label != "normalizers":
+            continue
+        stored_label, stored_obs = calls[index - 1]
+        assert stored_label == "store"
+        assert sampled_obs.shape == (len(stored_obs) * CONFIG.horizon, stored_obs.shape[-1])
+        stored_rows = {row.tobytes() for row in stored_obs[:, :-1].reshape(-1, stored_obs.shape[-1])}
+        assert all(row.tobytes() in stored_rows for row in sampled_obs)
+
+
+def test_targets_move_once_per_cycle_by_polyak_averaging(recorded):
+    """Each target update starts from the targets the previous one left and ends at
+    polyak * target + (1 - polyak) * main with the cycle's trained weights."""
+    calls, trainer = recorded
+    before = [detail for label, detail in calls if label == "targets"]
+    assert len(before) == 5
+    after = before[1:] + [snapshot(trainer.agent)]
+    polyak = CONFIG.polyak
+    for start, end in zip(before, after):
+        for main, target in (("actor", "target_actor"), ("critic", "target_critic")):
+            for p, old, new in zip(start[main], start[target], end[target]):
+                torch.testing.assert_close(new, polyak * old + (1 - polyak) * p, rtol=0, atol=1e-6)
+    # The targets lag the trained networks: they are not the main weights.
+    assert not all(torch.equal(p, t) for p, t in zip(after[-1]["actor"], after[-1]["target_actor"]))
+
+
+def test_the_policy_acts_with_the_trained_actor_not_its_target(recorded):
+    _, trainer = recorded
+    agent = trainer.agent
+    obs = np.zeros((1, trainer.envs[0].observation_space["observation"].shape[0]), np.float32)
+    goal = np.zeros((1, trainer.envs[0].observation_space["desired_goal"].shape[0]), np.float32)
+    with torch.no_grad():
+        expected = agent.actor(torch.from_numpy(agent.normalized_inputs(obs, goal))).numpy()
+    np.testing.assert_array_equal(agent.act(obs, goal), expected)
