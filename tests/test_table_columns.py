@@ -1,0 +1,254 @@
+"""Every column of curves.csv, seeds.csv and table.csv against an independent computation.
+
+A small study with irregular numbers (test seeds of different sizes, curves and train
+results that differ per seed, per-episode returns that differ) goes through the real
+aggregate step, files to CSV. The expected values are computed here with plain Python and
+numpy from the same raw numbers, so a column that pools the wrong rows, takes the wrong
+statistic or the wrong std convention differs by far more than the CSV's rounding.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as scipy_stats
+
+from bonus_her import aggregate
+from bonus_her.cells import Cell
+from bonus_her.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
+from bonus_her.results import run_record, write_run_record
+from bonus_her.run_files import CURVE_COLUMNS
+
+CELLS = ("0:-5:NG", "100:0:REF", "30:+1:G")
+SEEDS = (0, 1, 3, 4)
+TEST_EPISODES = {1001: 8, 1002: 12}
+EPOCHS, EPISODES_PER_EPOCH, HORIZON = 12, 100, 50
+CSV_ROUNDING = 1e-6
+
+
+def make_study(seed: int = 20261218) -> dict:
+    """The raw numbers of every run: curves with a rising trend, rewards and successes per episode."""
+    rng = np.random.default_rng(seed)
+    study = {}
+    for index, cell in enumerate(CELLS):
+        for train_seed in SEEDS:
+            level = rng.uniform(0.3, 0.9)
+            trend = np.clip(level * np.linspace(0.1, 1.0, EPOCHS) + rng.normal(0, 0.08, EPOCHS), 0, 1)
+            curve = [{"epoch": epoch, "episodes": EPISODES_PER_EPOCH * (epoch + 1), "updates": 40 * (epoch + 1),
+                      "train_reward": float(rng.uniform(-50, -5)), "train_success_rate": float(rng.uniform(0, 1)),
+                      "test_reward": float(rng.uniform(-50, -5)), "test_success_rate": float(np.round(trend[epoch], 3))}
+                     for epoch in range(EPOCHS)]
+            evaluations = {}
+            for test_seed, count in TEST_EPISODES.items():
+                successes = [int(value) for value in rng.random(count) < level]
+                returns = [float(-rng.integers(0, 20)) if won else float(-HORIZON + rng.integers(0, 3))
+                           for won in successes]
+                evaluations[test_seed] = (successes, returns)
+            ng_steps, g_steps = int(rng.integers(30_000, 50_000)), int(rng.integers(1_000, 20_000))
+            stages = {"NG": {"steps": ng_steps, "reward_sum": float(-ng_steps - rng.integers(0, 9_000)),
+                             "bonus_steps": int(rng.integers(0, ng_steps))},
+                      "G": {"steps": g_steps, "reward_sum": float(rng.integers(0, 4_000)),
+                            "bonus_steps": int(rng.integers(0, g_steps))}}
+            study[cell, train_seed] = {
+                "curve": curve, "evaluations": evaluations, "stages": stages,
+                "train_reward": float(rng.uniform(-55, -10) + index), "train_success": float(rng.uniform(0, 0.6)),
+            }
+    return study
+
+
+REPLAY = {key: {"transitions": 10, "reward_sum": -5.0, "bonus_transitions": 2, "drawn_transitions": 3}
+          for key in ("original/NG", "original/G", "relabelled/NG", "relabelled/G")}
+
+
+def write_files(results: Path, study: dict) -> list[Path]:
+    """The train, curve and evaluation files of every run, then its run record."""
+    records = []
+    for (label, train_seed), run in study.items():
+        cell = Cell.parse(label)
+
+        def path(pattern, **wildcards):
+            target = cell_path(results, pattern, cell, train_seed, **wildcards)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            return target
+
+        path(SUMMARY).write_text(json.dumps({
+            "cell": label, "seed": train_seed, "env": "FetchReach-v4", "config": {"horizon": HORIZON},
+            "train_reward": run["train_reward"], "train_success_rate": run["train_success"],
+            "episodes": EPOCHS * EPISODES_PER_EPOCH, "seconds": 1.0, "device": "cpu",
+            "stage_rewards": run["stages"], "replay_rewards": REPLAY}))
+        lines = [",".join(CURVE_COLUMNS)] + [",".join(repr(point[name]) for name in CURVE_COLUMNS)
+                                             for point in run["curve"]]
+        path(CURVE).write_text("\n".join(lines) + "\n")
+        evaluation_paths = {}
+        for test_seed, (successes, returns) in run["evaluations"].items():
+            evaluation_paths[test_seed] = path(EVALUATION, test_seed=test_seed)
+            evaluation_paths[test_seed].write_text(json.dumps({
+                "cell": label, "train_seed": train_seed, "seed": test_seed, "returns": returns,
+                "successes": successes, "test_reward": sum(returns) / len(returns),
+                "test_success_rate": sum(successes) / len(successes)}))
+        record_path = results / f"{cell.dirname}-{train_seed}.run.json"
+        write_run_record(run_record(cell, train_seed, path(SUMMARY), path(CURVE), path(MODEL), evaluation_paths),
+                         record_path)
+        records.append(record_path)
+    return records
+
+
+@pytest.fixture(scope="module")
+def tables(tmp_path_factory) -> tuple[dict, dict[str, pd.DataFrame]]:
+    results = tmp_path_factory.mktemp("study")
+    study = make_study()
+    names = ("curves", "evaluations", "seeds", "stage_rewards", "table", "timing", "provenance")
+    outputs = {name: results / f"{name}.csv" for name in names}
+    aggregate.aggregate_run(write_files(results, study), outputs)
+    return study, {name: pd.read_csv(outputs[name]) for name in ("curves", "seeds", "table")}
+
+
+# --- independent computations -------------------------------------------------------------
+
+def pooled(run: dict) -> tuple[int, int, float]:
+    """(episodes, successes, mean return) over all test episodes of one training seed."""
+    successes = [value for outcome, _ in run["evaluations"].values() for value in outcome]
+    returns = [value for _, episode_returns in run["evaluations"].values() for value in episode_returns]
+    return len(successes), sum(successes), sum(returns) / len(returns)
+
+
+def reach(curve: list[dict], threshold: float, window: int = 5) -> tuple[float, bool]:
+    """First evaluation point from which the trailing mean of `window` points never drops
+    below the threshold again; censored at the last point."""
+    success = [point["test_success_rate"] for point in curve]
+    means = [sum(success[max(0, i - window + 1): i + 1]) / len(success[max(0, i - window + 1): i + 1])
+             for i in range(len(success))]
+    for start in range(len(means)):
+        if all(mean >= threshold for mean in means[start:]):
+            return float(curve[start]["episodes"]), True
+    return float(curve[-1]["episodes"]), False
+
+
+def km_median(times: list[float], reached: list[bool]) -> float:
+    survival = 1.0
+    for time in sorted(set(t for t, r in zip(times, reached) if r)):
+        at_risk = sum(t >= time for t in times)
+        events = sum(t == time and r for t, r in zip(times, reached))
+        survival *= 1 - events / at_risk
+        if survival <= 0.5:
+            return time
+    return math.nan
+
+
+def expected_seeds(study: dict) -> pd.DataFrame:
+    reference = [pooled(run) for (label, _), run in study.items() if label == "100:0:REF"]
+    reference_success = np.mean([successes / episodes for episodes, successes, _ in reference])
+    rows = []
+    for (label, train_seed), run in study.items():
+        cell = Cell.parse(label)
+        episodes, successes, reward = pooled(run)
+        row = {"cell": label, "P": cell.probability, "B": cell.bonus, "N": cell.stage, "train_seed": train_seed,
+               "test_episodes": episodes, "test_successes": successes, "test_success": successes / episodes,
+               "test_reward": reward, "train_reward": run["train_reward"], "train_success": run["train_success"],
+               "episodes": EPOCHS * EPISODES_PER_EPOCH,
+               "auc_test_success": np.mean([point["test_success_rate"] for point in run["curve"]])}
+        for percent in (50, 90):
+            row[f"episodes_to_{percent}"], reached = reach(run["curve"], percent / 100 * reference_success)
+            row[f"reached_{percent}"] = float(reached)
+        stages = run["stages"]
+        bonus = (stages["NG"]["reward_sum"] + stages["NG"]["steps"]) + stages["G"]["reward_sum"]
+        row["realised_pressure"] = -bonus / (stages["NG"]["steps"] + stages["G"]["steps"])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def expected_table(study: dict, seeds: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for number, label in enumerate(CELLS, start=1):
+        cell = Cell.parse(label)
+        runs = seeds[seeds["cell"] == label]
+        evaluations = [(sum(outcome) / len(outcome), sum(returns) / len(returns))
+                       for (other, _), run in study.items() if other == label
+                       for outcome, returns in run["evaluations"].values()]
+        success = runs["test_success"].to_numpy()
+        n = len(success)
+        shrunk = (runs["test_successes"].to_numpy() + 0.5) / (runs["test_episodes"].to_numpy() + 1)
+        floor = np.mean(shrunk * (1 - shrunk) / runs["test_episodes"].to_numpy())
+        half = scipy_stats.t.ppf(0.975, n - 1) * math.sqrt(max(np.var(success, ddof=1), floor) / n)
+        k, trials, z = runs["test_successes"].sum(), runs["test_episodes"].sum(), scipy_stats.norm.ppf(0.975)
+        centre = (k + z * z / 2) / (trials + z * z)
+        wilson_half = z / (trials + z * z) * math.sqrt(k * (trials - k) / trials + z * z / 4)
+        row = {"id": number, "cell": label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+               "env": "FetchReach-v4", "horizon": HORIZON, "episodes": EPOCHS * EPISODES_PER_EPOCH,
+               "train_seeds": n, "test_episodes": trials,
+               "test_reward_mean": runs["test_reward"].mean(),
+               "test_reward_std": np.std([reward for _, reward in evaluations], ddof=0),
+               "test_success_mean": success.mean(),
+               "test_success_std": np.std([rate for rate, _ in evaluations], ddof=0),
+               "test_success_ci_low": success.mean() - half, "test_success_ci_high": success.mean() + half,
+               "test_success_wilson_low": centre - wilson_half, "test_success_wilson_high": centre + wilson_half,
+               "seed_sd_success": np.std(success, ddof=1),
+               "train_reward": runs["train_reward"].mean(), "train_success": runs["train_success"].mean(),
+               "auc_test_success": runs["auc_test_success"].mean()}
+        for percent in (50, 90):
+            times, reached = runs[f"episodes_to_{percent}"].tolist(), runs[f"reached_{percent}"].astype(bool).tolist()
+            row[f"episodes_to_{percent}"] = km_median(times, reached)
+            row[f"reached_{percent}"] = float(np.mean(reached))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def assert_frame_matches(found: pd.DataFrame, expected: pd.DataFrame) -> None:
+    assert list(found.columns) == list(expected.columns)
+    assert len(found) == len(expected)
+    for column in expected.columns:
+        want, got = expected[column], found[column]
+        if pd.api.types.is_numeric_dtype(want) and want.dtype != bool:
+            np.testing.assert_allclose(got.to_numpy(float), want.to_numpy(float), rtol=0, atol=CSV_ROUNDING,
+                                       equal_nan=True, err_msg=f"column {column}")
+        else:
+            assert got.astype(str).tolist() == want.astype(str).tolist(), f"column {column}"
+
+
+# --- the checks -----------------------------------------------------------------------------
+
+def test_the_study_exercises_every_branch(tables):
+    """The raw numbers are irregular enough to tell the conventions apart, and no running
+    mean sits on a threshold, where the order of a float sum would decide."""
+    study, _ = tables
+    seeds = expected_seeds(study)
+    assert seeds["reached_50"].any() and not seeds["reached_50"].all()
+    assert not seeds["reached_90"].all()
+    # Pooling the test episodes differs from averaging the two test seeds' rates.
+    differs = []
+    for run in study.values():
+        episodes, successes, _ = pooled(run)
+        rates = [sum(outcome) / len(outcome) for outcome, _ in run["evaluations"].values()]
+        differs.append(abs(successes / episodes - np.mean(rates)) > 1e-3)
+    assert sum(differs) >= len(study) // 2
+    reference_success = np.mean([pooled(run)[1] / pooled(run)[0]
+                                 for (label, _), run in study.items() if label == "100:0:REF"])
+    for run in study.values():
+        success = np.array([point["test_success_rate"] for point in run["curve"]])
+        means = np.array([success[max(0, i - 4): i + 1].mean() for i in range(EPOCHS)])
+        for fraction in (0.5, 0.9):
+            assert np.abs(means - fraction * reference_success).min() > 1e-9
+
+
+def test_curves_csv_is_every_runs_curve_with_its_cell(tables):
+    study, found = tables
+    rows = [{"cell": label, "P": Cell.parse(label).probability, "B": Cell.parse(label).bonus,
+             "N": Cell.parse(label).stage, "train_seed": train_seed, **point}
+            for (label, train_seed), run in study.items() for point in run["curve"]]
+    assert_frame_matches(found["curves"], pd.DataFrame(rows))
+
+
+def test_seeds_csv_column_by_column(tables):
+    study, found = tables
+    assert_frame_matches(found["seeds"], expected_seeds(study)[list(aggregate.SEED_COLUMNS)])
+
+
+def test_table_csv_column_by_column(tables):
+    study, found = tables
+    expected = expected_table(study, expected_seeds(study))
+    assert_frame_matches(found["table"], expected[list(aggregate.TABLE_COLUMNS)])
