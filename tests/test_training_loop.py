@@ -15,6 +15,8 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig
 from bonus_her.run_files import TrainOutputs
+from bonus_her import provenance as provenance_module
+from bonus_her import train
 from bonus_her.train import Trainer, train_cell
 
 CELL = Cell.parse("50:-1:B")
@@ -101,6 +103,52 @@ def test_a_run_resumed_after_a_crash_keeps_one_event_per_step(tmp_path, monkeypa
     assert not checkpoint.exists()
 
 
+def fake_code(commit: str, dirty: bool = False):
+    return lambda: {"git_commit": commit, "git_dirty": dirty, "package": "0.1.0"}
+
+
+def test_the_code_version_is_taken_when_the_training_starts(tmp_path, monkeypatch):
+    """The checkout moving on while a run trains changes nothing in its record."""
+    monkeypatch.setattr(train, "code_version", fake_code("a" * 40))
+    original_write = Trainer.write_outputs
+
+    def checkout_moves_then_write(trainer, outputs):
+        monkeypatch.setattr(train, "code_version", fake_code("b" * 40, dirty=True))
+        monkeypatch.setattr(provenance_module, "code_version", fake_code("b" * 40, dirty=True))
+        return original_write(trainer, outputs)
+
+    monkeypatch.setattr(Trainer, "write_outputs", checkout_moves_then_write)
+    summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path), log=io.StringIO())
+    record = summary["provenance"]
+    assert (record["git_commit"], record["git_dirty"]) == ("a" * 40, False)
+    assert record["code_parts"] == [{"from_episode": 0, "git_commit": "a" * 40, "git_dirty": False, "package": "0.1.0"}]
+
+
+def test_a_resumed_run_records_the_code_of_each_part(tmp_path, monkeypatch):
+    checkpoint = tmp_path / "run.ckpt"
+    original_save, saves = Trainer.save, []
+
+    def save_then_crash(trainer, path):
+        saves.append(path)
+        if len(saves) == 2:
+            raise KeyboardInterrupt
+        original_save(trainer, path)
+
+    monkeypatch.setattr(train, "code_version", fake_code("a" * 40))
+    monkeypatch.setattr(Trainer, "save", save_then_crash)
+    with pytest.raises(KeyboardInterrupt):
+        train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"), checkpoint=checkpoint,
+                   log=io.StringIO())
+    monkeypatch.setattr(Trainer, "save", original_save)
+    monkeypatch.setattr(train, "code_version", fake_code("c" * 40, dirty=True))
+    summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"),
+                         checkpoint=checkpoint, log=io.StringIO())
+    record = summary["provenance"]
+    assert record["git_commit"] == "a" * 40
+    assert [(part["from_episode"], part["git_commit"], part["git_dirty"]) for part in record["code_parts"]] == [
+        (0, "a" * 40, False), (8, "c" * 40, True)]
+
+
 def test_train_json_is_the_returned_summary_with_every_field(run):
     out, summary, _ = run
     on_disk = json.loads((out / "train.json").read_text())
@@ -147,3 +195,12 @@ def test_a_damaged_checkpoint_starts_over_as_a_fresh_run_of_the_same_seed_and_th
     assert (summary["seed"], summary["threads"]) == (4, [2])
     assert (restarted / "curve.csv").read_bytes() == (fresh / "curve.csv").read_bytes()
     assert not checkpoint.exists()
+
+
+def test_a_checkpoint_from_before_code_parts_resumes_with_the_start_unknown():
+    data = train.Progress().to_dict()
+    del data["code_parts"]
+    progress = train.Progress.from_dict(data)
+    assert progress.code_parts == []
+    resumed = [{"from_episode": 800, "git_commit": "c" * 40, "git_dirty": False, "package": "0.1.0"}]
+    assert train.first_code_version(resumed) == {"git_commit": None, "git_dirty": None, "package": None}

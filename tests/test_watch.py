@@ -98,13 +98,9 @@ def test_train_and_evaluation_results_record_where_they_were_computed(trained):
 def test_provenance_outside_a_checkout_gives_the_package_version(monkeypatch):
     from bonus_her import provenance as module
 
-    module.code_version.cache_clear()
     monkeypatch.setattr(module, "_git", lambda *args: None)
-    try:
-        record = provenance()
-        assert record["git_commit"] is None and record["package"] == module.versions()["bonus-her"]
-    finally:
-        module.code_version.cache_clear()
+    record = provenance()
+    assert record["git_commit"] is None and record["package"] == module.versions()["bonus-her"]
 
 
 ROW = {"episodes": 40, "train_reward": -9.5, "test_success_rate": 0.25, "test_reward": -7.0}

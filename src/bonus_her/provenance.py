@@ -7,7 +7,6 @@ train.json and evaluation JSON records them. None of it enters the deterministic
 
 from __future__ import annotations
 
-import functools
 import platform
 import socket
 import subprocess
@@ -28,10 +27,12 @@ def _git(*args: str) -> str | None:
     return result.stdout.strip() if result.returncode == 0 else None
 
 
-@functools.cache
 def code_version() -> dict[str, object]:
     """The git commit of the checkout the package runs from and whether its tree differs from
-    that commit; outside a checkout (an installed package), the package version alone."""
+    that commit, now; outside a checkout (an installed package), the package version alone.
+
+    Asked anew each call: a training takes its code version when it starts (and when it
+    resumes), not when it writes its outputs hours later, after the checkout may have moved."""
     commit = _git("rev-parse", "HEAD")
     if commit is None:
         return {"git_commit": None, "git_dirty": None, "package": versions()["bonus-her"]}
@@ -55,10 +56,11 @@ def device_name(device: str) -> str:
     return cpu_model()
 
 
-def provenance(device: str = "cpu") -> dict[str, object]:
-    """The record stored with every result under the key "provenance"."""
+def provenance(device: str = "cpu", code: dict[str, object] | None = None) -> dict[str, object]:
+    """The record stored with every result under the key "provenance"; `code` is the code
+    version the result was computed with (by default, the checkout's now)."""
     return {
-        **code_version(),
+        **(code_version() if code is None else code),
         "hostname": socket.gethostname(),
         "platform": platform.platform(),
         "python": platform.python_version(),

@@ -44,7 +44,7 @@ from bonus_her.errors import UserError
 from bonus_her.her import future_probability
 from bonus_her.layout import progress_path
 from bonus_her.model import SavedModel, save_model
-from bonus_her.provenance import provenance
+from bonus_her.provenance import code_version, provenance
 from bonus_her.replay import HerSampler, ReplayBuffer
 from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
 from bonus_her.rollout import run_episodes, test_episodes
@@ -113,6 +113,9 @@ class Progress:
     timings: list[float] = field(default_factory=list)
     seconds: float = 0.0
     threads: list[int] = field(default_factory=list)  # torch thread counts used, in order of use
+    # The code version of each part of the run, taken when it started or resumed, with the
+    # episode it started from (bonus_her.provenance.code_version's fields).
+    code_parts: list[dict] = field(default_factory=list)
 
     # Not mutated: the checkpoint's plain-data form, pinned bit for bit by the slow resume tests.
     # pragma: no mutate start
@@ -125,7 +128,9 @@ class Progress:
         defaults = cls()
         values = {}
         for spec in fields(cls):
-            default, value = getattr(defaults, spec.name), data[spec.name]
+            # A checkpoint written before code parts were recorded resumes with none for its first part.
+            missing = spec.name == "code_parts" and spec.name not in data
+            default, value = getattr(defaults, spec.name), [] if missing else data[spec.name]
             if is_dataclass(default):
                 value = type(default)(**value)
             elif isinstance(default, dict) and all(is_dataclass(item) for item in default.values()):
@@ -186,7 +191,9 @@ class Trainer:
         self.buffers = [ReplayBuffer(capacity, config.horizon, obs_dim, goal_dim, action_dim) for _ in range(config.n_workers)]
         self.rngs = {name: np.random.default_rng([seed, index]) for index, name in enumerate(_RNG_PURPOSES)}
         self.sampler = HerSampler(self.reward_function, cell, future_probability(config.replay_k))
-        self.progress = Progress(threads=[threads])
+        # Taken now: the outputs are written hours later, when the checkout may have moved on.
+        self.code = code_version()
+        self.progress = Progress(threads=[threads], code_parts=[{"from_episode": 0, **self.code}])
         # Sums of (critic loss, actor loss, mean Q) over the updates since the last epoch's
         # scalars, for monitoring only; on the agent's device, where the update returns them.
         self.update_sums = torch.zeros(3, device=self.agent.device)
@@ -230,6 +237,7 @@ class Trainer:
             raise CorruptCheckpoint(f"its contents are malformed ({type(error).__name__}: {error})") from None
         if self.threads not in self.progress.threads:
             self.progress.threads.append(self.threads)
+        self.progress.code_parts.append({"from_episode": self.progress.run.episodes, **self.code})
 
     def save(self, checkpoint_path: Path) -> None:
         """The checkpoint, then the progress file that `bonus-her status` reads."""
@@ -389,10 +397,20 @@ class Trainer:
             "threads": progress.threads,
             "config": self.config.to_dict(),
             "config_sha256": self.config.sha256(),
-            "provenance": provenance(str(self.agent.device)),
+            "provenance": {**provenance(str(self.agent.device), code=first_code_version(progress.code_parts)),
+                           "code_parts": progress.code_parts},
         }
         write_json_atomic(outputs.summary, summary)
         return summary
+
+
+def first_code_version(code_parts: list[dict]) -> dict:
+    """The code version the run started with; unknown for a run resumed from a checkpoint
+    that predates the record of code parts."""
+    first = code_parts[0] if code_parts and code_parts[0]["from_episode"] == 0 else None
+    if first is None:
+        return {"git_commit": None, "git_dirty": None, "package": None}
+    return {name: value for name, value in first.items() if name != "from_episode"}
 
 
 def curve_csv(rows: list[dict]) -> str:
