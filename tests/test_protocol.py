@@ -23,7 +23,7 @@ from bonus_her.evaluate import evaluate_model, evaluate_policy, load_policy
 from bonus_her.episodes import Episodes
 from bonus_her.errors import UserError
 from bonus_her.model import ModelFileError, load_model, save_model
-from bonus_her.rollout import run_episodes
+from bonus_her.rollout import POLICY_BLOCK_ROWS, run_episodes
 from bonus_her.run_files import TrainOutputs
 from bonus_her.train import Trainer, train_cell
 
@@ -144,7 +144,8 @@ def test_episode_j_of_a_test_seed_starts_from_its_own_seed():
     class Recording(ScriptedAgent):
         def act(self, obs, goal):
             if self.step == 0:
-                goals.extend(goal.copy())
+                # The evaluation pads each call to a fixed shape with all-zero rows: no real goal is 0.
+                goals.extend(row.copy() for row in goal if row.any())
             return super().act(obs, goal)
 
     evaluate_policy(Recording(5), "FetchReach-v4", 5, seed=1234, episodes=5, parallel=2)
@@ -197,14 +198,17 @@ def test_evaluation_is_deterministic_and_steps_with_the_policys_own_actions(bonu
     np.random.seed(2)
     second = evaluate_policy(agent, "FetchReach-v4", 20, seed=9, episodes=4, parallel=4)
     assert first == second
-    # One batched policy call per step, and each env steps with its row of it, unchanged.
-    np.testing.assert_array_equal(np.concatenate(chosen), np.stack(stepped))
+    # One policy call of a fixed-shape block per step, and each env steps with its row of
+    # it, unchanged; the block's padding rows act nowhere.
+    assert all(len(actions) == POLICY_BLOCK_ROWS for actions in chosen)
+    np.testing.assert_array_equal(np.concatenate([actions[:4] for actions in chosen]), np.stack(stepped))
 
 
 def test_the_evaluation_record_names_its_model_env_and_episodes(bonus_model):
     result = evaluate_model(bonus_model, seed=5, episodes=3)
     assert set(result) == {"test_reward", "test_success_rate", "episodes", "seed", "env", "horizon", "returns",
-                           "successes", "cell", "train_seed"}
+                           "successes", "cell", "train_seed", "policy_block_rows"}
+    assert result["policy_block_rows"] == POLICY_BLOCK_ROWS
     assert (result["cell"], result["train_seed"], result["seed"], result["episodes"]) == ("0:+10:B", 1, 5, 3)
     assert (result["env"], result["horizon"]) == ("FetchReach-v4", 20)
     assert len(result["returns"]) == len(result["successes"]) == 3

@@ -1,7 +1,8 @@
 """Evaluate a trained policy: deterministic actions in the unmodified env and reward.
 
-Episode j of test seed s is reset with episode_seed(s, EVALUATION_STREAM, j), so the
-results do not depend on how many envs run in parallel.
+Episode j of test seed s is reset with episode_seed(s, EVALUATION_STREAM, j), and the
+policy always runs on blocks of the same shape (rollout.fixed_shape_policy), so the results
+do not depend on how many envs run in parallel nor on the torch thread count.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from bonus_her.envs import EVALUATION_STREAM, check_env_id, env_dimensions, epis
 from bonus_her.errors import UserError
 from bonus_her.model import ModelFileError, SavedModel, load_model
 from bonus_her.provenance import provenance
-from bonus_her.rollout import test_episodes
+from bonus_her.rollout import POLICY_BLOCK_ROWS, fixed_shape_policy, test_episodes
 
 
 def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
@@ -41,7 +42,7 @@ def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes:
     """Per-episode returns and final-step successes of `episodes` test episodes."""
     envs = [make_env(env_id) for _ in range(min(parallel, episodes))]
     seeds = [episode_seed(seed, EVALUATION_STREAM, index) for index in range(episodes)]
-    returns, successes = test_episodes(envs, seeds, horizon, agent.act)
+    returns, successes = test_episodes(envs, seeds, horizon, fixed_shape_policy(agent.act))
     return {
         # In float64: a float32 mean of 47 successes in 50 is 0.9399999976, not the 0.94 that
         # the episodes give, and the run's file check compares the two.
@@ -51,6 +52,7 @@ def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes:
         "seed": seed,
         "env": env_id,
         "horizon": horizon,
+        "policy_block_rows": POLICY_BLOCK_ROWS,
         "returns": returns.tolist(),
         "successes": successes.astype(int).tolist(),
     }

@@ -12,7 +12,7 @@ from bonus_her.envs import EVALUATION_STREAM, episode_seed, make_env
 from bonus_her.evaluate import load_policy
 from bonus_her.frames import write_csv
 from bonus_her.reward import bonus_reward, draw_bonus
-from bonus_her.rollout import run_episodes
+from bonus_her.rollout import fixed_shape_policy, run_episodes
 
 ILLUSTRATED_CELL = Cell(50, 1, "B")  # the paper's Fig. 1: +1 bonuses half of the time
 
@@ -22,7 +22,8 @@ def episode_example(model_path: Path, seed: int) -> pd.DataFrame:
     agent, _ = load_policy(model_path)
     config = agent.config
     env = make_env(config.env_id)
-    episode = run_episodes([env], [episode_seed(seed, EVALUATION_STREAM, 0)], config.horizon, agent.act)
+    episode = run_episodes([env], [episode_seed(seed, EVALUATION_STREAM, 0)], config.horizon,
+                           fixed_shape_policy(agent.act))
     drawn = draw_bonus(np.random.default_rng(seed).random(config.horizon), ILLUSTRATED_CELL.probability)
     reward = episode.reward[0]
     return pd.DataFrame(

@@ -133,6 +133,10 @@ def _parse_series(series: str) -> str:
     return Cell.parse(f"0:{series}").series
 
 
+# Not mutated: drawing (marks, sizes, colours, placement), which mutants change by the hundred
+# without changing a number. What each figure plots is pinned by test_figure_data; the data
+# preparation around it (colours by bonus, series, seed bands, finite intervals) is mutated.
+# pragma: no mutate start
 def _bonus_legend(axes: Axes | Figure, colours: dict[int, tuple[float, float, float]], with_reference: bool,
                   marker: str = "o", **placement: object) -> None:
     """Legend of the bonus colours; marker matches what is drawn ('o' points, 's' bars)."""
@@ -322,12 +326,17 @@ def plot_test_reward_bars(table: pd.DataFrame, path: Path) -> Path:
     return _save(lambda: _test_reward_bars_figure(table), path)
 
 
+# pragma: no mutate end
+
+
 def _seed_band(curves: pd.DataFrame) -> pd.DataFrame:
     """Mean, min and max of the test success over training seeds at each episode count."""
     return (curves.groupby("episodes", sort=True)["test_success_rate"]
             .agg(["mean", "min", "max"]).reset_index())
 
 
+# Not mutated: drawing (see above).
+# pragma: no mutate start
 def _draw_curve(axes: Axes, curves: pd.DataFrame, colour: object, linewidth: float, zorder: int,
                 linestyle: str = "-") -> None:
     band = _seed_band(curves)
@@ -403,11 +412,16 @@ _Z_SHOWN = 8.0  # |z| beyond this is drawn at the edge of the panel
 _FLAG_COLOUR = REFERENCE_COLOUR
 
 
+# pragma: no mutate end
+
+
 def _finite(rows: pd.DataFrame, low: str, high: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     lows, highs = rows[low].to_numpy(dtype=float), rows[high].to_numpy(dtype=float)
     return lows, highs, np.isfinite(lows) & np.isfinite(highs)
 
 
+# Not mutated: drawing (see above), and the figures rule's file I/O.
+# pragma: no mutate start
 def _interval_panel(axes: Axes, rows: pd.DataFrame, colour: tuple[float, float, float], slots: int) -> None:
     rows = rows.sort_values("P")
     positions = np.arange(len(rows))
@@ -624,3 +638,4 @@ def draw_figures(inputs: dict[str, Path], outputs: dict[str, Path]) -> None:
             if name not in frames:
                 frames[name] = pd.read_csv(inputs[name])
         BUILDERS[spec.builder](*(frames[name] for name in spec.inputs), Path(path))
+# pragma: no mutate end

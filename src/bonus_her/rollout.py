@@ -10,6 +10,30 @@ from bonus_her.episodes import Episodes
 
 Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
+# Rows per call of a fixed-shape policy. CPU matrix kernels pick their blocking by the
+# batch's shape and the thread count: a 3x256 MLP gives a row other bits (1e-8 to 2e-7) in a
+# batch of 3 than in a batch of 16, or at 2 threads than at 1. In batches of exactly this
+# many rows a row's actions depend on that row alone (measured on this project's 2-core Xeon
+# at 1 to 8 threads, any position in the block, any other rows).
+POLICY_BLOCK_ROWS = 16
+
+
+def fixed_shape_policy(policy: Policy, rows: int = POLICY_BLOCK_ROWS) -> Policy:
+    """`policy`, always called on batches of exactly `rows` rows (zero padding, then cut), so
+    that its actions do not depend on how many episodes run at once."""
+
+    def blocked(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        actions = []
+        for start in range(0, len(obs), rows):
+            count = min(rows, len(obs) - start)
+            padded_obs = np.zeros((rows, *obs.shape[1:]), obs.dtype)
+            padded_goal = np.zeros((rows, *goal.shape[1:]), goal.dtype)
+            padded_obs[:count], padded_goal[:count] = obs[start : start + count], goal[start : start + count]
+            actions.append(policy(padded_obs, padded_goal)[:count])
+        return np.concatenate(actions)
+
+    return blocked
+
 
 def run_episodes(
     envs: Sequence,

@@ -1,0 +1,178 @@
+"""What each figure plots, read back from its artists, equals the table it is drawn from.
+
+The figure files' bytes are tested in test_figures; here the builders' Figure objects are
+opened and every point, bar, error bar, curve and reference line is compared with the rows
+of a small results table of irregular numbers (cells out of P order, several series).
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.collections import LineCollection, PathCollection, PolyCollection
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
+
+from bonus_her import figures
+from bonus_her.cells import Cell
+
+CELLS = ("50:-1:B", "0:-1:B", "90:-1:B", "100:0:REF", "30:+1:B", "0:+1:B", "10:-5:NG", "70:-10:NG", "0:-10:NG")
+
+
+def make_table() -> pd.DataFrame:
+    rng = np.random.default_rng(4)
+    rows = []
+    for index, label in enumerate(CELLS, start=1):
+        cell = Cell.parse(label)
+        low, high = sorted(rng.uniform(0.05, 0.95, 2))
+        rows.append({
+            "id": index, "cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+            "train_seeds": 3, "test_reward_mean": float(rng.uniform(-55, -10)),
+            "test_reward_std": float(rng.uniform(0.1, 3)), "test_success_mean": float(rng.uniform(0.1, 0.9)),
+            "test_success_std": float(rng.uniform(0.01, 0.1)), "train_reward": float(rng.uniform(-60, -5)),
+            "train_success": float(rng.uniform(0.05, 0.6)), "episodes": 400, "auc_test_success": 0.3,
+            "episodes_to_50": np.nan, "episodes_to_90": np.nan,
+            "test_success_ci_low": low, "test_success_ci_high": high,
+            "test_success_wilson_low": low + 0.01, "test_success_wilson_high": high - 0.01,
+        })
+    return pd.DataFrame(rows)
+
+
+TABLE = make_table()
+REFERENCE = TABLE[TABLE["N"] == "REF"].iloc[0]
+CELLS_ONLY = TABLE[TABLE["N"] != "REF"]
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+def scatter_points(axes) -> list[np.ndarray]:
+    return [collection.get_offsets().data for collection in axes.collections if isinstance(collection, PathCollection)]
+
+
+def assert_points(found: np.ndarray, x: pd.Series, y: pd.Series) -> None:
+    np.testing.assert_allclose(found, np.column_stack([x.to_numpy(float), y.to_numpy(float)]))
+
+
+def test_fig2_plots_each_cells_test_reward_against_its_success_and_the_reference_on_top():
+    axes = figures._test_scatter_figure(TABLE).axes[0]
+    cells, reference = scatter_points(axes)
+    assert_points(cells, CELLS_ONLY["test_reward_mean"], CELLS_ONLY["test_success_mean"])
+    assert_points(reference, TABLE.loc[[REFERENCE.name], "test_reward_mean"],
+                  TABLE.loc[[REFERENCE.name], "test_success_mean"])
+    colours = figures.bonus_colours(CELLS_ONLY["B"])
+    cell_collection = [c for c in axes.collections if isinstance(c, PathCollection)][0]
+    np.testing.assert_allclose(cell_collection.get_facecolors()[:, :3], [colours[int(b)] for b in CELLS_ONLY["B"]])
+
+
+def test_fig4_plots_train_reward_against_train_success_and_the_line_through_the_reference():
+    axes = figures._train_scatter_figure(TABLE).axes[0]
+    cells, reference = scatter_points(axes)
+    assert_points(cells, CELLS_ONLY["train_reward"], CELLS_ONLY["train_success"])
+    assert_points(reference, pd.Series([REFERENCE["train_reward"]]), pd.Series([REFERENCE["train_success"]]))
+    (line,) = [line for line in axes.lines if line.get_linestyle() == ":"]
+    x, y = line.get_data()
+    assert (x[0], y[0]) == (0, 0)
+    assert y[1] / x[1] == pytest.approx(REFERENCE["train_success"] / REFERENCE["train_reward"])
+
+
+def test_fig3_plots_each_series_success_by_p_with_its_std_and_the_reference_line():
+    figure = figures._probability_figure(TABLE, ("-1:B", "+1:B", "-5:NG", "-10:NG"))
+    for axes, series in zip(figure.axes, ("-1:B", "+1:B", "-5:NG", "-10:NG")):
+        bonus, stage = series.split(":")
+        rows = CELLS_ONLY[(CELLS_ONLY["B"] == int(bonus)) & (CELLS_ONLY["N"] == stage)].sort_values("P")
+        data_line = [line for line in axes.lines if line.get_marker() == "o"][0]
+        np.testing.assert_allclose(np.column_stack([np.asarray(values, float) for values in data_line.get_data()]),
+                                   rows[["P", "test_success_mean"]].to_numpy(float))
+        (bars,) = [c for c in axes.collections if isinstance(c, LineCollection)]
+        segments = np.array(bars.get_segments())
+        np.testing.assert_allclose(segments[:, 0, 1], rows["test_success_mean"] - rows["test_success_std"])
+        np.testing.assert_allclose(segments[:, 1, 1], rows["test_success_mean"] + rows["test_success_std"])
+        (reference_line,) = [line for line in axes.lines if line.get_linestyle() == "--"]
+        assert set(reference_line.get_ydata()) == {REFERENCE["test_success_mean"]}
+
+
+def test_fig_si1_has_one_bar_per_cell_in_table_order_with_the_std_over_test_seeds():
+    figure = figures._test_reward_bars_figure(TABLE)
+    axes = figure.axes[0]
+    bars = [patch for patch in axes.patches if isinstance(patch, Rectangle)]
+    np.testing.assert_allclose([bar.get_height() for bar in bars], TABLE["test_reward_mean"])
+    assert [label.get_text() for label in axes.get_xticklabels()] == list(TABLE["cell"])
+    (errors,) = [c for c in axes.collections if isinstance(c, LineCollection)]
+    spans = np.array([segment[:, 1] for segment in errors.get_segments()])
+    np.testing.assert_allclose(spans[:, 1] - spans[:, 0], 2 * TABLE["test_reward_std"])
+    reference_bar = bars[list(TABLE["N"]).index("REF")]
+    assert matplotlib.colors.to_hex(reference_bar.get_facecolor()) == figures.REFERENCE_COLOUR
+
+
+def test_fig1_shows_the_episodes_rewards_and_the_bonus_where_drawn():
+    steps = np.arange(1, 13)
+    reward = np.where(steps <= 7, -1.0, 0.0)
+    drawn = np.array([1, 0, 0, 1, 1, 0, 1, 0, 0, 0, 1, 1])
+    example = pd.DataFrame({"step": steps, "reward": reward, "bonus_drawn": drawn, "reward_with_bonus": reward + drawn})
+    left, right = figures._step_rewards_figure(example).axes
+    for axes, column in ((left, "reward"), (right, "reward_with_bonus")):
+        np.testing.assert_allclose([bar.get_height() for bar in axes.patches], example[column])
+        assert axes.get_title().endswith(f"return {example[column].sum():g}")
+    (markers,) = [line for line in right.lines if line.get_marker() == "v"]
+    np.testing.assert_array_equal(markers.get_xdata(), steps[drawn == 1])
+
+
+def curves_table() -> pd.DataFrame:
+    rng = np.random.default_rng(8)
+    rows = []
+    for label in ("100:0:REF", "0:-1:B", "50:-1:B"):
+        cell = Cell.parse(label)
+        for seed in (0, 1, 2):
+            for epoch in range(4):
+                rows.append({"cell": label, "P": cell.probability, "B": cell.bonus, "N": cell.stage,
+                             "train_seed": seed, "epoch": epoch, "episodes": 100 * (epoch + 1),
+                             "test_success_rate": float(rng.uniform(0, 1))})
+    return pd.DataFrame(rows)
+
+
+def test_learning_curves_plot_the_seed_mean_and_the_seed_range_of_each_cell_and_the_reference():
+    curves = curves_table()
+    axes = figures._learning_curves_figure(curves).axes[0]
+    lines = [line for line in axes.lines if isinstance(line, Line2D)]
+    bands = [c for c in axes.collections if isinstance(c, PolyCollection)]
+    expected = [("100:0:REF", "--"), ("0:-1:B", "-"), ("50:-1:B", "-")]
+    assert [line.get_linestyle() for line in lines] == [style for _, style in expected]
+    for line, band, (label, _) in zip(lines, bands, expected):
+        per_episode = curves[curves["cell"] == label].groupby("episodes")["test_success_rate"]
+        np.testing.assert_allclose(line.get_xdata(), per_episode.mean().index)
+        np.testing.assert_allclose(line.get_ydata(), per_episode.mean().to_numpy())
+        vertices = band.get_paths()[0].vertices
+        for episodes, low, high in zip(per_episode.mean().index, per_episode.min(), per_episode.max()):
+            at = vertices[np.isclose(vertices[:, 0], episodes), 1]
+            assert at.min() == pytest.approx(low) and at.max() == pytest.approx(high)
+
+
+def test_interval_figure_draws_each_cells_t_and_wilson_intervals_and_mean_by_p():
+    figure = figures._interval_figure(TABLE)
+    panels = {axes.get_title(): axes for axes in figure.axes if axes.get_visible() and axes.get_title()}
+    for title, axes in panels.items():
+        series = title.strip("[]").removeprefix("xx:")
+        bonus, stage = series.split(":")
+        rows = CELLS_ONLY[(CELLS_ONLY["B"] == int(bonus)) & (CELLS_ONLY["N"] == stage)].sort_values("P")
+        t_bars = [patch for patch in axes.patches if isinstance(patch, Rectangle) and patch.get_alpha() == 0.8]
+        np.testing.assert_allclose([bar.get_x() for bar in t_bars], rows["test_success_ci_low"])
+        np.testing.assert_allclose([bar.get_x() + bar.get_width() for bar in t_bars], rows["test_success_ci_high"])
+        wilson, means = [c for c in axes.collections if isinstance(c, LineCollection)]
+        segments = np.array(wilson.get_segments())
+        np.testing.assert_allclose(segments[:, 0, 0], rows["test_success_wilson_low"])
+        np.testing.assert_allclose(segments[:, 1, 0], rows["test_success_wilson_high"])
+        np.testing.assert_allclose(np.array(means.get_segments())[:, 0, 0], rows["test_success_mean"])
+        assert [label.get_text() for label in axes.get_yticklabels()] == [str(p) for p in rows["P"]]
+        (reference_line,) = [line for line in axes.lines if line.get_linestyle() == "--"]
+        assert set(reference_line.get_xdata()) == {REFERENCE["test_success_mean"]}
+    assert len(panels) == 4
