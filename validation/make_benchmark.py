@@ -3,21 +3,24 @@
 For each task it copies every seed's curve.csv and train.json, and writes benchmark.csv and
 benchmark.pdf with the package's own functions (bonus_her.benchmark.benchmark_table and
 bonus_her.figures.plot_benchmark, the same ones the pipeline's benchmark presets run).
-Then it writes comparison.csv and comparison.pdf (and .png), every curve of the investigation per
-epoch: this trainer (Xavier initialisation, baselines'), this trainer with PyTorch's default
-initialisation (validation/init_ablation.py), this trainer with bf16 updates, the PyTorch port run here on -v4 (its log), and
-the published median. Run from the repository root:
+Then it writes, per task investigated, comparison.csv and .pdf (and .png) for FetchPush and
+comparison-slide.* for FetchSlide: every curve of the investigation per epoch: this trainer
+(Xavier initialisation, baselines'), this trainer with PyTorch's default initialisation
+(validation/init_ablation.py), this trainer with bf16 updates (FetchPush), the PyTorch port
+run here on -v4 (its log), and the published median. Run from the repository root:
 
     .venv/bin/python validation/make_benchmark.py RUNS_DIR
 
 RUNS_DIR holds <task>/seed<S>/ training directories (bonus-her train --out), with tasks
-push, push-bf16, slide, init-ablation, and port/seed<S>.log.
+push, push-bf16, slide, init-ablation (FetchPush), slide-init-ablation, and the port's logs
+port/seed<S>.log (FetchPush) and port-slide/seed<S>.log.
 """
 
 from __future__ import annotations
 
 import re
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -31,6 +34,27 @@ from bonus_her.frames import write_csv
 
 TASKS = {"push": "her-pytorch/FetchPush-v1", "push-bf16": "her-pytorch/FetchPush-v1",
          "slide": "her-pytorch/FetchSlide-v1"}
+ABLATIONS = ("init-ablation", "slide-init-ablation")
+PORT_LOGS = ("port", "port-slide")
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One task's investigation: the trainer's runs, its ablations (folder: label) and the port's logs."""
+
+    task: str
+    title: str
+    ablations: dict[str, str]
+    port_logs: str
+    out: str
+
+
+COMPARISONS = (
+    Comparison("push", "FetchPush: where the curves part", {"init-ablation": "default_init", "push-bf16": "bf16"},
+               "port", "comparison"),
+    Comparison("slide", "FetchSlide: where the curves part", {"slide-init-ablation": "default_init"},
+               "port-slide", "comparison-slide"),
+)
 OUT = Path(__file__).resolve().parent / "benchmark"
 
 
@@ -63,23 +87,24 @@ def port_curve(log: Path) -> pd.DataFrame:
     return pd.DataFrame({"epochs_trained": [int(e) + 1 for e, _ in points], "port": [float(s) for _, s in points]})
 
 
-def comparison(runs: Path) -> pd.DataFrame:
-    ours = benchmark_table(curves_of(runs / "push"), TASKS["push"])
+def comparison(runs: Path, investigation: Comparison) -> pd.DataFrame:
+    published = TASKS[investigation.task]
+    ours = benchmark_table(curves_of(runs / investigation.task), published)
     table = ours[["epochs_trained", "median", "low", "high", "published"]].rename(
         columns={"median": "xavier_median", "low": "xavier_low", "high": "xavier_high"})
-    for task, label in (("init-ablation", "default_init"), ("push-bf16", "bf16")):
+    for task, label in investigation.ablations.items():
         if (runs / task).exists() and finished_runs(runs / task):
-            other = benchmark_table(curves_of(runs / task), TASKS["push"])
+            other = benchmark_table(curves_of(runs / task), published)
             table = table.merge(other[["epochs_trained", "median", "low", "high"]].rename(
                 columns={"median": f"{label}_median", "low": f"{label}_low", "high": f"{label}_high"}),
                 on="epochs_trained", how="left")
-    for log in sorted((runs / "port").glob("seed*.log")):
+    for log in sorted((runs / investigation.port_logs).glob("seed*.log")):
         table = table.merge(port_curve(log).rename(columns={"port": f"port_{log.stem}"}), on="epochs_trained",
                             how="left")
     return table
 
 
-def plot_comparison(table: pd.DataFrame, path: Path) -> None:
+def plot_comparison(table: pd.DataFrame, path: Path, title: str) -> None:
     with matplotlib.rc_context(STYLE):
         figure = Figure(figsize=(4.6, 3.0), layout="constrained")
         axes = figure.subplots()
@@ -102,7 +127,7 @@ def plot_comparison(table: pd.DataFrame, path: Path) -> None:
                   markersize=3, label="published median (port, -v1)")
         axes.set_xlabel("epochs trained (800 episodes each)")
         axes.set_ylabel("test success rate")
-        axes.set_title("FetchPush: where the curves part")
+        axes.set_title(title)
         axes.legend(loc="lower right", frameon=False)
         write_atomic(path, lambda file: figure.savefig(file, format="pdf", metadata=PDF_METADATA), mode="wb")
         # A PNG beside it for the README, which cannot show a PDF inline.
@@ -122,14 +147,19 @@ def main(runs: Path) -> None:
         last = int(table["epochs_trained"].max())
         print(f"{task}: {table['seeds'].max()} seeds, {last} epochs; largest gap to the published median at "
               f"epochs 10-20: {largest_gap(table, 10, 20):.3f}, at epochs 10-{last}: {largest_gap(table, 10, last):.3f}")
-    if (runs / "init-ablation").exists() and finished_runs(runs / "init-ablation"):
-        copy_runs(runs / "init-ablation", OUT / "init-ablation")
-    for log in sorted((runs / "port").glob("seed*.log")):
-        (OUT / "port").mkdir(exist_ok=True)
-        write_bytes_atomic(OUT / "port" / log.name, log.read_bytes())
-    table = comparison(runs)
-    write_csv(table, OUT / "comparison.csv")
-    plot_comparison(table, OUT / "comparison.pdf")
+    for task in ABLATIONS:
+        if (runs / task).exists() and finished_runs(runs / task):
+            copy_runs(runs / task, OUT / task)
+    for folder in PORT_LOGS:
+        for log in sorted((runs / folder).glob("seed*.log")):
+            (OUT / folder).mkdir(exist_ok=True)
+            write_bytes_atomic(OUT / folder / log.name, log.read_bytes())
+    for investigation in COMPARISONS:
+        if not (runs / investigation.task).exists() or not finished_runs(runs / investigation.task):
+            continue
+        table = comparison(runs, investigation)
+        write_csv(table, OUT / f"{investigation.out}.csv")
+        plot_comparison(table, OUT / f"{investigation.out}.pdf", investigation.title)
 
 
 if __name__ == "__main__":
