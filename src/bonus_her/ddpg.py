@@ -164,7 +164,11 @@ class DDPG:
         }
 
     def load_state_dict(self, state: dict) -> None:
+        """Restore a state_dict; ValueError if any weight is not finite (a NaN resumed would
+        train on to a NaN model without a word)."""
         for name in ("actor", "critic", "target_actor", "target_critic"):
+            if not all(bool(torch.isfinite(value).all()) for value in state[name].values()):
+                raise ValueError(f"the {name} weights are not finite")
             getattr(self, name).load_state_dict(state[name])
         for name in ("actor_optimizer", "critic_optimizer"):
             _load_optimizer_moments(getattr(self, name), state[name])

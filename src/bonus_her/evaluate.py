@@ -16,7 +16,7 @@ from bonus_her.atomic import write_json_atomic
 from bonus_her.ddpg import DDPG
 from bonus_her.envs import EVALUATION_STREAM, check_env_id, env_dimensions, episode_seed, make_env
 from bonus_her.errors import UserError
-from bonus_her.model import ModelFileError, SavedModel, load_model
+from bonus_her.model import ModelFileError, SavedModel, check_model_fits, load_model
 from bonus_her.provenance import provenance
 from bonus_her.rollout import POLICY_BLOCK_ROWS, fixed_shape_policy, test_episodes
 
@@ -26,8 +26,9 @@ def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
     model = load_model(model_path)
     torch.set_num_threads(threads)
     config = model.config.with_overrides(device="cpu")
-    env = make_env(config.env_id)
-    agent = DDPG(config, *env_dimensions(env), generator=torch.Generator().manual_seed(0))
+    dimensions = env_dimensions(make_env(config.env_id))
+    check_model_fits(model, model_path, *dimensions)
+    agent = DDPG(config, *dimensions, generator=torch.Generator().manual_seed(0))
     try:
         agent.actor.load_state_dict(model.actor)
         agent.obs_normalizer.load_state_dict(model.obs_normalizer)

@@ -16,7 +16,8 @@ import torch
 
 from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig, config_from_mapping
-from bonus_her.errors import UserError
+from bonus_her.errors import MAX_SEED, UserError
+from bonus_her.networks import Actor, Critic
 from bonus_her.run_files import MODEL_FILENAME
 from bonus_her.tensorfile import TensorFileError, load_tree, save_tree
 
@@ -88,9 +89,12 @@ def load_model(path: Path) -> SavedModel:
         found = tree.get("format") if isinstance(tree, dict) else None
         raise ModelFileError(path, f"is not a bonus-her model (format {found!r}, expected {MODEL_FORMAT!r})")
     try:
-        return SavedModel(
+        seed = tree["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise ValueError(f"training seed {str(seed)[:40]!r} is not in 0..{MAX_SEED}")
+        model = SavedModel(
             cell=Cell.parse(tree["cell"]),
-            seed=int(tree["seed"]),
+            seed=seed,
             config=config_from_mapping(tree["config"]),
             actor=dict(tree["actor"]),
             critic=dict(tree["critic"]),
@@ -99,3 +103,30 @@ def load_model(path: Path) -> SavedModel:
         )
     except (KeyError, TypeError, ValueError, UserError) as error:
         raise ModelFileError(path, f"has a damaged description ({type(error).__name__}: {error})") from None
+    for network in ("actor", "critic"):
+        weights = getattr(model, network)
+        if not all(isinstance(value, torch.Tensor) for value in weights.values()):
+            raise ModelFileError(path, f"has {network} weights that are not arrays")
+        if not all(bool(torch.isfinite(value).all()) for value in weights.values()):
+            raise ModelFileError(path, f"has {network} weights that are not finite (NaN or infinite)")
+    return model
+
+
+def check_model_fits(model: SavedModel, path: Path, obs_dim: int, goal_dim: int, action_dim: int) -> None:
+    """Refuse, before any network is built, weights whose shapes are not those that the model's
+    own settings give on its env. A file cannot hold more weights than its size allows, so
+    settings that pass this check cannot ask for more memory than the file describes."""
+    config = model.config
+    inputs = obs_dim + goal_dim
+    # Networks on the meta device have shapes and no storage: nothing is allocated.
+    with torch.device("meta"):
+        expected = {
+            "actor": Actor(inputs, action_dim, config.hidden_layers, config.hidden_units, config.max_u),
+            "critic": Critic(inputs, action_dim, config.hidden_layers, config.hidden_units, config.max_u),
+        }
+    for name, network in expected.items():
+        shapes = {key: tuple(value.shape) for key, value in network.state_dict().items()}
+        found = {key: tuple(value.shape) for key, value in getattr(model, name).items()}
+        if found != shapes:
+            raise ModelFileError(path, f"has {name} weights that do not fit its own settings ({config.hidden_layers} "
+                                       f"hidden layers of {config.hidden_units} units on {config.env_id})")

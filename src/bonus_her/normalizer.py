@@ -47,6 +47,8 @@ class Normalizer:
             raise ValueError(f"normaliser statistics of shape {total.shape}, expected {self.sum.shape}")
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise ValueError(f"normaliser count {count!r} is not a non-negative integer")
+        if not (np.all(np.isfinite(total)) and np.all(np.isfinite(sumsq))):
+            raise ValueError("normaliser statistics that are not finite")
         self.sum, self.sumsq, self.count = total, sumsq, count
         if self.count:
             self._recompute()

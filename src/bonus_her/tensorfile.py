@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import struct
 from collections.abc import Iterator
 from pathlib import Path
@@ -46,6 +47,9 @@ DOCUMENT_KEY = "bonus-her"
 DIGEST_KEY = "bonus-her-sha256"
 # A header is JSON text; anything larger than this is not one of ours (safetensors' own cap).
 _MAX_HEADER_BYTES = 100_000_000
+# More dimensions than any array here has (a replay buffer's are 3); a bound, so that a shape
+# is checked before its size is computed.
+_MAX_DIMENSIONS = 8
 _CHUNK_BYTES = 1 << 24
 
 
@@ -146,6 +150,8 @@ def _read_header(file: BinaryIO, file_size: int) -> dict[str, Any]:
         header = json.loads(file.read(length).decode())
     except (UnicodeDecodeError, json.JSONDecodeError):
         raise TensorFileError("its header is not valid JSON (not a tensor file, or damaged)") from None
+    except RecursionError:
+        raise TensorFileError("its header is nested too deeply to be one of ours") from None
     if not isinstance(header, dict):
         raise TensorFileError("its header is not a JSON object")
     return header
@@ -159,11 +165,15 @@ def _entries(header: dict[str, Any], data_size: int) -> list[tuple[str, np.dtype
             continue
         try:
             dtype = _DTYPES[entry["dtype"]]
-            shape = tuple(int(size) for size in entry["shape"])
-            start, end = (int(value) for value in entry["data_offsets"])
+            shape = tuple(_whole_number(size) for size in entry["shape"])
+            start, end = (_whole_number(value) for value in entry["data_offsets"])
         except (KeyError, TypeError, ValueError):
             raise TensorFileError(f"the entry of array {name!r} is malformed") from None
-        if any(size < 0 for size in shape) or end - start != dtype.itemsize * int(np.prod(shape, dtype=np.int64)):
+        if len(shape) > _MAX_DIMENSIONS:
+            raise TensorFileError(f"array {name!r} has {len(shape)} dimensions, more than {_MAX_DIMENSIONS}")
+        # In Python integers, which cannot overflow: a forged shape such as [2**62, 4] is
+        # refused here, since no byte range within the file can match it.
+        if end - start != dtype.itemsize * math.prod(shape):
             raise TensorFileError(f"array {name!r} has a byte range that does not match its shape")
         entries.append((name, dtype, shape, start, end))
     entries.sort(key=lambda entry: entry[3])
@@ -175,6 +185,12 @@ def _entries(header: dict[str, Any], data_size: int) -> list[tuple[str, np.dtype
     if position != data_size:
         raise TensorFileError(f"its data section holds {data_size} bytes, the header describes {position} (cut short or padded)")
     return entries
+
+
+def _whole_number(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{value!r} is not a whole number")
+    return value
 
 
 def load_tree(path: Path) -> Any:
@@ -201,7 +217,8 @@ def load_tree(path: Path) -> Any:
     if metadata.get(DIGEST_KEY) != _digest(document, arrays):
         raise TensorFileError(f"checksum mismatch over {file_size} bytes (damaged)")
     try:
-        skeleton = json.loads(document)
+        return join_tree(json.loads(document), arrays)
     except json.JSONDecodeError:
         raise TensorFileError("its document is not valid JSON") from None
-    return join_tree(skeleton, arrays)
+    except RecursionError:
+        raise TensorFileError("its document is nested too deeply to be one of ours") from None

@@ -1,0 +1,198 @@
+"""Forged model and checkpoint files: valid in form, checksum recomputed, hostile in content.
+
+A checksum proves a file intact, not sensible, and anyone can recompute it. Each case here
+is a file an attacker or a careless tool could write: nesting deep enough to exhaust the
+parser, a shape whose size overflows, weights or statistics that are NaN, a seed beyond 32
+bits, settings that would allocate far more than the file holds. Each gets one line (a
+model) or a fresh start (a checkpoint), never a traceback or a silently wrong number.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import struct
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from bonus_her import cli
+from bonus_her.cells import Cell
+from bonus_her.checkpoint import CorruptCheckpoint, load_checkpoint
+from bonus_her.config import TrainConfig
+from bonus_her.layout import checkpoint_name
+from bonus_her.model import load_model
+from bonus_her.run_files import TrainOutputs
+from bonus_her.tensorfile import DIGEST_KEY, DOCUMENT_KEY, TensorFileError, _digest, load_tree, save_tree
+from bonus_her.train import Trainer, train_cell
+
+TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_rollouts": 1,
+        "hidden_units": 16, "buffer_size": 600, "env_id": "FetchReach-v4", "horizon": 10}
+CELL = Cell.parse("100:0:REF")
+DEEP = 100_000
+
+
+def raw_tensor_file(path: Path, header: bytes, data: bytes = b"") -> Path:
+    path.write_bytes(struct.pack("<Q", len(header)) + header + data)
+    return path
+
+
+def forged_document_file(path: Path, document: str) -> Path:
+    """A tensor file without arrays whose document is `document`, its checksum recomputed."""
+    header = json.dumps({"__metadata__": {DOCUMENT_KEY: document, DIGEST_KEY: _digest(document, {})}}).encode()
+    return raw_tensor_file(path, header)
+
+
+def test_a_header_nested_too_deeply_is_refused(tmp_path):
+    path = raw_tensor_file(tmp_path / "deep.safetensors", b'{"a":' + b"[" * DEEP + b"]" * DEEP + b"}")
+    with pytest.raises(TensorFileError, match="nested too deeply"):
+        load_tree(path)
+
+
+def test_a_document_nested_too_deeply_is_refused_though_its_checksum_is_right(tmp_path):
+    path = forged_document_file(tmp_path / "deep.safetensors", "[" * DEEP + "]" * DEEP)
+    with pytest.raises(TensorFileError, match="nested too deeply"):
+        load_tree(path)
+
+
+@pytest.mark.parametrize("shape", [[2**62, 4], [2**40, 2**40], [-1, -16], [True, 4], [4.0, 1], [1] * 9])
+def test_a_forged_shape_is_refused_before_anything_is_allocated(tmp_path, shape):
+    document = "{}"
+    header = json.dumps({"__metadata__": {DOCUMENT_KEY: document, DIGEST_KEY: "0" * 64},
+                         "w": {"dtype": "F32", "shape": shape, "data_offsets": [0, 16]}}).encode()
+    path = raw_tensor_file(tmp_path / "shape.safetensors", header, b"\0" * 16)
+    with pytest.raises(TensorFileError, match="array 'w'"):
+        load_tree(path)
+
+
+def tiny_model(tmp_path: Path) -> Path:
+    out = tmp_path / "trained"
+    train_cell(CELL, TrainConfig(**TINY), seed=0, outputs=TrainOutputs.in_directory(out), log=io.StringIO())
+    return out / "model.safetensors"
+
+
+def forge_model(model: Path, change) -> Path:
+    tree = load_tree(model)
+    change(tree)
+    forged = model.with_name("forged.safetensors")
+    save_tree(forged, tree)
+    return forged
+
+
+def evaluate_one_line(model: Path, tmp_path: Path, capsys) -> str:
+    out = tmp_path / "eval.json"
+    code = cli.main(["evaluate", "--model", str(model), "--seed", "1", "--episodes", "1", "--out", str(out)])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, lines
+    assert not out.exists()
+    return lines[0]
+
+
+def set_first_actor_weight(value: float):
+    def change(tree):
+        name = next(iter(tree["actor"]))
+        tree["actor"][name] = torch.full_like(tree["actor"][name], value)
+    return change
+
+
+def set_normaliser_sum(value: float):
+    def change(tree):
+        tree["obs_normalizer"]["sum"] = np.full_like(tree["obs_normalizer"]["sum"], value)
+    return change
+
+
+def set_seed(value):
+    def change(tree):
+        tree["seed"] = value
+    return change
+
+
+def oversize_network(tree):
+    tree["config"]["hidden_units"] = 65_536
+    tree["config"]["hidden_layers"] = 64
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    (set_first_actor_weight(float("nan")), "actor weights that are not finite"),
+    (set_first_actor_weight(float("inf")), "actor weights that are not finite"),
+    (set_normaliser_sum(float("nan")), "normaliser statistics that are not finite"),
+    (set_seed(2**70), "training seed"),
+    (set_seed(-1), "training seed"),
+    (oversize_network, "do not fit its own settings"),
+], ids=["nan-actor", "inf-actor", "nan-normaliser", "70-bit-seed", "negative-seed", "65536x64-network"])
+def test_a_forged_model_is_refused_in_one_line(tmp_path, capsys, change, message):
+    forged = forge_model(tiny_model(tmp_path), change)
+    started = time.perf_counter()
+    line = evaluate_one_line(forged, tmp_path, capsys)
+    assert message in line and str(forged) in line
+    # Refused before building anything: a 65,536 x 64 network would take minutes and a terabyte.
+    assert time.perf_counter() - started < 30
+
+
+def test_weights_of_the_wrong_shape_for_the_env_are_refused(tmp_path, capsys):
+    def other_env(tree):
+        tree["config"]["env_id"] = "FetchPush-v4"  # 25 observations where the weights take FetchReach's 10
+    line = evaluate_one_line(forge_model(tiny_model(tmp_path), other_env), tmp_path, capsys)
+    assert "do not fit its own settings" in line and "FetchPush-v4" in line
+
+
+def plant_checkpoint(tmp_path: Path, write) -> tuple[Path, Path]:
+    config_path = tmp_path / "tiny.yaml"
+    config_path.write_text(yaml.safe_dump(TINY))
+    checkpoints = tmp_path / "ckpt"
+    checkpoints.mkdir()
+    planted = checkpoints / checkpoint_name(CELL, 0, TrainConfig(**TINY))
+    write(planted)
+    return config_path, checkpoints
+
+
+def train_over_planted(tmp_path: Path, capsys, write) -> str:
+    config_path, checkpoints = plant_checkpoint(tmp_path, write)
+    code = cli.main(["train", "--cell", CELL.label, "--config", str(config_path), "--out", str(tmp_path / "out"),
+                     "--checkpoint-dir", str(checkpoints)])
+    stderr = capsys.readouterr().err
+    assert code == 0, stderr
+    assert (tmp_path / "out" / "train.json").exists()
+    complaints = [line for line in stderr.splitlines() if "unusable" in line and "starting over" in line]
+    assert len(complaints) == 1, stderr
+    return complaints[0]
+
+
+def test_a_checkpoint_nested_too_deeply_starts_the_run_over(tmp_path, capsys):
+    complaint = train_over_planted(tmp_path, capsys,
+                                   lambda path: forged_document_file(path, "[" * DEEP + "]" * DEEP))
+    assert "nested too deeply" in complaint
+
+
+def test_a_checkpoint_with_a_forged_shape_starts_the_run_over(tmp_path, capsys):
+    def write(path):
+        header = json.dumps({"__metadata__": {DOCUMENT_KEY: "{}", DIGEST_KEY: "0" * 64},
+                             "w": {"dtype": "F32", "shape": [2**62, 4], "data_offsets": [0, 16]}}).encode()
+        raw_tensor_file(path, header, b"\0" * 16)
+    assert "array 'w'" in train_over_planted(tmp_path, capsys, write)
+
+
+def test_a_checkpoint_with_a_nan_actor_is_not_resumed(tmp_path, capsys):
+    """The checkpoint of a real run of these very settings, its actor set to NaN: resuming it
+    would finish with a NaN model and exit 0."""
+    def write(path):
+        trainer = Trainer(CELL, TrainConfig(**TINY), seed=0)
+        state = trainer.state_dict()
+        name = next(iter(state["agent"]["actor"]))
+        state["agent"]["actor"][name] = torch.full_like(state["agent"]["actor"][name], float("nan"))
+        from bonus_her.checkpoint import save_checkpoint
+        save_checkpoint(path, state)
+    complaint = train_over_planted(tmp_path, capsys, write)
+    assert "not finite" in complaint
+    model = load_model(tmp_path / "out" / "model.safetensors")
+    assert all(bool(torch.isfinite(value).all()) for value in model.actor.values())
+
+
+def test_a_checkpoint_nested_too_deeply_is_corrupt_not_a_crash(tmp_path):
+    path = forged_document_file(tmp_path / "deep.ckpt", "[" * DEEP + "]" * DEEP)
+    with pytest.raises(CorruptCheckpoint, match="nested too deeply"):
+        load_checkpoint(path)
