@@ -57,7 +57,8 @@ def results(tmp_path: Path) -> Path:
                        "train_reward": -10.0 - seed, "train_success_rate": 0.1 * seed, "episodes": 1000,
                        "seconds": 1.0, "device": "cpu", "stage_rewards": STAGES, "replay_rewards": REPLAY}
             _write(cell_path(tmp_path, SUMMARY, cell, seed), json.dumps(summary))
-            rows = [f"{epoch},{100 * (epoch + 1)},0,-5.0,0.1,-20.0,{value}"
+            # The epochs' train results average to the run's (the collect step checks that they do).
+            rows = [f"{epoch},{100 * (epoch + 1)},0,{-10.0 - seed},{0.1 * seed},-20.0,{value}"
                     for epoch, value in enumerate(CURVES[cell.label])]
             _write(cell_path(tmp_path, CURVE, cell, seed), "\n".join([",".join(CURVE_COLUMNS), *rows]) + "\n")
             for test_seed, count in zip(TEST_SEEDS, SUCCESSES[cell.label, seed]):
@@ -65,6 +66,7 @@ def results(tmp_path: Path) -> Path:
                 returns = [-10.0] * count + [-50.0] * (10 - count)
                 _write(cell_path(tmp_path, EVALUATION, cell, seed, test_seed=test_seed), json.dumps({
                     "cell": cell.label, "train_seed": seed, "seed": test_seed, "returns": returns,
+                    "episodes": 10, "env": "FetchReach-v4", "horizon": 50,
                     "test_reward": sum(returns) / 10, "test_success_rate": count / 10, "successes": successes}))
     return tmp_path
 

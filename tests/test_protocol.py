@@ -223,11 +223,12 @@ def test_evaluating_no_episodes_is_refused(bonus_model, episodes):
         evaluate_model(bonus_model, seed=5, episodes=episodes)
 
 
-def test_a_model_whose_tensors_do_not_fit_its_settings_names_the_first_line_of_the_reason(bonus_model, tmp_path):
+def test_a_model_whose_tensors_do_not_fit_its_settings_names_them_before_building_the_networks(bonus_model, tmp_path):
     model = load_model(bonus_model)
     wider = dataclasses.replace(model, config=model.config.with_overrides(hidden_units=32))
     save_model(tmp_path / "model.safetensors", wider)
-    with pytest.raises(ModelFileError, match=r"does not fit its own settings \(Error\(s\) in loading state_dict for Actor:\)"):
+    with pytest.raises(ModelFileError, match=r"has actor weights that do not fit its own settings \(3 hidden layers "
+                                             r"of 32 units on FetchReach-v4\)"):
         load_policy(tmp_path / "model.safetensors")
 
 

@@ -37,7 +37,7 @@ def make_study(seed: int = 20261218) -> dict:
     study = {}
     for index, cell in enumerate(CELLS):
         for train_seed in SEEDS:
-            level = rng.uniform(0.3, 0.9)
+            level = rng.uniform(0.3, 0.9) * (1 + index) / len(CELLS)
             trend = np.clip(level * np.linspace(0.1, 1.0, EPOCHS) + rng.normal(0, 0.08, EPOCHS), 0, 1)
             curve = [{"epoch": epoch, "episodes": EPISODES_PER_EPOCH * (epoch + 1), "updates": 40 * (epoch + 1),
                       "train_reward": float(rng.uniform(-50, -5)), "train_success_rate": float(rng.uniform(0, 1)),
@@ -54,9 +54,11 @@ def make_study(seed: int = 20261218) -> dict:
                              "bonus_steps": int(rng.integers(0, ng_steps))},
                       "G": {"steps": g_steps, "reward_sum": float(rng.integers(0, 4_000)),
                             "bonus_steps": int(rng.integers(0, g_steps))}}
+            # Epochs of equal size: the run's train results are the plain means of its epochs'.
             study[cell, train_seed] = {
                 "curve": curve, "evaluations": evaluations, "stages": stages,
-                "train_reward": float(rng.uniform(-55, -10) + index), "train_success": float(rng.uniform(0, 0.6)),
+                "train_reward": float(np.mean([point["train_reward"] for point in curve])),
+                "train_success": float(np.mean([point["train_success_rate"] for point in curve])),
             }
     return study
 
@@ -89,6 +91,7 @@ def write_files(results: Path, study: dict) -> list[Path]:
             evaluation_paths[test_seed] = path(EVALUATION, test_seed=test_seed)
             evaluation_paths[test_seed].write_text(json.dumps({
                 "cell": label, "train_seed": train_seed, "seed": test_seed, "returns": returns,
+                "episodes": len(returns), "env": "FetchReach-v4", "horizon": HORIZON,
                 "successes": successes, "test_reward": sum(returns) / len(returns),
                 "test_success_rate": sum(successes) / len(successes)}))
         record_path = results / f"{cell.dirname}-{train_seed}.run.json"

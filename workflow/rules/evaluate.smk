@@ -40,5 +40,6 @@ rule collect_run:
         "../../envs/bonus-her.yaml"
     params:
         test_seeds=STUDY.test_seeds,
+        test_episodes=STUDY.test_episodes,
     script:
         "../scripts/collect_run.py"

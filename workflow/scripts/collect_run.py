@@ -14,5 +14,6 @@ with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake
         curve=Path(inputs.curve),
         model=Path(inputs.model),
         evaluations=dict(zip(snakemake.params.test_seeds, map(Path, inputs.evaluations))),  # noqa: F821
+        test_episodes=snakemake.params.test_episodes,  # noqa: F821
     )
     write_run_record(record, Path(snakemake.output[0]))  # noqa: F821
