@@ -196,3 +196,21 @@ def test_a_checkpoint_nested_too_deeply_is_corrupt_not_a_crash(tmp_path):
     path = forged_document_file(tmp_path / "deep.ckpt", "[" * DEEP + "]" * DEEP)
     with pytest.raises(CorruptCheckpoint, match="nested too deeply"):
         load_checkpoint(path)
+
+
+def test_a_second_training_on_the_same_out_stops_in_one_line(tmp_path, capsys):
+    """flock conflicts between two open file descriptions, in one process as in two."""
+    import fcntl
+
+    config_path = tmp_path / "tiny.yaml"
+    config_path.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".lock", "a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        code = cli.main(["train", "--cell", CELL.label, "--config", str(config_path), "--out", str(out)])
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and "is in use by another training" in lines[0], lines
+        assert not (out / "train.json").exists()
+    assert cli.main(["train", "--cell", CELL.label, "--config", str(config_path), "--out", str(out)]) == 0
+    assert (out / "train.json").exists()

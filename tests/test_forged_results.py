@@ -137,3 +137,19 @@ def test_a_forged_run_record_with_a_recomputed_checksum_is_refused(tmp_path, cha
     with pytest.raises(ResultFileError, match="run.json") as error:
         read_run_record(path)
     assert message in str(error.value) and "--forcerun" in str(error.value)
+
+
+def test_two_records_of_one_run_are_refused_naming_both_files(tmp_path):
+    from bonus_her.results import check_run_records
+
+    record = record_of(write_run(tmp_path / "files"))
+    first, second = tmp_path / "a" / "run.json", tmp_path / "b" / "run.json"
+    for path in (first, second):
+        path.parent.mkdir()
+        write_run_record(record, path)
+    with pytest.raises(ResultFileError, match="second run record of cell 50:-1:B seed 0") as error:
+        check_run_records([first, second], tmp_path / "checked.json")
+    assert str(first) in str(error.value) and str(second) in str(error.value)
+    assert not (tmp_path / "checked.json").exists()
+    check_run_records([first], tmp_path / "checked.json")
+    assert json.loads((tmp_path / "checked.json").read_text())[0]["run"] == str(first)

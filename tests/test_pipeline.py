@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import json
 import os
 import re
 import shutil
@@ -53,7 +54,8 @@ def test_two_runs_from_scratch_are_byte_identical(tiny_run, tmp_path):
         assert first == second, f"{name} differs between two runs"
 
 
-DOWNSTREAM = {"aggregate": 1, "analysis": 1, "figures": 1, "tables": 1, "paper": 1, "all": 1}
+AFTER_CHECK = {"aggregate": 1, "analysis": 1, "figures": 1, "tables": 1, "paper": 1, "all": 1}
+DOWNSTREAM = {"check_runs": 1, **AFTER_CHECK}
 
 
 def test_adding_a_cell_runs_only_that_cell(tiny_run):
@@ -98,12 +100,12 @@ AFTER_ANALYSIS = {"analysis": 1, "figures": 1, "paper": 1, "all": 1}
 CODE_EDITS = {
     "figures": {"figures": 1, "paper": 1, "all": 1},
     "figure_specs": {"figures": 1, "paper": 1, "all": 1},
-    "aggregate": DOWNSTREAM,
-    "stats": DOWNSTREAM,
+    "aggregate": AFTER_CHECK,
+    "stats": AFTER_CHECK,
     "results": {"collect_run": 3, **DOWNSTREAM},
     "claims": AFTER_ANALYSIS,
     "compare": AFTER_ANALYSIS,
-    "reward_check": DOWNSTREAM,  # aggregate subtracts its stage rewards to get the bonus totals
+    "reward_check": AFTER_CHECK,  # aggregate subtracts its stage rewards to get the bonus totals
     "analysis": AFTER_ANALYSIS,
     "latex": {**AFTER_ANALYSIS, "tables": 1},
     "report": {"tables": 1, "paper": 1, "all": 1},
@@ -217,8 +219,10 @@ def failed_job_log(cwd: Path, rule: str) -> list[str]:
         ("cells/P100_B0_REF/seed0/curve.csv", "collect_run", ("curve.csv", "--forcerun")),
         ("cells/P0_B1_B/seed0/eval/test-seed1002.json", "collect_run",
          ("test-seed1002.json is not valid JSON", "--forcerun", "test-seed1002.json")),
+        ("cells/P0_B1_B/seed0/run.json", "check_runs", ("run.json is not valid JSON", "--forcerun",
+                                                        "cells/P0_B1_B/seed0/run.json")),
     ],
-    ids=["train.json", "curve.csv", "evaluation"],
+    ids=["train.json", "curve.csv", "evaluation", "run-record"],
 )
 def test_a_damaged_result_file_stops_its_own_job_and_keeps_the_tables(tiny_run, tmp_path, damaged, rule, fragments):
     cwd = damaged_copy(tiny_run, tmp_path)
@@ -232,6 +236,26 @@ def test_a_damaged_result_file_stops_its_own_job_and_keeps_the_tables(tiny_run, 
     for fragment in fragments:
         assert fragment in errors[0], errors[0]
     assert "Traceback" not in "".join(errors)
+    for name, content in before.items():
+        assert (results / name).read_bytes() == content, f"{name} was lost or changed"
+
+
+def test_a_forged_run_record_stops_check_runs_and_keeps_the_tables(tiny_run, tmp_path):
+    """A run record whose numbers were changed and its checksum recomputed, as anyone can."""
+    from bonus_her.results import _record_digest
+
+    cwd = damaged_copy(tiny_run, tmp_path)
+    results = cwd / "results" / "tiny"
+    path = results / "cells" / "P0_B1_B" / "seed0" / "run.json"
+    record = json.loads(path.read_text())
+    record.pop("sha256")
+    record["evaluations"][0]["successes"] = record["evaluations"][0]["episodes"] + 3
+    path.write_text(json.dumps({**record, "sha256": _record_digest(record)}))
+    before = {name: (results / name).read_bytes() for name in ("table.csv", "seeds.csv", "table.tex", "paper.pdf")}
+    result = snakemake(cwd, "--configfile", "config/tiny.yaml")
+    assert result.returncode != 0
+    errors = failed_job_log(cwd, "check_runs")
+    assert len(errors) == 1 and "evaluations[0].'successes'" in errors[0] and "--forcerun" in errors[0], errors
     for name, content in before.items():
         assert (results / name).read_bytes() == content, f"{name} was lost or changed"
 

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import fcntl
 import glob
 import json
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from bonus_her.errors import UserError
+
+LOCK_NAME = ".lock"
 
 
 def _default_file_mode() -> int:
@@ -57,3 +63,29 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
 
 def write_json_atomic(path: Path, payload: Any) -> None:
     write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True) + "\n")
+
+
+@contextmanager
+def locked_directory(directory: Path) -> Iterator[None]:
+    """Hold an exclusive lock on `directory` for the block, so that two processes never write
+    one folder's files at once; UserError at once if another process holds it. The lock is the
+    kernel's (flock on the folder's .lock file): it goes with the process, even on SIGKILL."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise UserError(f"output directory {str(directory)!r} is a file; pass a directory for the training's outputs")
+    created = not directory.exists()
+    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        with open(directory / LOCK_NAME, "a") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise UserError(f"output directory {str(directory)!r} is in use by another training; wait for it to "
+                                "end, or choose another --out") from None
+            yield
+    except BaseException:
+        # A refused or failed run leaves no folder behind that it made and wrote nothing in.
+        if created and [path.name for path in directory.iterdir()] == [LOCK_NAME]:
+            (directory / LOCK_NAME).unlink()
+            directory.rmdir()
+        raise

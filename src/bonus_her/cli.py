@@ -74,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _train(args: argparse.Namespace) -> None:
+    from bonus_her.atomic import locked_directory
     from bonus_her.cells import Cell
     from bonus_her.config import load_config
     from bonus_her.envs import check_env_id
@@ -85,12 +86,14 @@ def _train(args: argparse.Namespace) -> None:
     config = load_config(args.config).with_overrides(episodes=args.episodes, env_id=args.env, device=args.device)
     check_env_id(config.env_id)
     outputs = TrainOutputs.in_directory(args.out)
-    if not args.force and finished_training(outputs, cell, args.seed, config):
-        print(f"{cell.label} seed {args.seed}: {args.out} already holds this finished training; nothing to do "
-              "(--force trains it again)", file=sys.stderr)
-        return
-    checkpoint = (args.checkpoint_dir or args.out / ".checkpoint") / checkpoint_name(cell, args.seed, config)
-    summary = train_cell(cell, config, args.seed, outputs, checkpoint, threads=args.threads, tensorboard=args.tensorboard)
+    with locked_directory(args.out):
+        if not args.force and finished_training(outputs, cell, args.seed, config):
+            print(f"{cell.label} seed {args.seed}: {args.out} already holds this finished training; nothing to do "
+                  "(--force trains it again)", file=sys.stderr)
+            return
+        checkpoint = (args.checkpoint_dir or args.out / ".checkpoint") / checkpoint_name(cell, args.seed, config)
+        summary = train_cell(cell, config, args.seed, outputs, checkpoint, threads=args.threads,
+                             tensorboard=args.tensorboard)
     print(
         f"{cell.label}: train_reward {summary['train_reward']:.3f} "
         f"train_success_rate {summary['train_success_rate']:.3f} in {summary['seconds']:.1f} s",

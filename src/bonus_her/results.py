@@ -270,6 +270,23 @@ def read_run_record(path: Path) -> dict:
     return record
 
 
+def check_run_records(paths: list[Path], out: Path) -> None:
+    """Read and check every run record of a run before the job that replaces its tables
+    starts, and write the list of them with their checksums: a bad record stops this small
+    job, and the tables of the last good run stay in place."""
+    seen: dict[tuple[str, int], Path] = {}
+    checked = []
+    for path in map(Path, paths):
+        record = read_run_record(path)
+        key = (record["cell"], record["seed"])
+        if key in seen:
+            raise ResultFileError(path, f"is a second run record of cell {key[0]} seed {key[1]}, beside {seen[key]}",
+                                  rerun_hint(path))
+        seen[key] = path
+        checked.append({"run": str(path), "sha256": _record_digest(record)})
+    write_json_atomic(out, checked)
+
+
 def check_run_record(record: dict, path: Path) -> None:
     """Every number of a run record within its range and consistent with the others."""
     check = _Checker(path, rerun_hint(path))

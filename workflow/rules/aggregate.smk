@@ -1,6 +1,27 @@
+# Reads and checks every run record before the tables are replaced: Snakemake deletes a
+# job's outputs when it starts, so a bad record must stop a job of its own, not aggregate.
+rule check_runs:
+    input:
+        runs=run_records(),
+        code=module_files("results"),
+    output:
+        result("runs.checked.json"),
+    log:
+        result("logs/check_runs.log"),
+    conda:
+        "../../envs/bonus-her.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
+    script:
+        "../scripts/check_runs.py"
+
+
 rule aggregate:
     input:
         runs=run_records(),
+        checked=result("runs.checked.json"),
         code=module_files("aggregate", "stats", "results", "reward_check"),
     output:
         table=report(
