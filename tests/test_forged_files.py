@@ -214,3 +214,31 @@ def test_a_second_training_on_the_same_out_stops_in_one_line(tmp_path, capsys):
         assert not (out / "train.json").exists()
     assert cli.main(["train", "--cell", CELL.label, "--config", str(config_path), "--out", str(out)]) == 0
     assert (out / "train.json").exists()
+
+
+# Nine levels of nine aliases: 9**9 (387 million) strings once expanded, a few hundred bytes as YAML.
+ALIAS_BOMB = "horizon:\n  a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"  {name}: &{name} [{', '.join([f'*{previous}'] * 9)}]\n"
+    for previous, name in zip("abcdefgh", "bcdefghi"))
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("horizon: " + "9" * 400 + "\n", "horizon = 9999"),
+    ("n_batches: " + "1" * 400 + "\n", "n_batches = 1111"),
+    (ALIAS_BOMB, "horizon = {'a': ["),
+], ids=["400-digit-horizon", "400-digit-n_batches", "yaml-alias-bomb"])
+def test_a_hostile_setting_gets_one_short_line(tmp_path, capsys, text, fragment):
+    config_path = tmp_path / "hostile.yaml"
+    config_path.write_text(text)
+    code = cli.main(["train", "--cell", CELL.label, "--config", str(config_path), "--out", str(tmp_path / "out")])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and fragment in lines[0] and len(lines[0]) < 300, lines
+    assert not (tmp_path / "out").exists()
+
+
+def test_evaluation_episodes_have_an_upper_bound(tmp_path, capsys):
+    model = tiny_model(tmp_path)
+    code = cli.main(["evaluate", "--model", str(model), "--seed", "1", "--episodes", str(10**15),
+                     "--out", str(tmp_path / "e.json")])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "1..10000000" in lines[0], lines

@@ -16,6 +16,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import reprlib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -42,7 +43,10 @@ class Allowed:
     def admits(self, value: Any) -> bool:
         if self.choices is not None:
             return value in self.choices
-        if not math.isfinite(value):
+        try:
+            if not math.isfinite(value):
+                return False
+        except OverflowError:  # an integer too large for a float is far out of every range
             return False
         above = self.low is None or (value > self.low if self.low_excluded else value >= self.low)
         return above and (self.high is None or value <= self.high)
@@ -63,6 +67,15 @@ class Allowed:
         if self.high is not None:
             bounds["maximum"] = self.high
         return bounds
+
+
+# Values in error messages are cut short: a setting may be a 400-digit number or a YAML alias
+# bomb, whose full repr would be a line of megabytes, or never end.
+def shown(value: Any) -> str:
+    short = reprlib.Repr()  # Python 3.11's Repr takes its limits as attributes only
+    short.maxlevel, short.maxlist, short.maxdict = 2, 4, 4
+    short.maxstring = short.maxlong = short.maxother = 40
+    return short.repr(value)
 
 
 def setting(default: Any, doc: str, **allowed: Any) -> Any:
@@ -128,23 +141,23 @@ class TrainConfig:
             allowed: Allowed = spec.metadata["allowed"]
             if spec.type == "bool":
                 if not isinstance(value, bool):
-                    raise UserError(f"{spec.name} = {value!r} is not allowed; it must be true or false")
+                    raise UserError(f"{spec.name} = {shown(value)} is not allowed; it must be true or false")
                 continue
             if spec.type == "str":
                 if not isinstance(value, str) or (allowed.choices is not None and not allowed.admits(value)):
                     detail = f"allowed: {allowed.describe()}" if allowed.choices else "it must be a string"
-                    raise UserError(f"{spec.name} = {value!r} is not allowed; {detail}")
+                    raise UserError(f"{spec.name} = {shown(value)} is not allowed; {detail}")
                 continue
             if spec.type == "int" and (isinstance(value, bool) or not isinstance(value, int)):
-                raise UserError(f"{spec.name} = {value!r} is not allowed; it must be an integer {allowed.describe()}")
+                raise UserError(f"{spec.name} = {shown(value)} is not allowed; it must be an integer {allowed.describe()}")
             if spec.type == "float":
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise UserError(f"{spec.name} = {value!r} is not allowed; it must be a number {allowed.describe()}")
+                    raise UserError(f"{spec.name} = {shown(value)} is not allowed; it must be a number {allowed.describe()}")
                 # 1 and 1.0 are one setting: store floats, so the config hash cannot tell them apart.
                 value = float(value)
                 object.__setattr__(self, spec.name, value)
             if not allowed.admits(value):
-                raise UserError(f"{spec.name} = {value!r} is not allowed; it must be {allowed.describe()}")
+                raise UserError(f"{spec.name} = {shown(value)} is not allowed; it must be {allowed.describe()}")
         if self.buffer_size < self.horizon:
             raise UserError(f"buffer_size = {self.buffer_size} is not allowed; it must hold one episode of {self.horizon} steps")
     # pragma: no mutate end

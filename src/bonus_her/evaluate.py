@@ -21,6 +21,11 @@ from bonus_her.provenance import provenance
 from bonus_her.rollout import POLICY_BLOCK_ROWS, fixed_shape_policy, test_episodes
 
 
+# Ten thousand times the paper's 1,000 per test seed: a bound that stops a typo (an extra
+# zero, an exponent) from running for years.
+MAX_TEST_EPISODES = 10_000_000
+
+
 def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
     """The trained agent (actor and normalisers on the CPU) and the model file's contents."""
     model = load_model(model_path)
@@ -60,8 +65,8 @@ def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes:
 
 
 def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | None = None, threads: int = 1) -> dict:
-    if episodes <= 0:
-        raise UserError(f"episodes = {episodes} is not allowed; it must be a positive integer")
+    if not 0 < episodes <= MAX_TEST_EPISODES:
+        raise UserError(f"episodes = {episodes} is not allowed; it must be an integer in 1..{MAX_TEST_EPISODES}")
     if env_id is not None:
         check_env_id(env_id)
     agent, model = load_policy(model_path, threads)

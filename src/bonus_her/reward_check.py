@@ -150,5 +150,3 @@ def build_reward_check(stage_rewards: pd.DataFrame) -> pd.DataFrame:
         "drawn_rate": drawn_rate, "rate_z": rate_z, "reward_residual": residual, "flagged": flagged,
     })
     return check[list(CHECK_COLUMNS)]
-
-# an edit
