@@ -76,8 +76,8 @@ TRAIN_ARGUMENTS = [
     (["--cell", "50:-1:B", "--episodes", "0"], ("0 is not allowed", "positive")),
     (["--cell", "50:-1:B", "--episodes", str(10**12)], ("episodes = 1000000000000", "<= 1e+09")),
     (["--cell", "50:-1:B", "--threads", "0"], ("0 is not allowed",)),
-    (["--cell", "50:-1:B", "--env", "CartPole-v1"], ("'CartPole-v1'", "not a sparse-reward", "FetchSlide-v4")),
-    (["--cell", "50:-1:B", "--env", "FetchSlid-v4"], ("'FetchSlid-v4'", "unknown", "FetchPush-v4")),
+    (["--cell", "50:-1:B", "--env", "CartPole-v1"], ("'CartPole-v1'", "is not a supported sparse-reward Fetch task", "FetchSlide-v4")),
+    (["--cell", "50:-1:B", "--env", "FetchSlid-v4"], ("'FetchSlid-v4'", "is not a supported sparse-reward Fetch task", "FetchPush-v4")),
     (["--cell", "50:-1:B", "--env", "FetchReachDense-v4"], ("'FetchReachDense-v4'", "FetchReach-v4")),
     (["--cell", "50:-1:B", "--device", "tpu"], ("'tpu'", "auto, cpu, cuda")),
 ]
@@ -319,7 +319,7 @@ STUDY_VALUES = [
     (("training", "noise_eps"), float("inf"), ("noise_eps = inf",)),
     (("training", "env_id"), "CartPole-v1", ("config.training: env id 'CartPole-v1'", "FetchSlide-v4")),
     (("training", "env_id"), "Pendulum-v1", ("'Pendulum-v1'",)),
-    (("training", "env_id"), "FetchSlide-v9", ("'FetchSlide-v9'", "unknown")),
+    (("training", "env_id"), "FetchSlide-v9", ("'FetchSlide-v9'", "is not a supported sparse-reward Fetch task")),
     (("training",), [1, 2], ("config.training = [1, 2]",)),
     (("train_seeds",), [2**40], (f"config.train_seeds[0] = {2**40}",)),
     (("test_seeds",), [-1], ("config.test_seeds[0] = -1",)),
@@ -351,7 +351,7 @@ def test_bad_study_values(path, value, fragments):
     ("text", "fragment"),
     [
         ("training:\n  actor_lr: .inf\n", "config.training.actor_lr = inf is not allowed"),
-        ("training:\n  env_id: CartPole-v1\n", "config.training: env id 'CartPole-v1' is not a sparse-reward"),
+        ("training:\n  env_id: CartPole-v1\n", "config.training: env id 'CartPole-v1' is not a supported sparse-reward"),
         ("train_seeds: [99999999999999999999]\n", "config.train_seeds[0] = 99999999999999999999"),
     ],
     ids=["inf", "not-a-goal-env", "huge-seed"],

@@ -3,6 +3,7 @@ conda env file, and a conda env file that names no path Snakemake's copy could b
 
 from __future__ import annotations
 
+import os
 import re
 import tomllib
 from pathlib import Path
@@ -70,3 +71,34 @@ def test_the_conda_envs_package_path_resolves_from_snakemakes_copy(tmp_path):
         assert resolved == checkout.resolve(), (relative, resolved)
     assert (REPO / relative.replace("../..", ".") / "pyproject.toml").exists()
     assert "--no-deps" in editable  # every dependency comes from the pins above it
+
+
+def test_the_supported_tasks_are_the_sparse_fetch_tasks_gymnasium_robotics_registers():
+    import gymnasium
+
+    from bonus_her import envs  # registers the robotics envs
+    from bonus_her.tasks import SUPPORTED_ENV_IDS
+
+    assert envs.make_env  # the import above is what registers them
+    registered = sorted(name for name in gymnasium.registry if re.fullmatch(r"Fetch(?!\w*Dense)\w+-v4", name))
+    assert list(SUPPORTED_ENV_IDS) == registered
+
+
+def test_the_workflow_parses_without_the_training_stack(tmp_path):
+    """A driver with Snakemake and the study's pure-Python packages, as on a cluster's login
+    node: importing torch, mujoco or gymnasium fails there, and `snakemake -n` still plans."""
+    import subprocess
+    import sys
+
+    from pipeline_helpers import workdir
+
+    blocked = tmp_path / "blocked"
+    for name in ("torch", "mujoco", "gymnasium", "gymnasium_robotics", "matplotlib", "scipy"):
+        (blocked / name).mkdir(parents=True)
+        (blocked / name / "__init__.py").write_text(f"raise ImportError('{name} is not installed in the driver')\n")
+    cwd = workdir(tmp_path / "work")
+    result = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--configfile", "config/tiny.yaml"],
+                            cwd=cwd, capture_output=True, text=True, timeout=300,
+                            env={**os.environ, "PYTHONPATH": str(blocked)})
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "train" in result.stdout + result.stderr

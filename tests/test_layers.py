@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "bonus_her"
 # Lower layers first; a module may import its own layer and those below it.
 LAYERS = (
     {"errors", "atomic", "frames", "yamlfile"},
-    {"cells", "reward", "her", "episodes", "normalizer", "networks", "tensorfile", "run_files"},
+    {"cells", "tasks", "reward", "her", "episodes", "normalizer", "networks", "tensorfile", "run_files"},
     {"config", "layout", "envs", "replay", "stats", "figure_specs"},
     {"ddpg", "rollout", "model", "checkpoint", "provenance", "display", "tensorboard_log"},
     {"train", "evaluate", "example", "results", "aggregate", "claims", "compare", "reward_check", "benchmark",

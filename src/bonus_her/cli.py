@@ -77,7 +77,7 @@ def _train(args: argparse.Namespace) -> None:
     from bonus_her.atomic import locked_directory
     from bonus_her.cells import Cell
     from bonus_her.config import load_config
-    from bonus_her.envs import check_env_id
+    from bonus_her.tasks import check_env_id
     from bonus_her.layout import checkpoint_name
     from bonus_her.run_files import TrainOutputs
     from bonus_her.train import finished_training, train_cell

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import io
-import re
 import warnings
 
 import gymnasium
 import numpy as np
 
-from bonus_her.errors import UserError
+from bonus_her.tasks import check_env_id
 
 # gymnasium-robotics prints a notice about the Adroit envs on import; it does not concern Fetch.
 with contextlib.redirect_stderr(io.StringIO()):
@@ -25,32 +24,9 @@ with contextlib.redirect_stderr(io.StringIO()):
 
 gymnasium.register_envs(gymnasium_robotics)
 
-_SUPPORTED_ID = re.compile(r"^Fetch(?!\w*Dense)\w+-v4$")
-
 TRAIN_STREAM = 1
 EPOCH_TEST_STREAM = 2
 EVALUATION_STREAM = 3
-
-
-def supported_env_ids() -> tuple[str, ...]:
-    """The sparse-reward goal-conditioned Fetch tasks of the installed gymnasium-robotics.
-
-    The study's stages need the sparse reward (0 at the goal, -1 elsewhere), so the Dense
-    variants are excluded, and the -v1 ids need mujoco-py, which is not installed.
-    """
-    return tuple(sorted(name for name in gymnasium.registry if _SUPPORTED_ID.match(name)))
-
-
-def check_env_id(env_id: object) -> str:
-    """The id itself if the trainer supports it, else a UserError naming it and the allowed ids."""
-    allowed = supported_env_ids()
-    if env_id in allowed:
-        return str(env_id)
-    if isinstance(env_id, str) and env_id in gymnasium.registry:
-        reason = "is not a sparse-reward goal-conditioned Fetch task"
-    else:
-        reason = "is unknown"
-    raise UserError(f"env id {env_id!r} {reason}; allowed: {', '.join(allowed)}")
 
 
 def make_env(env_id: str):

@@ -14,7 +14,8 @@ import torch
 
 from bonus_her.atomic import write_json_atomic
 from bonus_her.ddpg import DDPG
-from bonus_her.envs import EVALUATION_STREAM, check_env_id, env_dimensions, episode_seed, make_env
+from bonus_her.envs import EVALUATION_STREAM, env_dimensions, episode_seed, make_env
+from bonus_her.tasks import check_env_id
 from bonus_her.errors import UserError
 from bonus_her.model import ModelFileError, SavedModel, check_model_fits, load_model
 from bonus_her.provenance import provenance

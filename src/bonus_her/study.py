@@ -20,7 +20,7 @@ import yaml
 
 from bonus_her.cells import Cell
 from bonus_her.config import TrainConfig, config_from_mapping, training_schema
-from bonus_her.envs import check_env_id
+from bonus_her.tasks import check_env_id
 from bonus_her.errors import MAX_SEED, UserError
 from bonus_her.yamlfile import read_mapping
 
