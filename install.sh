@@ -1,16 +1,22 @@
 #!/usr/bin/env bash
 # Installs everything bonus-her needs on a fresh Debian machine, idempotently:
-# the LaTeX packages for the report (apt) and a virtual environment .venv with the
+# the LaTeX packages for the report (apt, when root) and a virtual environment .venv with the
 # package, the pipeline and the test tools: every package at the exact version and hash of
 # envs/requirements.lock, then bonus_her itself (editable, no further dependencies).
 set -euo pipefail
 cd "$(dirname "$0")"
 
+# The TeX packages build paper.pdf only; without root (a cluster's login node) or without
+# apt they are skipped with one line, and the pipeline builds everything else.
 latex_packages=(latexmk texlive-latex-base texlive-latex-recommended texlive-latex-extra texlive-fonts-recommended lmodern poppler-utils)
-if ! dpkg -s "${latex_packages[@]}" >/dev/null 2>&1; then
+if command -v dpkg >/dev/null && dpkg -s "${latex_packages[@]}" >/dev/null 2>&1; then
+  :
+elif [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
   apt-get install -y -qq "${latex_packages[@]}" >/dev/null
+elif ! command -v latexmk >/dev/null; then
+  echo "install.sh: no latexmk and no root to install it: paper.pdf will not be built (every table, its .tex and every figure will); to get it, ask for the Debian packages ${latex_packages[*]}, or put any TeX Live with latexmk on PATH" >&2
 fi
 
 python=${PYTHON:-python3.11}

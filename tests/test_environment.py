@@ -102,3 +102,30 @@ def test_the_workflow_parses_without_the_training_stack(tmp_path):
                             env={**os.environ, "PYTHONPATH": str(blocked)})
     assert result.returncode == 0, result.stderr[-2000:]
     assert "train" in result.stdout + result.stderr
+
+
+def test_without_a_tex_engine_everything_but_the_pdf_is_planned(tmp_path):
+    """On a machine without latexmk (no root to install TeX), the run still builds every table
+    and figure and says in one line that paper.pdf is left out."""
+    import shutil
+    import subprocess
+    import sys
+
+    from pipeline_helpers import workdir
+
+    cwd = workdir(tmp_path / "work")
+    tools = tmp_path / "bin"  # every program of /usr/bin but TeX's
+    tools.mkdir()
+    for program in Path("/usr/bin").iterdir():
+        if "tex" not in program.name and program.name != "latexmk":
+            (tools / program.name).symlink_to(program)
+    assert shutil.which("latexmk", path=str(tools)) is None
+    result = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--configfile", "config/tiny.yaml",
+                             "--quiet", "rules"], cwd=cwd, capture_output=True, text=True, timeout=300,
+                            env={**os.environ, "PATH": str(tools)})
+    assert result.returncode == 0, result.stderr[-2000:]
+    output = result.stdout + result.stderr
+    notes = [line for line in output.splitlines() if "latexmk is not on PATH" in line]
+    assert len(notes) == 1 and "paper.pdf is not built" in notes[0]
+    planned = dict(re.findall(r"^(\w+)\s+(\d+)$", output, re.MULTILINE))
+    assert "paper" not in planned and {"tables", "figures", "aggregate"} <= set(planned), planned

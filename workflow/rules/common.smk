@@ -1,3 +1,4 @@
+import shutil
 import sys
 from importlib.util import find_spec
 
@@ -13,6 +14,14 @@ except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
 RESULTS = str(layout.results_dir(STUDY.run))
+# paper.pdf needs a TeX engine; without one every table (.csv and .tex) and figure is still built.
+TEX = shutil.which("latexmk") is not None
+if not TEX:
+    print(
+        "bonus-her: latexmk is not on PATH: paper.pdf is not built (tables and figures are); "
+        "README, 'On a fresh machine', says how to get it",
+        file=sys.stderr,
+    )
 FIGURES = figures_of({"published_curve": STUDY.published_curve})
 ANALYSES = ("comparison", "claims", "reward_check")
 
@@ -100,5 +109,5 @@ def final_outputs():
         *(result(f"{name}.{ext}") for name in ANALYSES for ext in ("csv", "tex")),
         *(result(f"figures/{spec.name}") for spec in FIGURES),
         *([result("benchmark.csv")] if STUDY.published_curve is not None else []),
-        result("paper.pdf"),
+        *([result("paper.pdf")] if TEX else []),
     ]
