@@ -1,4 +1,4 @@
-# The paper's experiment (shared SPEC sections 2-5): 11 series, 76 cells on FetchSlide-v4.
+# The paper's experiment (docs/SEMANTICS.md sections 2-5): 11 series, 76 cells on FetchSlide-v4.
 # Overrides layer on top with `--configfile`, e.g. config/quick.yaml.
 run: paper
 
@@ -29,7 +29,7 @@ threads: 1
 # Scheduler resources of the heavy rules default to bonus_her.study.Resources (sized for a
 # paper cell, README "Scaling out"); a preset or site config may set any of them under `resources:`.
 
-# The paper's protocol (SPEC section 2). Every other training setting is OpenAI baselines'
+# The paper's protocol (docs/SEMANTICS.md section 2). Every other training setting is OpenAI baselines'
 # `her` default, defined and documented once in bonus_her.config.TrainConfig; set one here
 # to change it. Changing any training setting retrains every cell.
 training:

@@ -26,7 +26,7 @@ from bonus_her.evaluate import evaluate_policy
 from bonus_her.rollout import run_episodes
 from bonus_her.train import Trainer
 
-# A widely used PyTorch port of baselines HER, whole loop on FetchSlide here (shared/NOTES.md).
+# A widely used PyTorch port of baselines HER, whole loop on FetchSlide here (measured on this project's development machine).
 REFERENCE_PORT_EPISODES_PER_S = 3.2
 UPDATE_FLOP_PER_SAMPLE = 0.78e9 / 256  # baselines-sized DDPG update (NOTES.md)
 

@@ -1,5 +1,5 @@
 """Property-based tests of the pure science functions, each against an independent statement
-of the rule it implements (SPEC section 1, baselines her_sampler.py and normalizer.py)."""
+of the rule it implements (docs/SEMANTICS.md section 1, baselines her_sampler.py and normalizer.py)."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ Normalisers (baselines ddpg.store_episode): after each batch of new episodes is 
 statistics take in a HER sample of T transitions per new episode, drawn from those new
 episodes only, with relabelled goals, and with the raw values clipped to +-clip_obs first.
 
-Evaluation (SPEC sections 2 and 3): the deterministic policy with no exploration noise, the
+Evaluation (docs/SEMANTICS.md sections 2 and 3): the deterministic policy with no exploration noise, the
 unmodified env reward (no bonus), success read at the final step, and episodes that depend
 on (test seed, index) alone, not on how many envs run side by side.
 """

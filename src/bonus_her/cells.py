@@ -1,7 +1,7 @@
 """A training cell (P, B, N) of the study: parsing, validation and names.
 
 P is the percent of steps that keep the original reward, B the integer bonus added to the
-reward when the bonus is drawn, N the stage where it may apply (SPEC section 1).
+reward when the bonus is drawn, N the stage where it may apply (docs/SEMANTICS.md section 1).
 """
 
 from __future__ import annotations

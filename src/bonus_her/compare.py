@@ -2,7 +2,7 @@
 
 The comparison is an outer join on the cell label: a cell of the run that the paper does
 not report and a cell of the paper that the run did not train both get a row, so nothing
-drops out of sight. Paper rows whose test numbers look copied (SPEC section 7) are found
+drops out of sight. Paper rows whose test numbers look copied (docs/SEMANTICS.md section 7) are found
 from the data itself: rows that share the same test reward, test success and train
 success.
 
@@ -39,7 +39,7 @@ METRICS: dict[str, tuple[str, str, str]] = {
     "train_reward": ("train_reward", "train_reward", "train_reward"),
     "train_success": ("train_success", "train_success_rate", "train_success"),
 }
-# The paper's protocol (SPEC section 2): a run is comparable only if it trained the same.
+# The paper's protocol (docs/SEMANTICS.md section 2): a run is comparable only if it trained the same.
 PAPER_PROTOCOL = {"env": "FetchSlide-v4", "horizon": 60, "episodes": 96_000}
 # The paper's columns whose shared values mark a row as suspicious (its rows 4-6, 17, 18).
 DUPLICATE_KEY = ("test_reward", "test_success_rate", "train_success_rate")

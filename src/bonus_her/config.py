@@ -1,7 +1,7 @@
 """Every hyperparameter of a training run, named, documented and range-checked in one place.
 
 Defaults are OpenAI baselines' `her` defaults (baselines/her/experiment/config.py) with the
-study's protocol of SPEC sections 2 and 4: FetchSlide-v4, T = 60, 2 workers x 2 parallel
+study's protocol of docs/SEMANTICS.md sections 2 and 4: FetchSlide-v4, T = 60, 2 workers x 2 parallel
 episodes, 96,000 training episodes.
 
 Each field carries its description and its allowed values; the JSON schema of the

@@ -1,4 +1,4 @@
-"""The bonus reward rule of SPEC section 1, as pure functions over numpy arrays.
+"""The bonus reward rule of docs/SEMANTICS.md section 1, as pure functions over numpy arrays.
 
 A step keeps its original reward r (0 at the goal, -1 elsewhere) unless its bonus was
 drawn (u >= P/100 for u ~ U[0, 1)) and its stage matches N; then it gets r + B.

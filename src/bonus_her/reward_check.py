@@ -1,6 +1,6 @@
 """A check of the bonus rule, on the rollouts and on the transitions the critic learned from.
 
-SPEC section 1 fixes what a cell does to the reward. On a step whose original reward puts
+docs/SEMANTICS.md section 1 fixes what a cell does to the reward. On a step whose original reward puts
 it in stage s (NG: r = -1, G: r = 0) the bonus B is drawn with probability q = 1 - P/100
 and applied when the cell's stage N covers s (N == s or N == 'B'). Only transitions
 replayed with their original goal carry it; a relabelled transition gets exactly its
