@@ -174,8 +174,22 @@ def test_status_reports_finished_cells(tiny_run):
         cwd=tiny_run, capture_output=True, text=True, timeout=60,
     )
     assert result.returncode == 0, result.stderr
-    assert "3 finished, 0 trained, 0 in progress, 0 pending of 3 trainings" in result.stdout
+    assert "3 finished, 0 trained, 0 in progress, 0 pending, 0 incomplete of 3 trainings" in result.stdout
     assert "time left: 0.00 core-hours" in result.stdout
+
+
+def test_status_reports_a_deleted_model_that_snakemake_would_not_rebuild(tiny_run, tmp_path):
+    cwd = damaged_copy(tiny_run, tmp_path)
+    (cwd / "results" / "tiny" / "cells" / "P50_B-1_B" / "seed0" / "model.safetensors").unlink()
+    result = subprocess.run(
+        [sys.executable, "-m", "bonus_her.cli", "status", "--root", str(cwd), "--configfile", "config/tiny.yaml"],
+        cwd=cwd, capture_output=True, text=True, timeout=60,
+    )
+    assert result.returncode == 0, result.stderr
+    (line,) = [line for line in result.stdout.splitlines() if "50:-1:B" in line]
+    assert "incomplete" in line and "model.safetensors missing or damaged" in line
+    assert line.endswith("--forcerun results/tiny/cells/P50_B-1_B/seed0/model.safetensors)")
+    assert "2 finished, 0 trained, 0 in progress, 0 pending, 1 incomplete of 3 trainings" in result.stdout
 
 
 def test_html_report_holds_every_figure_and_table(tiny_run):

@@ -1,8 +1,11 @@
 """`bonus-her status`: which cells of a pipeline run are finished, in progress or pending.
 
-A cell (and training seed) is finished when its train.json and every evaluation exist, in
-progress when its checkpoint exists (the epoch comes from the checkpoint's progress file),
-pending otherwise. Time left is projected from the finished trainings' seconds per episode.
+A cell (and training seed) is finished when its training's files and every evaluation
+exist, in progress when its checkpoint exists (the epoch comes from the checkpoint's
+progress file), pending otherwise; one whose train.json exists beside a missing or
+unreadable training file is reported with the command that rebuilds it (Snakemake by itself
+does not rebuild a deleted file whose consumers are newer). Time left is projected from the
+finished trainings' seconds per episode.
 """
 
 from __future__ import annotations
@@ -11,7 +14,8 @@ import json
 from pathlib import Path
 
 from bonus_her.errors import UserError
-from bonus_her.layout import EVALUATION, SUMMARY, cell_path, checkpoint_path, progress_path, results_dir
+from bonus_her.layout import (CURVE, EVALUATION, MODEL, SUMMARY, TIMING, cell_path, checkpoint_path, progress_path,
+                              results_dir)
 from bonus_her.study import Study, read_study
 
 
@@ -24,8 +28,13 @@ def cell_states(root: Path, study: Study) -> list[dict]:
             summary_path = cell_path(results, SUMMARY, cell, seed)
             checkpoint = checkpoint_path(results, cell, seed, study.training)
             row = {"cell": cell.label, "seed": seed, "epochs": epochs}
-            if summary_path.exists():
-                summary = json.loads(summary_path.read_text())
+            missing = [name for name in (MODEL, CURVE, TIMING) if not cell_path(results, name, cell, seed).exists()]
+            summary = _read_summary(summary_path) if summary_path.exists() else None
+            if summary_path.exists() and (missing or summary is None):
+                damaged = [Path(name).name for name in missing] or ["train.json (unreadable)"]
+                row.update(state="incomplete", epoch=0, episodes=0, seconds=0.0, damaged=damaged,
+                           model=cell_path(results, MODEL, cell, seed).relative_to(root))
+            elif summary is not None:
                 evaluated = sum(cell_path(results, EVALUATION, cell, seed, test_seed=t).exists()
                                 for t in study.test_seeds)
                 row.update(state="finished" if evaluated == len(study.test_seeds) else "trained",
@@ -39,6 +48,15 @@ def cell_states(root: Path, study: Study) -> list[dict]:
                 row.update(state="pending", epoch=0, episodes=0, seconds=0.0)
             rows.append(row)
     return rows
+
+
+def _read_summary(path: Path) -> dict | None:
+    try:
+        summary = json.loads(path.read_text())
+        return summary if isinstance(summary.get("seconds"), (int, float)) and isinstance(summary.get("episodes"), int) \
+            else None
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
@@ -62,9 +80,12 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
             "trained": f"  ({row.get('evaluated', 0)}/{len(study.test_seeds)} evaluations)",
             "in progress": f"  (epoch {row['epoch']}/{row['epochs']})",
             "pending": "",
+            "incomplete": (f"  ({', '.join(row.get('damaged', []))} missing or damaged: rerun your snakemake "
+                           f"command with --forcerun {row.get('model')})"),
         }[row["state"]]
         print(f"{row['cell']:>12s}  seed {row['seed']:<4d} {row['state']}{detail}")
-    counts = {state: sum(row["state"] == state for row in rows) for state in ("finished", "trained", "in progress", "pending")}
+    counts = {state: sum(row["state"] == state for row in rows)
+              for state in ("finished", "trained", "in progress", "pending", "incomplete")}
     print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
     left = seconds_left(rows, study.training.episodes)
     if left is None:
