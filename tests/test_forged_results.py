@@ -31,7 +31,7 @@ def write_run(directory: Path, summary_change=None, evaluation_change=None) -> d
     directory.mkdir(parents=True, exist_ok=True)
     curve = [(0, 20, 10, -9.0, 0.25, -8.0, 0.5), (1, 40, 20, -7.0, 0.75, -6.0, 0.75)]
     summary = {"cell": CELL.label, "seed": 0, "env": "FetchReach-v4", "config": {"horizon": HORIZON},
-               "train_reward": -8.0, "train_success_rate": 0.5, "episodes": 40, "seconds": 1.0, "device": "cpu",
+               "train_reward": -8.0, "train_success_rate": 0.5, "episodes": 40, "seconds": 0.5, "device": "cpu",
                "stage_rewards": STAGES, "replay_rewards": REPLAY}
     if summary_change:
         summary_change(summary)
@@ -128,8 +128,30 @@ def evaluation_of(record):
     (lambda r: r.update(cell="not a cell"), "not a cell label"),
     (lambda r: r.update(evaluations=[]), "no evaluations"),
     (lambda r: r["stage_rewards"]["NG"].update(bonus_steps=10**6), "more bonus steps than steps"),
+    (lambda r: r.update(seed=2**32), "'seed' = 4294967296"),
+    (lambda r: r.update(env=5), "env or device that is not a string"),
+    (lambda r: r.update(device=None), "env or device that is not a string"),
+    (lambda r: r.update(horizon=0), "'horizon' = 0"),
+    (lambda r: r.update(horizon=10_001), "'horizon' = 10001"),
+    (lambda r: r.update(episodes=0), "'episodes' = 0"),
+    (lambda r: r.update(episodes=2**31), "'episodes' = 2147483648"),
+    (lambda r: r.update(train_success_rate=1.0000001), "'train_success_rate' = 1.0000001"),
+    (lambda r: r.update(seconds=-1.0), "'seconds' = -1.0"),
+    (lambda r: r.update(curve=[]), "no learning curve"),
+    (lambda r: r["curve"][0].pop("updates"), "malformed curve point 0"),
+    (lambda r: r["curve"][0].update(test_success_rate=-0.01), "curve[0].'test_success_rate' = -0.01"),
+    (lambda r: r["curve"][0].update(train_reward=math.inf), "curve[0].'train_reward'"),
+    (lambda r: r["curve"][1].update(epoch=2), "curve point 1 out of order"),
+    (lambda r: r["curve"][1].update(updates=5), "curve point 1 out of order"),
+    (lambda r: evaluation_of(r).update(episodes=0), "evaluations[0].'episodes' = 0"),
+    (lambda r: evaluation_of(r).update(test_seed=2**32), "evaluations[0].'test_seed'"),
+    (lambda r: evaluation_of(r).update(test_reward=0.5), "evaluations[0].'test_reward' = 0.5"),
 ], ids=["5-of-2", "nan-train-reward", "rate-above-1", "rate-against-curve", "rate-against-count",
-        "reward-below-horizon", "curve-rate", "curve-order", "70-bit-seed", "cell", "no-evaluations", "stage-counts"])
+        "reward-below-horizon", "curve-rate", "curve-order", "70-bit-seed", "cell", "no-evaluations", "stage-counts",
+        "33-bit-seed", "env-not-text", "device-not-text", "horizon-0", "horizon-too-long", "episodes-0",
+        "episodes-too-many", "rate-just-above-1", "negative-seconds", "no-curve", "curve-point-key", "curve-rate-below-0",
+        "curve-reward-inf", "curve-epoch", "curve-updates-fall", "evaluation-no-episodes", "test-seed-33-bit",
+        "test-reward-positive"])
 def test_a_forged_run_record_with_a_recomputed_checksum_is_refused(tmp_path, change, message):
     path = tmp_path / "run.json"
     write_run_record(record_of(write_run(tmp_path / "files")), path)

@@ -1,4 +1,4 @@
-"""Every column of curves.csv, seeds.csv and table.csv against an independent computation.
+"""Every column of aggregate's tables against an independent computation.
 
 A small study with irregular numbers (test seeds of different sizes, curves and train
 results that differ per seed, per-episode returns that differ) goes through the real
@@ -59,12 +59,20 @@ def make_study(seed: int = 20261218) -> dict:
                 "curve": curve, "evaluations": evaluations, "stages": stages,
                 "train_reward": float(np.mean([point["train_reward"] for point in curve])),
                 "train_success": float(np.mean([point["train_success_rate"] for point in curve])),
+                "seconds": float(np.round(rng.uniform(10, 1000), 3)),
             }
     return study
 
 
-REPLAY = {key: {"transitions": 10, "reward_sum": -5.0, "bonus_transitions": 2, "drawn_transitions": 3}
-          for key in ("original/NG", "original/G", "relabelled/NG", "relabelled/G")}
+REPLAY = {key: {"transitions": 10 + index, "reward_sum": -5.0 - index, "bonus_transitions": 2 + index,
+                "drawn_transitions": 3 + index}
+          for index, key in enumerate(("original/NG", "original/G", "relabelled/NG", "relabelled/G"))}
+
+
+def provenance_of(label: str, train_seed: int) -> dict:
+    return {"git_commit": f"{train_seed:040d}", "git_dirty": train_seed % 2 == 1, "hostname": f"node-{label}",
+            "cpu": "a CPU", "torch_threads": 1 + train_seed, "device_name": "a CPU", "platform": "Linux",
+            "device": "cpu"}
 
 
 def write_files(results: Path, study: dict) -> list[Path]:
@@ -81,8 +89,8 @@ def write_files(results: Path, study: dict) -> list[Path]:
         path(SUMMARY).write_text(json.dumps({
             "cell": label, "seed": train_seed, "env": "FetchReach-v4", "config": {"horizon": HORIZON},
             "train_reward": run["train_reward"], "train_success_rate": run["train_success"],
-            "episodes": EPOCHS * EPISODES_PER_EPOCH, "seconds": 1.0, "device": "cpu",
-            "stage_rewards": run["stages"], "replay_rewards": REPLAY}))
+            "episodes": EPOCHS * EPISODES_PER_EPOCH, "seconds": run["seconds"], "device": "cpu",
+            "stage_rewards": run["stages"], "replay_rewards": REPLAY, "provenance": provenance_of(label, train_seed)}))
         lines = [",".join(CURVE_COLUMNS)] + [",".join(repr(point[name]) for name in CURVE_COLUMNS)
                                              for point in run["curve"]]
         path(CURVE).write_text("\n".join(lines) + "\n")
@@ -108,7 +116,7 @@ def tables(tmp_path_factory) -> tuple[dict, dict[str, pd.DataFrame]]:
     names = ("curves", "evaluations", "seeds", "stage_rewards", "table", "timing", "provenance")
     outputs = {name: results / f"{name}.csv" for name in names}
     aggregate.aggregate_run(write_files(results, study), outputs)
-    return study, {name: pd.read_csv(outputs[name]) for name in ("curves", "seeds", "table")}
+    return study, {name: pd.read_csv(outputs[name]) for name in names}
 
 
 # --- independent computations -------------------------------------------------------------
@@ -255,3 +263,49 @@ def test_table_csv_column_by_column(tables):
     study, found = tables
     expected = expected_table(study, expected_seeds(study))
     assert_frame_matches(found["table"], expected[list(aggregate.TABLE_COLUMNS)])
+
+
+def test_evaluations_csv_has_one_row_per_evaluation(tables):
+    study, found = tables
+    rows = [{"cell": label, "P": Cell.parse(label).probability, "B": Cell.parse(label).bonus,
+             "N": Cell.parse(label).stage, "train_seed": train_seed, "test_seed": test_seed,
+             "test_episodes": len(outcome), "test_successes": sum(outcome), "test_reward": np.mean(returns),
+             "test_success_rate": np.mean(outcome)}
+            for (label, train_seed), run in study.items() for test_seed, (outcome, returns) in run["evaluations"].items()]
+    assert_frame_matches(found["evaluations"], pd.DataFrame(rows))
+
+
+def test_stage_rewards_csv_has_the_rollout_and_replay_rows_of_every_run(tables):
+    study, found = tables
+    rows = []
+    for (label, train_seed), run in study.items():
+        cell = Cell.parse(label)
+        columns = {"cell": label, "P": cell.probability, "B": cell.bonus, "N": cell.stage, "train_seed": train_seed}
+        # In the run record's key order, which its JSON file sorts.
+        for stage in sorted(run["stages"]):
+            totals = run["stages"][stage]
+            rows.append({**columns, "source": "rollout", "goal": "original", "stage": stage, "steps": totals["steps"],
+                         "reward_sum": totals["reward_sum"], "bonus_steps": totals["bonus_steps"],
+                         "drawn_steps": np.nan})
+        for key, totals in sorted(REPLAY.items()):
+            goal, stage = key.split("/")
+            rows.append({**columns, "source": "replay", "goal": goal, "stage": stage, "steps": totals["transitions"],
+                         "reward_sum": totals["reward_sum"], "bonus_steps": totals["bonus_transitions"],
+                         "drawn_steps": totals["drawn_transitions"]})
+    assert_frame_matches(found["stage_rewards"], pd.DataFrame(rows))
+
+
+def test_timing_and_provenance_csv_hold_each_runs_record(tables):
+    study, found = tables
+    timing = [{"cell": label, "train_seed": train_seed, "episodes": EPOCHS * EPISODES_PER_EPOCH,
+               "seconds": run["seconds"], "device": "cpu"} for (label, train_seed), run in study.items()]
+    assert_frame_matches(found["timing"], pd.DataFrame(timing))
+    names = ("git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "device_name", "platform")
+    provenance = [{"cell": label, "train_seed": train_seed, **{name: provenance_of(label, train_seed)[name]
+                                                               for name in names}}
+                  for label, train_seed in study]
+    expected = pd.DataFrame(provenance)
+    got = found["provenance"]
+    assert list(got.columns) == list(expected.columns)
+    assert got["git_commit"].map(lambda value: f"{int(value):040d}").tolist() == expected["git_commit"].tolist()
+    assert_frame_matches(got.drop(columns="git_commit"), expected.drop(columns="git_commit"))
