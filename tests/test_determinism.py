@@ -35,7 +35,9 @@ def run(command) -> subprocess.CompletedProcess:
 
 def deterministic_outputs(out: Path) -> dict:
     summary = json.loads((out / "train.json").read_text())
-    del summary["seconds"]  # wall time is the one field that may differ
+    del summary["seconds"]  # wall time may differ
+    # and so may the record of the run's parts: a resumed run has one per part.
+    summary["code_parts"] = summary["provenance"].pop("code_parts")
     model = load_model(out / "model.safetensors")
     return {
         "model_bytes": (out / "model.safetensors").read_bytes(),
@@ -51,7 +53,8 @@ def assert_identical(first: dict, second: dict) -> None:
         for key in first[name]:
             assert torch.equal(first[name][key], second[name][key]), f"{name}.{key} differs"
     assert first["curve"] == second["curve"]
-    assert first["summary"] == second["summary"]
+    strip = lambda summary: {key: value for key, value in summary.items() if key != "code_parts"}  # noqa: E731
+    assert strip(first["summary"]) == strip(second["summary"])
     assert first["model_bytes"] == second["model_bytes"]
 
 
@@ -91,7 +94,12 @@ def test_sigkill_then_rerun_resumes_bit_identical(tmp_path, uninterrupted):
     kill_after_first_checkpoint(tmp_path, out)
     rerun = run(train_command(tmp_path, out))
     assert "resuming 50:-1:B seed 7" in rerun.stderr
-    assert_identical(deterministic_outputs(out), uninterrupted)
+    resumed = deterministic_outputs(out)
+    assert_identical(resumed, uninterrupted)
+    # The same code ran both parts; the second started from the first epoch's checkpoint.
+    parts = resumed["summary"]["code_parts"]
+    assert [part["from_episode"] for part in parts][0] == 0 and len(parts) == 2 and parts[1]["from_episode"] > 0
+    assert parts[0]["git_commit"] == parts[1]["git_commit"] == uninterrupted["summary"]["code_parts"][0]["git_commit"]
 
 
 @pytest.mark.slow

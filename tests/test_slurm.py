@@ -43,9 +43,9 @@ def test_tiny_preset_on_slurm_matches_the_local_run(cluster, tiny_run, tmp_path)
     assert result.returncode == 0, (result.stdout + result.stderr)[-4000:]
     # Every job went through sbatch: the plugin reports the SLURM job id of each submission.
     # One submission per (cell, training seed) for its train, evaluate and collect_run jobs
-    # (group `cell`), and one per later rule: 3 + 6, where ungrouped there were 3 + 6 + 3 + 6.
+    # (group `cell`), and one per later rule: 3 + 7, where ungrouped there were 3 + 6 + 3 + 7.
     submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", result.stdout + result.stderr)
-    assert len(set(submitted)) == 9, submitted
+    assert len(set(submitted)) == 10, submitted
     for name in ("table.csv", "table.tex"):
         local = (tiny_run / "results" / "tiny" / name).read_bytes()
         remote = (cwd / "results" / "tiny" / name).read_bytes()
