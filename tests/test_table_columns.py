@@ -109,9 +109,12 @@ def write_files(results: Path, study: dict) -> list[Path]:
     return records
 
 
-@pytest.fixture(scope="module")
-def tables(tmp_path_factory) -> tuple[dict, dict[str, pd.DataFrame]]:
-    results = tmp_path_factory.mktemp("study")
+# Function-scoped: mutmut charges the code a fixture calls to the first test that sets it up,
+# so a module-scoped study would leave the other tests out of every mutant's selection.
+@pytest.fixture
+def tables(tmp_path) -> tuple[dict, dict[str, pd.DataFrame]]:
+    results = tmp_path / "study"
+    results.mkdir()
     study = make_study()
     names = ("curves", "evaluations", "seeds", "stage_rewards", "table", "timing", "provenance")
     outputs = {name: results / f"{name}.csv" for name in names}
