@@ -74,10 +74,9 @@ def test_the_speed_scalar_is_each_epochs_episodes_over_its_time(run):
     assert speeds == pytest.approx([8 / seconds[0], 8 / seconds[1], 4 / seconds[2]], rel=0.02)
 
 
-def test_a_run_resumed_after_a_crash_keeps_one_event_per_step(tmp_path, monkeypatch):
-    """The crash comes after the second epoch's events were written and before its checkpoint:
-    the resumed run redoes that epoch, and its events replace the first try's."""
-    checkpoint, events = tmp_path / "run.ckpt", tmp_path / "events"
+def crash_at_the_second_checkpoint(monkeypatch, out, checkpoint, tensorboard=None) -> None:
+    """Train until the second epoch's checkpoint is about to be written, then crash (after
+    that epoch's events, before its checkpoint), leaving the first epoch's checkpoint."""
     original_save, saves = Trainer.save, []
 
     def save_then_crash(trainer, path):
@@ -88,9 +87,16 @@ def test_a_run_resumed_after_a_crash_keeps_one_event_per_step(tmp_path, monkeypa
 
     monkeypatch.setattr(Trainer, "save", save_then_crash)
     with pytest.raises(KeyboardInterrupt):
-        train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"), checkpoint=checkpoint,
-                   log=io.StringIO(), tensorboard=events)
+        train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(out), checkpoint=checkpoint,
+                   log=io.StringIO(), tensorboard=tensorboard)
     monkeypatch.setattr(Trainer, "save", original_save)
+
+
+def test_a_run_resumed_after_a_crash_keeps_one_event_per_step(tmp_path, monkeypatch):
+    """The crash comes after the second epoch's events were written and before its checkpoint:
+    the resumed run redoes that epoch, and its events replace the first try's."""
+    checkpoint, events = tmp_path / "run.ckpt", tmp_path / "events"
+    crash_at_the_second_checkpoint(monkeypatch, tmp_path / "cell", checkpoint, tensorboard=events)
     log = io.StringIO()
     summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"),
                          checkpoint=checkpoint, log=log, tensorboard=events)
@@ -126,20 +132,8 @@ def test_the_code_version_is_taken_when_the_training_starts(tmp_path, monkeypatc
 
 def test_a_resumed_run_records_the_code_of_each_part(tmp_path, monkeypatch):
     checkpoint = tmp_path / "run.ckpt"
-    original_save, saves = Trainer.save, []
-
-    def save_then_crash(trainer, path):
-        saves.append(path)
-        if len(saves) == 2:
-            raise KeyboardInterrupt
-        original_save(trainer, path)
-
     monkeypatch.setattr(train, "code_version", fake_code("a" * 40))
-    monkeypatch.setattr(Trainer, "save", save_then_crash)
-    with pytest.raises(KeyboardInterrupt):
-        train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"), checkpoint=checkpoint,
-                   log=io.StringIO())
-    monkeypatch.setattr(Trainer, "save", original_save)
+    crash_at_the_second_checkpoint(monkeypatch, tmp_path / "cell", checkpoint)
     monkeypatch.setattr(train, "code_version", fake_code("c" * 40, dirty=True))
     summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path / "cell"),
                          checkpoint=checkpoint, log=io.StringIO())
