@@ -202,15 +202,14 @@ def read_evaluation(path: Path, cell: Cell, seed: int, test_seed: int, remedy: s
             "test_reward": mean_reward, "test_success_rate": rate}
 
 
-def check_summary_matches_curve(check: "_Checker", train: dict, points: list[dict]) -> None:
+def check_summary_matches_curve(check: _Checker, train: dict, points: list[dict]) -> None:
     """The run's train reward and success are the episode-weighted means of its epochs'."""
     episodes = [point["episodes"] for point in points]
     weights = [episodes[0]] + [later - earlier for earlier, later in zip(episodes, episodes[1:])]
-    for run_key, curve_key in (("train_reward", "train_reward"), ("train_success_rate", "train_success_rate")):
-        weighted = sum(weight * point[curve_key] for weight, point in zip(weights, points)) / episodes[-1]
-        value = train[run_key]
-        if abs(value - weighted) > 1e-6 * max(1.0, abs(weighted)):
-            raise check.fail(f"has {run_key!r} = {_short(value)}, but its learning curve's epochs give {weighted:.6g}")
+    for key in ("train_reward", "train_success_rate"):
+        weighted = sum(weight * point[key] for weight, point in zip(weights, points)) / episodes[-1]
+        if abs(train[key] - weighted) > 1e-6 * max(1.0, abs(weighted)):
+            raise check.fail(f"has {key!r} = {_short(train[key])}, but its learning curve's epochs give {weighted:.6g}")
 
 
 def run_record(cell: Cell, seed: int, summary: Path, curve: Path, model: Path,
