@@ -407,10 +407,9 @@ class Trainer:
 def first_code_version(code_parts: list[dict]) -> dict:
     """The code version the run started with; unknown for a run resumed from a checkpoint
     that predates the record of code parts."""
-    first = code_parts[0] if code_parts and code_parts[0]["from_episode"] == 0 else None
-    if first is None:
+    if not code_parts or code_parts[0]["from_episode"] != 0:
         return {"git_commit": None, "git_dirty": None, "package": None}
-    return {name: value for name, value in first.items() if name != "from_episode"}
+    return {name: value for name, value in code_parts[0].items() if name != "from_episode"}
 
 
 def curve_csv(rows: list[dict]) -> str:
