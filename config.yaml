@@ -26,11 +26,11 @@ test_episodes: 1000
 # torch threads per job; two one-thread jobs side by side do not slow each other here.
 threads: 1
 
-# Scheduler resources of the heavy rules default to bonus_her.study.Resources (sized for a
+# Scheduler resources of the heavy rules default to bonus_her.study.preset.Resources (sized for a
 # paper cell, README "Scaling out"); a preset or site config may set any of them under `resources:`.
 
 # The paper's protocol (docs/SEMANTICS.md section 2). Every other training setting is OpenAI baselines'
-# `her` default, defined and documented once in bonus_her.config.TrainConfig; set one here
+# `her` default, defined and documented once in bonus_her.study.config.TrainConfig; set one here
 # to change it. Changing any training setting retrains every cell.
 training:
   env_id: FetchSlide-v4

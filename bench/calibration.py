@@ -3,7 +3,7 @@
 Run: python bench/calibration.py [--scale 1.0] [--permutations 999] [--out bench/out/calibration.json]
 
 Synthetic studies at the shapes of the quick preset, of a 5-seed study and of the paper's
-grid (bonus_her.simulate) go through the package's own claim tests (bonus_her.claims).
+grid (bonus_her.analysis.simulate) go through the package's own claim tests (bonus_her.analysis.claims).
 Prints three tables (markdown, as pasted into the README) and writes them as JSON:
 
 1. false verdicts under no effect: the rate of supported + contradicted per claim, and of
@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bonus_her import claims, simulate, versions
-from bonus_her.atomic import write_json_atomic
+from bonus_her import versions
+from bonus_her.analysis import claim_data, simulate
+from bonus_her.common.atomic import write_json_atomic
 
 REPLICATIONS = {"quick": 10_000, "study": 10_000, "paper": 5_000}
 COVERAGE_REPLICATIONS = 20_000
@@ -50,7 +51,7 @@ def false_verdicts(scale: float, permutations: int) -> list[dict]:
 def power(scale: float, permutations: int) -> list[dict]:
     rows = []
     for name, shape in simulate.SHAPES.items():
-        for claim in range(1, claims.CLAIM_COUNT + 1):
+        for claim in range(1, claim_data.CLAIM_COUNT + 1):
             for size in simulate.EFFECT_SIZES:
                 scenario = simulate.effect_scenario(claim, size)
                 row = {"shape": name, "claim": claim, "size": size}
@@ -88,14 +89,14 @@ def print_tables(result: dict) -> None:
         total = row["replications"]
         cells = [
             "not run" if row["not_run"][i] == total else _rate(row["supported"][i] + row["contradicted"][i], total)
-            for i in range(claims.CLAIM_COUNT)
+            for i in range(claim_data.CLAIM_COUNT)
         ]
         print(f"| {row['shape']} | {row['scenario']} | {total} | " + " | ".join(cells)
               + f" | {_rate(row['any_verdict'], total)} |")
     print("\n### Power: rate of 'supported' when only that claim is true\n")
     sizes = simulate.EFFECT_SIZES
     print("| shape | " + " | ".join(f"claim {c}, size {s:g}" for c in range(1, 6) for s in sizes) + " |")
-    print("|---|" + "---|" * (claims.CLAIM_COUNT * len(sizes)))
+    print("|---|" + "---|" * (claim_data.CLAIM_COUNT * len(sizes)))
     for name in simulate.SHAPES:
         cells = []
         for row in (r for r in result["power"] if r["shape"] == name):
@@ -116,7 +117,7 @@ def main() -> None:
     args = parser.parse_args()
     start = time.perf_counter()
     result = {
-        "alpha": claims.ALPHA, "permutations": args.permutations, "seed": SEED,
+        "alpha": claim_data.ALPHA, "permutations": args.permutations, "seed": SEED,
         "replications": {name: round(args.scale * count) for name, count in REPLICATIONS.items()},
         "false_verdicts": false_verdicts(args.scale, args.permutations),
         "power": power(args.scale, args.permutations),

@@ -16,12 +16,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from bonus_her import tensorboard_log
-from bonus_her.atomic import write_json_atomic
-from bonus_her.cells import REFERENCE
-from bonus_her.config import TrainConfig
-from bonus_her.run_files import TrainOutputs
-from bonus_her.train import train_cell
+from bonus_her.common.atomic import write_json_atomic
+from bonus_her.files.run_files import TrainOutputs
+from bonus_her.study.cells import REFERENCE
+from bonus_her.study.config import TrainConfig
+from bonus_her.training import tensorboard_log
+from bonus_her.training.train import train_cell
 
 OUT = Path(__file__).resolve().parent / "out"
 
@@ -62,9 +62,9 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=3)
     args = parser.parse_args()
     config = TrainConfig(env_id="FetchReach-v4", horizon=50, n_cycles=10, episodes=40 * args.epochs)
-    import bonus_her.train
+    import bonus_her.training.train
 
-    bonus_her.train.EpochLog = TimedEpochLog
+    bonus_her.training.train.EpochLog = TimedEpochLog
     rows = {"with events": [], "without": []}
     with tempfile.TemporaryDirectory() as root:
         for _ in range(args.repeats):

@@ -18,13 +18,13 @@ import numpy as np
 import torch
 
 from bonus_her import versions
-from bonus_her.atomic import write_json_atomic
-from bonus_her.cells import Cell
-from bonus_her.config import TrainConfig
-from bonus_her.envs import EVALUATION_STREAM, episode_seed, make_env
-from bonus_her.evaluate import evaluate_policy
-from bonus_her.rollout import run_episodes
-from bonus_her.train import Trainer
+from bonus_her.common.atomic import write_json_atomic
+from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
+from bonus_her.training.envs import EVALUATION_STREAM, episode_seed, make_env
+from bonus_her.training.evaluate import evaluate_policy
+from bonus_her.training.rollout import run_episodes
+from bonus_her.training.train import Trainer
 
 # A widely used PyTorch port of baselines HER, whole loop on FetchSlide here (measured on this project's development machine).
 REFERENCE_PORT_EPISODES_PER_S = 3.2

@@ -1,7 +1,7 @@
 # Learning benchmark (README "Validation"): FetchPush-v4 with the update's matrix products in bfloat16, 2 seeds to epoch 20.
 # Plain HER (the reference cell) with baselines' setup for the Fetch tasks, 8 workers x 2
 # rollouts, T = 50, an epoch of 800 episodes, beside the published median of the PyTorch
-# port of baselines' HER (bonus_her.benchmark): results/benchmark-push-bf16/benchmark.csv and
+# port of baselines' HER (bonus_her.analysis.benchmark): results/benchmark-push-bf16/benchmark.csv and
 # figures/benchmark.pdf. About 55 min per seed on one core of a 2-core Xeon per 20 epochs.
 run: benchmark-push-bf16
 series:

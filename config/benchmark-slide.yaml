@@ -1,7 +1,7 @@
 # Learning benchmark (README "Validation"): FetchSlide-v4, 2 seeds to epoch 25.
 # Plain HER (the reference cell) with baselines' setup for the Fetch tasks, 8 workers x 2
 # rollouts, T = 50, an epoch of 800 episodes, beside the published median of the PyTorch
-# port of baselines' HER (bonus_her.benchmark): results/benchmark-slide/benchmark.csv and
+# port of baselines' HER (bonus_her.analysis.benchmark): results/benchmark-slide/benchmark.csv and
 # figures/benchmark.pdf. About 3.5 min per epoch on one core of a 2-core Xeon, so about
 # 1.5 h per seed (validation/benchmark/slide: two seeds side by side).
 run: benchmark-slide

@@ -6,7 +6,7 @@
 # core-hours, about 4 hours on 8 cores). A learning-curve point every 10 cycles (160
 # episodes) instead of baselines' 50, on 80 test episodes: training is the same (a cycle does
 # not depend on where the epochs end), and the time to reach a level is known to 160
-# episodes instead of 800, which the speed tests of claims 2 and 5 need. bonus_her.simulate's
+# episodes instead of 800, which the speed tests of claims 2 and 5 need. bonus_her.analysis.simulate's
 # "study" shape is this preset (tests/test_calibration.py): the README's power table is this
 # study's.
 run: study

@@ -7,7 +7,7 @@ from _pytest import nodes
 if not hasattr(nodes.Node, "_nodeid"):
     nodes.Node._nodeid = property(lambda node: node.nodeid)
 
-from bonus_her.config import TrainConfig
+from bonus_her.study.config import TrainConfig
 
 
 @pytest.fixture

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-from bonus_her.figure_specs import figures_of
+from bonus_her.report.figure_specs import figures_of
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = [sys.executable, "-m", "snakemake"]

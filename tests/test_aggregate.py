@@ -10,13 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bonus_her import aggregate, stats
-from bonus_her.cells import Cell
-from bonus_her.frames import write_csv
-from bonus_her.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
-from bonus_her.errors import UserError
-from bonus_her.results import ResultFileError, read_run_record, run_record, write_run_record
-from bonus_her.run_files import CURVE_COLUMNS
+from bonus_her.analysis import aggregate, stats
+from bonus_her.analysis.results import ResultFileError, read_run_record, run_record, write_run_record
+from bonus_her.common.errors import UserError
+from bonus_her.common.frames import write_csv
+from bonus_her.files.run_files import CURVE_COLUMNS
+from bonus_her.study.cells import Cell
+from bonus_her.study.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
 
 CELLS = (Cell.parse("50:-1:B"), Cell.parse("100:0:REF"))
 SEEDS = (0, 1, 2)

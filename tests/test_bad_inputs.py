@@ -21,8 +21,8 @@ import pytest
 import yaml
 
 from bonus_her import cli
-from bonus_her.errors import UserError
-from bonus_her.study import load_study
+from bonus_her.common.errors import UserError
+from bonus_her.study.preset import load_study
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_rollouts": 1,
@@ -404,7 +404,7 @@ def test_full_disk_gives_one_line_and_no_partial_file(tmp_path, capsys, finished
         # Whatever was written before the disk filled up is complete; the run is not finished.
         assert not (full / "cell" / "train.json").exists()
         if (full / "cell" / "model.safetensors").exists():
-            from bonus_her.model import load_model
+            from bonus_her.files.model import load_model
 
             load_model(full / "cell" / "model.safetensors")
 
@@ -417,7 +417,7 @@ def test_read_only_output_gives_one_line(tmp_path, capsys, finished):
 
 
 def test_stale_temp_files_are_removed_by_the_next_write(tmp_path):
-    from bonus_her.atomic import write_text_atomic
+    from bonus_her.common.atomic import write_text_atomic
 
     stale = tmp_path / ".result.json.abc123.tmp"
     stale.write_text("half of an interrupted write")

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bonus_her.config import TrainConfig, discount_factor
+from bonus_her.study.config import TrainConfig, discount_factor
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -2,7 +2,7 @@
 false supported or contradicted verdict at most at the nominal rate, at the shapes of the
 quick preset, of a multi-seed study and of the paper's grid; studies with a real effect
 show that the tests can find it. The synthetic studies and the tests are the package's own
-(bonus_her.simulate, bonus_her.claims); bench/calibration.py runs more replications.
+(bonus_her.analysis.simulate, bonus_her.analysis.claims); bench/calibration.py runs more replications.
 
 Monte Carlo tolerance: a rate is checked against the 99.9% point of Binomial(R, ALPHA), so a
 test whose true false-verdict rate is exactly ALPHA fails an assertion with probability
@@ -17,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from scipy import stats as scipy_stats
 
-from bonus_her import claims, simulate
-from bonus_her.study import read_study
+from bonus_her.analysis import claim_data, simulate
+from bonus_her.study.preset import read_study
 
 REPO = Path(__file__).resolve().parents[1]
 REPLICATIONS = {"quick": 4000, "study": 2000, "paper": 2000}
@@ -31,7 +30,7 @@ SEED = 20261213
 
 
 def _bound(replications: int) -> float:
-    return scipy_stats.binom.ppf(0.999, replications, claims.ALPHA) / replications
+    return scipy_stats.binom.ppf(0.999, replications, claim_data.ALPHA) / replications
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +61,7 @@ def test_each_shape_runs_only_the_tests_its_seeds_allow(null_rates) -> None:
     assert (study.not_run == 0).all()
 
 
-@pytest.mark.parametrize("claim", range(1, claims.CLAIM_COUNT + 1))
+@pytest.mark.parametrize("claim", range(1, claim_data.CLAIM_COUNT + 1))
 def test_a_real_effect_is_found_in_a_five_seed_study(claim) -> None:
     scenario = simulate.effect_scenario(claim, simulate.EFFECT_SIZES[-1])
     rates = simulate.calibrate(simulate.SHAPES["study"], scenario, 400, SEED + claim, PERMUTATIONS)

@@ -1,7 +1,7 @@
 import pytest
 
-from bonus_her.cells import Cell
-from bonus_her.errors import UserError
+from bonus_her.common.errors import UserError
+from bonus_her.study.cells import Cell
 
 
 @pytest.mark.parametrize(

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 from scipy import stats as scipy_stats
 
-from bonus_her import claims, stats
-from bonus_her.cells import Cell
-from bonus_her.errors import UserError
+from bonus_her.analysis import claim_data, claim_tests, claims, stats
+from bonus_her.common.errors import UserError
+from bonus_her.study.cells import Cell
 
 PERMUTATIONS = 999
 TRIALS = 1000
@@ -33,7 +33,7 @@ def _frames(success: dict[str, Sequence[float]], time: dict[str, Sequence[float]
                 "test_successes": round(value * trials),
                 "auc_test_success": (auc or {}).get(label, values)[seed],
                 "episodes_to_50": (time or {}).get(label, [2000.0] * len(values))[seed],
-                "realised_pressure": (realised or {}).get(label, claims.pressure(cell)),
+                "realised_pressure": (realised or {}).get(label, claim_tests.pressure(cell)),
             })
             curves += [{"cell": cell.label, "train_seed": seed, "episodes": SPACING * epoch} for epoch in range(1, 4)]
     return pd.DataFrame(seeds), pd.DataFrame(curves)
@@ -63,11 +63,11 @@ def test_claims_have_five_rows_with_the_documented_columns() -> None:
 def test_the_verdict_follows_the_holm_adjusted_p_value_and_its_side() -> None:
     shape = ()
     results = [
-        claims.ClaimTest(np.array(0.0), np.array(0.001), np.array(0.999)),  # two-sided 0.002
-        claims.ClaimTest(np.array(0.0), np.array(0.99), np.array(0.004)),  # 0.008
-        claims.ClaimTest(np.array(0.0), np.array(0.012), np.array(0.988)),  # 0.024
-        claims._not_run(shape, 2, short=True),
-        claims.ClaimTest(np.array(0.0), np.array(0.3), np.array(0.7)),  # 0.6
+        claim_data.ClaimTest(np.array(0.0), np.array(0.001), np.array(0.999)),  # two-sided 0.002
+        claim_data.ClaimTest(np.array(0.0), np.array(0.99), np.array(0.004)),  # 0.008
+        claim_data.ClaimTest(np.array(0.0), np.array(0.012), np.array(0.988)),  # 0.024
+        claim_data.not_run(shape, 2, short=True),
+        claim_data.ClaimTest(np.array(0.0), np.array(0.3), np.array(0.7)),  # 0.6
     ]
     p_values, adjusted, codes = claims.verdict_codes(results)
     np.testing.assert_allclose(p_values[[0, 1, 2, 4]], [0.002, 0.008, 0.024, 0.6])
@@ -120,7 +120,7 @@ def test_claim_1_permutation_p_values_by_brute_force(seeds: int) -> None:
     x = np.array([0.0, 0.5, 1.0, 2.0, 5.0])
     owner = np.repeat(np.arange(len(x)), seeds)
     units = rng.random((3, len(owner)))
-    rho, greater, less = claims.permutation_spearman(x, units, owner, 50, seed=4)
+    rho, greater, less = claim_tests.permutation_spearman(x, units, owner, 50, seed=4)
     permutations = np.argsort(np.random.default_rng(4).random((50, len(owner))), axis=-1)
     for row in range(3):
         def statistic(values: np.ndarray) -> float:
@@ -133,7 +133,7 @@ def test_claim_1_permutation_p_values_by_brute_force(seeds: int) -> None:
 
 
 def test_claim_1_needs_enough_arrangements_to_reach_the_first_holm_step() -> None:
-    assert [claims.permutation_min_seeds(cells) for cells in (2, 3, 4, 6)] == [5, 3, 2, 1]
+    assert [claim_tests.permutation_min_seeds(cells) for cells in (2, 3, 4, 6)] == [5, 3, 2, 1]
     four = NEGATIVE[:4]
     row = _check({label: [0.5] for label in four}, auc={label: [0.1 * i] for i, label in enumerate(four)}).loc[1]
     assert row["verdict"] == "inconclusive: needs 2 training seeds" and np.isnan(row["p_value"])
@@ -237,7 +237,7 @@ def test_claim_4_a_plateau_within_the_margin_counts() -> None:
     plateau = {**PEAKED, "0:-1:B": _spread(0.7, 3), "0:-5:NG": _spread(0.8, 3)}
     assert _check(plateau, trials=20_000).loc[4, "verdict"] == "supported"
     # Twice the margin above the peak makes the most adverse cell its series' best: still rising.
-    beyond = {**PEAKED, "0:-5:NG": _spread(0.8 + 2 * claims.PLATEAU_MARGIN, 3)}
+    beyond = {**PEAKED, "0:-5:NG": _spread(0.8 + 2 * claim_tests.PLATEAU_MARGIN, 3)}
     row = _check(beyond, trials=20_000).loc[4]
     assert row["verdict"] == "contradicted" and row["p_support"] == 1.0
 
@@ -297,7 +297,7 @@ def test_claims_are_the_same_for_the_same_seed_whatever_the_row_order() -> None:
 
 def test_the_speed_resolution_is_the_widest_gap_between_evaluation_points() -> None:
     seeds, curves = _frames({"100:0:REF": [0.5, 0.6]})
-    assert claims.study_arrays(seeds, curves).resolution == SPACING
+    assert claim_data.study_arrays(seeds, curves).resolution == SPACING
 
 
 def test_bad_input_is_refused_with_its_reason() -> None:

@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bonus_her import compare
-from bonus_her.cells import Cell
-from bonus_her.errors import UserError
+from bonus_her.analysis import compare
+from bonus_her.common.errors import UserError
+from bonus_her.study.cells import Cell
 
 
 def _grid_cells() -> list[Cell]:

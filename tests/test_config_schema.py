@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bonus_her.config import TrainConfig
-from bonus_her.errors import UserError
-from bonus_her.study import load_study, read_study
+from bonus_her.common.errors import UserError
+from bonus_her.study.config import TrainConfig
+from bonus_her.study.preset import load_study, read_study
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -43,7 +43,7 @@ def test_config_yaml_repeats_only_defaults_of_the_training_settings():
     every training value config.yaml repeats must equal its default (one source of truth)."""
     from dataclasses import fields
 
-    from bonus_her.config import TrainConfig
+    from bonus_her.study.config import TrainConfig
 
     defaults = {spec.name: spec.default for spec in fields(TrainConfig)}
     assert paper_config()["training"] == {name: defaults[name] for name in paper_config()["training"]}
@@ -55,7 +55,7 @@ def test_snakemake_merges_configfiles_as_read_study_does():
 
     from snakemake.utils import update_config
 
-    from bonus_her.study import merged
+    from bonus_her.study.preset import merged
 
     base = {"training": {"episodes": 5, "horizon": 60}, "series": [1, 2], "run": "a"}
     override = {"training": {"episodes": 7}, "series": [3], "extra": {"x": 1}}
@@ -97,7 +97,7 @@ def test_bad_config_values(path, value, fragments):
 
 
 def test_integer_valued_floats_hash_like_floats():
-    from bonus_her.config import TrainConfig
+    from bonus_her.study.config import TrainConfig
 
     assert TrainConfig(polyak=1, actor_lr=1).sha256() == TrainConfig(polyak=1.0, actor_lr=1.0).sha256()
     with pytest.raises(UserError, match="actor_lr = '1e-3' is not allowed; it must be a number"):

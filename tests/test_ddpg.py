@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import torch
 
-from bonus_her.config import TrainConfig
-from bonus_her.ddpg import DDPG, actor_loss, clipped_target, resolve_device
-from bonus_her.errors import UserError
-from bonus_her.normalizer import Normalizer
-from bonus_her.episodes import Transitions
+from bonus_her.agent.ddpg import DDPG, actor_loss, clipped_target, resolve_device
+from bonus_her.agent.episodes import Transitions
+from bonus_her.agent.normalizer import Normalizer
+from bonus_her.common.errors import UserError
+from bonus_her.study.config import TrainConfig
 
 
 def test_target_is_clipped_to_minus_horizon_and_zero():

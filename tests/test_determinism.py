@@ -12,7 +12,7 @@ import pytest
 import torch
 import yaml
 
-from bonus_her.model import load_model
+from bonus_her.files.model import load_model
 
 TINY = {
     "episodes": 40, "n_cycles": 2, "n_batches": 4, "batch_size": 32, "n_test_rollouts": 1,
@@ -123,10 +123,10 @@ def test_damaged_checkpoint_is_reported_and_training_starts_over(tmp_path, unint
 
 
 def test_checkpoint_of_another_config_is_not_loaded(tmp_path):
-    from bonus_her.cells import Cell
-    from bonus_her.checkpoint import CorruptCheckpoint
-    from bonus_her.config import TrainConfig
-    from bonus_her.train import Trainer
+    from bonus_her.files.checkpoint import CorruptCheckpoint
+    from bonus_her.study.cells import Cell
+    from bonus_her.study.config import TrainConfig
+    from bonus_her.training.train import Trainer
 
     config = TrainConfig(**TINY)
     state = Trainer(Cell.parse("50:-1:B"), config, seed=7).state_dict()

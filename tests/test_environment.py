@@ -76,8 +76,8 @@ def test_the_conda_envs_package_path_resolves_from_snakemakes_copy(tmp_path):
 def test_the_supported_tasks_are_the_sparse_fetch_tasks_gymnasium_robotics_registers():
     import gymnasium
 
-    from bonus_her import envs  # registers the robotics envs
-    from bonus_her.tasks import SUPPORTED_ENV_IDS
+    from bonus_her.study.tasks import SUPPORTED_ENV_IDS
+    from bonus_her.training import envs  # registers the robotics envs
 
     assert envs.make_env  # the import above is what registers them
     registered = sorted(name for name in gymnasium.registry if re.fullmatch(r"Fetch(?!\w*Dense)\w+-v4", name))

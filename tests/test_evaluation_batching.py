@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import torch
 
-from bonus_her.config import TrainConfig
-from bonus_her.ddpg import DDPG
-from bonus_her.envs import env_dimensions, make_env
-from bonus_her.evaluate import evaluate_policy
-from bonus_her.rollout import POLICY_BLOCK_ROWS, fixed_shape_policy
+from bonus_her.agent.ddpg import DDPG
+from bonus_her.study.config import TrainConfig
+from bonus_her.training.envs import env_dimensions, make_env
+from bonus_her.training.evaluate import evaluate_policy
+from bonus_her.training.rollout import POLICY_BLOCK_ROWS, fixed_shape_policy
 
 ENV = "FetchReach-v4"
 

@@ -19,8 +19,8 @@ from matplotlib.collections import LineCollection, PathCollection, PolyCollectio
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
-from bonus_her import figures
-from bonus_her.cells import Cell
+from bonus_her.report import figure_style, figures_checks, figures_curves, figures_results
+from bonus_her.study.cells import Cell
 
 CELLS = ("50:-1:B", "0:-1:B", "90:-1:B", "100:0:REF", "30:+1:B", "0:+1:B", "10:-5:NG", "70:-10:NG", "0:-10:NG")
 
@@ -64,18 +64,18 @@ def assert_points(found: np.ndarray, x: pd.Series, y: pd.Series) -> None:
 
 
 def test_fig2_plots_each_cells_test_reward_against_its_success_and_the_reference_on_top():
-    axes = figures._test_scatter_figure(TABLE).axes[0]
+    axes = figures_results._test_scatter_figure(TABLE).axes[0]
     cells, reference = scatter_points(axes)
     assert_points(cells, CELLS_ONLY["test_reward_mean"], CELLS_ONLY["test_success_mean"])
     assert_points(reference, TABLE.loc[[REFERENCE.name], "test_reward_mean"],
                   TABLE.loc[[REFERENCE.name], "test_success_mean"])
-    colours = figures.bonus_colours(CELLS_ONLY["B"])
+    colours = figure_style.bonus_colours(CELLS_ONLY["B"])
     cell_collection = [c for c in axes.collections if isinstance(c, PathCollection)][0]
     np.testing.assert_allclose(cell_collection.get_facecolors()[:, :3], [colours[int(b)] for b in CELLS_ONLY["B"]])
 
 
 def test_fig4_plots_train_reward_against_train_success_and_the_line_through_the_reference():
-    axes = figures._train_scatter_figure(TABLE).axes[0]
+    axes = figures_results._train_scatter_figure(TABLE).axes[0]
     cells, reference = scatter_points(axes)
     assert_points(cells, CELLS_ONLY["train_reward"], CELLS_ONLY["train_success"])
     assert_points(reference, pd.Series([REFERENCE["train_reward"]]), pd.Series([REFERENCE["train_success"]]))
@@ -86,7 +86,7 @@ def test_fig4_plots_train_reward_against_train_success_and_the_line_through_the_
 
 
 def test_fig3_plots_each_series_success_by_p_with_its_std_and_the_reference_line():
-    figure = figures._probability_figure(TABLE, ("-1:B", "+1:B", "-5:NG", "-10:NG"))
+    figure = figures_results._probability_figure(TABLE, ("-1:B", "+1:B", "-5:NG", "-10:NG"))
     for axes, series in zip(figure.axes, ("-1:B", "+1:B", "-5:NG", "-10:NG")):
         bonus, stage = series.split(":")
         rows = CELLS_ONLY[(CELLS_ONLY["B"] == int(bonus)) & (CELLS_ONLY["N"] == stage)].sort_values("P")
@@ -102,7 +102,7 @@ def test_fig3_plots_each_series_success_by_p_with_its_std_and_the_reference_line
 
 
 def test_fig_si1_has_one_bar_per_cell_in_table_order_with_the_std_over_test_seeds():
-    figure = figures._test_reward_bars_figure(TABLE)
+    figure = figures_results._test_reward_bars_figure(TABLE)
     axes = figure.axes[0]
     bars = [patch for patch in axes.patches if isinstance(patch, Rectangle)]
     np.testing.assert_allclose([bar.get_height() for bar in bars], TABLE["test_reward_mean"])
@@ -111,7 +111,7 @@ def test_fig_si1_has_one_bar_per_cell_in_table_order_with_the_std_over_test_seed
     spans = np.array([segment[:, 1] for segment in errors.get_segments()])
     np.testing.assert_allclose(spans[:, 1] - spans[:, 0], 2 * TABLE["test_reward_std"])
     reference_bar = bars[list(TABLE["N"]).index("REF")]
-    assert matplotlib.colors.to_hex(reference_bar.get_facecolor()) == figures.REFERENCE_COLOUR
+    assert matplotlib.colors.to_hex(reference_bar.get_facecolor()) == figure_style.REFERENCE_COLOUR
 
 
 def test_fig1_shows_the_episodes_rewards_and_the_bonus_where_drawn():
@@ -119,7 +119,7 @@ def test_fig1_shows_the_episodes_rewards_and_the_bonus_where_drawn():
     reward = np.where(steps <= 7, -1.0, 0.0)
     drawn = np.array([1, 0, 0, 1, 1, 0, 1, 0, 0, 0, 1, 1])
     example = pd.DataFrame({"step": steps, "reward": reward, "bonus_drawn": drawn, "reward_with_bonus": reward + drawn})
-    left, right = figures._step_rewards_figure(example).axes
+    left, right = figures_results._step_rewards_figure(example).axes
     for axes, column in ((left, "reward"), (right, "reward_with_bonus")):
         np.testing.assert_allclose([bar.get_height() for bar in axes.patches], example[column])
         assert axes.get_title().endswith(f"return {example[column].sum():g}")
@@ -142,7 +142,7 @@ def curves_table() -> pd.DataFrame:
 
 def test_learning_curves_plot_the_seed_mean_and_the_seed_range_of_each_cell_and_the_reference():
     curves = curves_table()
-    axes = figures._learning_curves_figure(curves).axes[0]
+    axes = figures_curves._learning_curves_figure(curves).axes[0]
     lines = [line for line in axes.lines if isinstance(line, Line2D)]
     bands = [c for c in axes.collections if isinstance(c, PolyCollection)]
     expected = [("100:0:REF", "--"), ("0:-1:B", "-"), ("50:-1:B", "-")]
@@ -158,7 +158,7 @@ def test_learning_curves_plot_the_seed_mean_and_the_seed_range_of_each_cell_and_
 
 
 def test_interval_figure_draws_each_cells_t_and_wilson_intervals_and_mean_by_p():
-    figure = figures._interval_figure(TABLE)
+    figure = figures_checks._interval_figure(TABLE)
     panels = {axes.get_title(): axes for axes in figure.axes if axes.get_visible() and axes.get_title()}
     for title, axes in panels.items():
         series = title.strip("[]").removeprefix("xx:")

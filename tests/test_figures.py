@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bonus_her import figures
-from bonus_her.figure_specs import FIGURES, figures_of
-from bonus_her.cells import Cell
-from bonus_her.errors import UserError
+from bonus_her.common.errors import UserError
+from bonus_her.report import figure_style, figures, figures_checks, figures_curves, figures_results
+from bonus_her.report.figure_specs import FIGURES, figures_of
+from bonus_her.study.cells import Cell
 
 CELLS = ("0:-1:B", "50:-1:B", "0:+1:B", "50:+1:B", "30:-5:NG", "100:0:REF")
 
@@ -55,12 +55,12 @@ def _example() -> pd.DataFrame:
 
 
 PLOTTERS: dict[str, Callable[[Path], Path]] = {
-    "rr_step.pdf": lambda path: figures.plot_step_rewards(_example(), path),
-    "rr_rew_vs_sr_testing.pdf": lambda path: figures.plot_test_scatter(_table(), path),
-    "rr_prob_vs_sr_1B_testing.pdf": lambda path: figures.plot_probability_panels(_table(), path),
-    "rr_rew_vs_sr_training.pdf": lambda path: figures.plot_train_scatter(_table(), path),
-    "rr_rew_vs_exp_testing.pdf": lambda path: figures.plot_test_reward_bars(_table(), path),
-    "learning_curves.pdf": lambda path: figures.plot_learning_curves(_curves(), path),
+    "rr_step.pdf": lambda path: figures_results.plot_step_rewards(_example(), path),
+    "rr_rew_vs_sr_testing.pdf": lambda path: figures_results.plot_test_scatter(_table(), path),
+    "rr_prob_vs_sr_1B_testing.pdf": lambda path: figures_results.plot_probability_panels(_table(), path),
+    "rr_rew_vs_sr_training.pdf": lambda path: figures_results.plot_train_scatter(_table(), path),
+    "rr_rew_vs_exp_testing.pdf": lambda path: figures_results.plot_test_reward_bars(_table(), path),
+    "learning_curves.pdf": lambda path: figures_curves.plot_learning_curves(_curves(), path),
 }
 
 
@@ -90,40 +90,40 @@ def test_draw_figures_writes_what_the_rule_declares(tmp_path: Path) -> None:
 
 
 def test_a_series_without_cells_gets_a_not_run_panel() -> None:
-    figure = figures._probability_figure(_table(), figures.PAPER_PANEL_SERIES)
+    figure = figures_results._probability_figure(_table(), figures_results.PAPER_PANEL_SERIES)
     texts = {axes.get_title(): [t.get_text() for t in axes.texts] for axes in figure.axes}
     assert texts["[xx:-10:NG]"] == ["not run"]
     assert texts["[xx:-1:B]"] == [] and texts["[xx:+1:B]"] == []
 
 
 def test_series_names_are_normalised_so_1_and_plus_1_match() -> None:
-    figure = figures._probability_figure(_table(), ("1:B", "-1:B", "-5:NG", "-10:NG"))
+    figure = figures_results._probability_figure(_table(), ("1:B", "-1:B", "-5:NG", "-10:NG"))
     assert figure.axes[0].get_title() == "[xx:+1:B]"
     assert len(figure.axes[0].texts) == 0
 
 
 def test_the_reference_line_does_not_stretch_the_axes() -> None:
     table = _table()
-    axes = figures._train_scatter_figure(table).axes[0]
+    axes = figures_results._train_scatter_figure(table).axes[0]
     assert axes.get_ylim()[1] < 1.5 * table["train_success"].max()
     assert axes.get_xlim()[1] >= 0 >= axes.get_ylim()[0]
 
 
 def test_the_figure_style_does_not_leak_into_the_caller(tmp_path: Path) -> None:
     before = matplotlib.rcParams["pdf.fonttype"]
-    figures.plot_test_scatter(_table(), tmp_path / "scatter.pdf")
+    figures_results.plot_test_scatter(_table(), tmp_path / "scatter.pdf")
     assert matplotlib.rcParams["pdf.fonttype"] == before
 
 
 def test_every_bonus_gets_its_own_colour_and_the_reference_bonus_grey() -> None:
-    colours = figures.bonus_colours([-15, -10, -5, -1, 0, 1, 10])
+    colours = figure_style.bonus_colours([-15, -10, -5, -1, 0, 1, 10])
     assert len(set(colours.values())) == 7
-    assert colours[0] == matplotlib.colors.to_rgb(figures.REFERENCE_GREY)
+    assert colours[0] == matplotlib.colors.to_rgb(figure_style.REFERENCE_GREY)
 
 
 def test_a_missing_column_is_named(tmp_path: Path) -> None:
     with pytest.raises(UserError, match="test_success_mean"):
-        figures.plot_test_scatter(_table().drop(columns="test_success_mean"), tmp_path / "x.pdf")
+        figures_results.plot_test_scatter(_table().drop(columns="test_success_mean"), tmp_path / "x.pdf")
     assert not (tmp_path / "x.pdf").exists()
 
 
@@ -158,8 +158,8 @@ def _check() -> pd.DataFrame:
 
 
 EXTRA_PLOTTERS: dict[str, Callable[[Path], Path]] = {
-    "interval_estimates.pdf": lambda path: figures.plot_interval_estimates(_interval_table(), path),
-    "reward_check.pdf": lambda path: figures.plot_reward_check(_check(), path),
+    "interval_estimates.pdf": lambda path: figures_checks.plot_interval_estimates(_interval_table(), path),
+    "reward_check.pdf": lambda path: figures_checks.plot_reward_check(_check(), path),
 }
 
 
@@ -175,7 +175,7 @@ def test_each_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name:
 
 
 def test_interval_panels_follow_the_series_and_show_the_reference() -> None:
-    figure = figures._interval_figure(_interval_table())
+    figure = figures_checks._interval_figure(_interval_table())
     titles = [axes.get_title() for axes in figure.axes if axes.get_visible()]
     assert titles == ["[xx:-1:B]", "[xx:+1:B]", "[xx:-5:NG]"]
     first = figure.axes[0]
@@ -191,7 +191,7 @@ def test_interval_panels_follow_the_series_and_show_the_reference() -> None:
 
 
 def test_reward_check_rings_the_flagged_rows() -> None:
-    figure = figures._reward_check_figure(_check())
+    figure = figures_checks._reward_check_figure(_check())
     right = figure.axes[1]
     assert [text.get_text() for text in right.texts] == ["50:-1:B"]
     assert right.get_ylim()[1] < 10, "an infinite z must be drawn at the edge, not stretch the axis"
@@ -199,13 +199,13 @@ def test_reward_check_rings_the_flagged_rows() -> None:
 
 def test_extra_figures_name_missing_columns(tmp_path: Path) -> None:
     with pytest.raises(UserError, match="test_success_ci_low"):
-        figures.plot_interval_estimates(_interval_table().drop(columns="test_success_ci_low"), tmp_path / "i.pdf")
+        figures_checks.plot_interval_estimates(_interval_table().drop(columns="test_success_ci_low"), tmp_path / "i.pdf")
     with pytest.raises(UserError, match="flagged"):
-        figures.plot_reward_check(_check().drop(columns="flagged"), tmp_path / "r.pdf")
+        figures_checks.plot_reward_check(_check().drop(columns="flagged"), tmp_path / "r.pdf")
     assert not list(tmp_path.iterdir())
 
 
 def test_interval_figure_with_only_the_reference(tmp_path: Path) -> None:
     table = _interval_table()
-    path = figures.plot_interval_estimates(table[table["N"] == "REF"], tmp_path / "interval_estimates.pdf")
+    path = figures_checks.plot_interval_estimates(table[table["N"] == "REF"], tmp_path / "interval_estimates.pdf")
     assert path.read_bytes().startswith(b"%PDF")

@@ -21,14 +21,14 @@ import torch
 import yaml
 
 from bonus_her import cli
-from bonus_her.cells import Cell
-from bonus_her.checkpoint import CorruptCheckpoint, load_checkpoint
-from bonus_her.config import TrainConfig
-from bonus_her.layout import checkpoint_name
-from bonus_her.model import load_model
-from bonus_her.run_files import TrainOutputs
-from bonus_her.tensorfile import DIGEST_KEY, DOCUMENT_KEY, TensorFileError, _digest, load_tree, save_tree
-from bonus_her.train import Trainer, train_cell
+from bonus_her.files.checkpoint import CorruptCheckpoint, load_checkpoint
+from bonus_her.files.model import load_model
+from bonus_her.files.run_files import TrainOutputs
+from bonus_her.files.tensorfile import DIGEST_KEY, DOCUMENT_KEY, TensorFileError, _digest, load_tree, save_tree
+from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
+from bonus_her.study.layout import checkpoint_name
+from bonus_her.training.train import Trainer, train_cell
 
 TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_rollouts": 1,
         "hidden_units": 16, "buffer_size": 600, "env_id": "FetchReach-v4", "horizon": 10}
@@ -184,7 +184,7 @@ def test_a_checkpoint_with_a_nan_actor_is_not_resumed(tmp_path, capsys):
         state = trainer.state_dict()
         name = next(iter(state["agent"]["actor"]))
         state["agent"]["actor"][name] = torch.full_like(state["agent"]["actor"][name], float("nan"))
-        from bonus_her.checkpoint import save_checkpoint
+        from bonus_her.files.checkpoint import save_checkpoint
         save_checkpoint(path, state)
     complaint = train_over_planted(tmp_path, capsys, write)
     assert "not finite" in complaint

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from bonus_her.cells import Cell
-from bonus_her.results import (ResultFileError, _record_digest, read_run_record, run_record, write_run_record)
-from bonus_her.run_files import CURVE_COLUMNS
+from bonus_her.analysis.results import ResultFileError, _record_digest, read_run_record, run_record, write_run_record
+from bonus_her.files.run_files import CURVE_COLUMNS
+from bonus_her.study.cells import Cell
 
 CELL = Cell.parse("50:-1:B")
 HORIZON, TEST_EPISODES = 10, 4
@@ -162,7 +162,7 @@ def test_a_forged_run_record_with_a_recomputed_checksum_is_refused(tmp_path, cha
 
 
 def test_two_records_of_one_run_are_refused_naming_both_files(tmp_path):
-    from bonus_her.results import check_run_records
+    from bonus_her.analysis.results import check_run_records
 
     record = record_of(write_run(tmp_path / "files"))
     first, second = tmp_path / "a" / "run.json", tmp_path / "b" / "run.json"

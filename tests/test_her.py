@@ -1,9 +1,9 @@
 import numpy as np
 
-from bonus_her.cells import Cell
-from bonus_her.her import future_probability, sample_her_indices
-from bonus_her.episodes import Episodes
-from bonus_her.replay import HerSampler, ReplayBuffer, her_transitions
+from bonus_her.agent.episodes import Episodes
+from bonus_her.agent.her import future_probability, sample_her_indices
+from bonus_her.agent.replay import HerSampler, ReplayBuffer, her_transitions
+from bonus_her.study.cells import Cell
 
 T = 60
 

@@ -20,12 +20,12 @@ import torch
 import yaml
 
 from bonus_her import cli
-from bonus_her.cells import Cell
-from bonus_her.checkpoint import CorruptCheckpoint, load_checkpoint, save_checkpoint
-from bonus_her.config import TrainConfig
-from bonus_her.layout import checkpoint_name
-from bonus_her.model import load_model
-from bonus_her.tensorfile import TensorFileError, load_tree, save_tree
+from bonus_her.files.checkpoint import CorruptCheckpoint, load_checkpoint, save_checkpoint
+from bonus_her.files.model import load_model
+from bonus_her.files.tensorfile import TensorFileError, load_tree, save_tree
+from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
+from bonus_her.study.layout import checkpoint_name
 
 TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_rollouts": 1,
         "hidden_units": 16, "buffer_size": 600, "env_id": "FetchReach-v4", "horizon": 10}
@@ -170,7 +170,7 @@ def test_loading_the_model_never_imports_pickle_machinery(tmp_path, monkeypatch)
 def test_a_tensor_file_is_never_mistaken_for_a_pickle(tmp_path, header_bytes):
     """A header length whose first byte is a pickle or zip signature byte (0x80, 'P') must not
     make a valid model look like the old format."""
-    from bonus_her.tensorfile import save_tree
+    from bonus_her.files.tensorfile import save_tree
 
     for padding in range(0, 200):
         tree = {"format": "x", "pad": "p" * padding, "a": np.zeros(1, np.float32)}
@@ -180,7 +180,7 @@ def test_a_tensor_file_is_never_mistaken_for_a_pickle(tmp_path, header_bytes):
             break
     else:
         pytest.skip("no padding gave that header length byte")
-    from bonus_her.model import ModelFileError
+    from bonus_her.files.model import ModelFileError
 
     with pytest.raises(ModelFileError, match="not a bonus-her model \\(format 'x'"):
         load_model(tmp_path / "m.safetensors")

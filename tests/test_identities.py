@@ -5,8 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bonus_her.cells import Cell
-from bonus_her.train import Trainer, episode_statistics
+from bonus_her.study.cells import Cell
+from bonus_her.training.progress import episode_statistics
+from bonus_her.training.train import Trainer
 
 
 def cycle_returns(config, label: str, cycles: int = 3):
@@ -86,7 +87,7 @@ def reach_the_goal(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
 
 
 def scripted_cycle(label: str, seed: int = 11):
-    from bonus_her.config import TrainConfig
+    from bonus_her.study.config import TrainConfig
 
     trainer = Trainer(Cell.parse(label), TrainConfig(**REACH), seed=seed)
     trainer.exploring_policy = reach_the_goal

@@ -11,10 +11,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bonus_her import latex, report
-from bonus_her.cells import Cell, signed_bonus
-from bonus_her.errors import UserError
-from bonus_her.figure_specs import FIGURES
+from bonus_her.common.errors import UserError
+from bonus_her.report import latex
+from bonus_her.report import pdf as report
+from bonus_her.report.figure_specs import FIGURES
+from bonus_her.study.cells import Cell, signed_bonus
 
 REPORT_TEX = Path(__file__).resolve().parents[1] / "paper" / "report.tex"
 needs_latexmk = pytest.mark.skipif(shutil.which("latexmk") is None, reason="latexmk is not installed")
@@ -135,7 +136,7 @@ def _build_dir(root: Path, figure_pdf: bytes) -> Path:
 
 @pytest.fixture(scope="module")
 def figure_pdf(tmp_path_factory: pytest.TempPathFactory) -> bytes:
-    from bonus_her.figures import plot_step_rewards
+    from bonus_her.report.figures import plot_step_rewards
 
     steps = np.arange(1, 5)
     example = pd.DataFrame({"step": steps, "reward": -1, "bonus_drawn": 1, "reward_with_bonus": 0})
@@ -173,7 +174,7 @@ def _longtable_rows(text: str) -> list[list[str]]:
 
 
 def _comparison(seeds: int = 1, spread: float = 0.0, **protocol: object) -> pd.DataFrame:
-    from bonus_her.compare import METRICS, PAPER_PROTOCOL, build_comparison, load_paper_results
+    from bonus_her.analysis.compare import METRICS, PAPER_PROTOCOL, build_comparison, load_paper_results
 
     paper = load_paper_results()
     table = pd.DataFrame({
@@ -212,7 +213,7 @@ def test_comparison_table_explains_its_marks_and_has_no_sectioning() -> None:
 
 
 def test_comparison_table_of_another_protocol_prints_no_differences() -> None:
-    from bonus_her.compare import protocol_differences
+    from bonus_her.analysis.compare import protocol_differences
 
     comparison = _comparison(env="FetchReach-v4", horizon=50, episodes=120)
     differences = protocol_differences(pd.DataFrame({"env": ["FetchReach-v4"], "horizon": [50], "episodes": [120]}))

@@ -2,11 +2,11 @@
 
 import pytest
 
-from bonus_her.cells import REFERENCE
-from bonus_her.config import TrainConfig
-from bonus_her.evaluate import evaluate_model
-from bonus_her.run_files import TrainOutputs
-from bonus_her.train import train_cell
+from bonus_her.files.run_files import TrainOutputs
+from bonus_her.study.cells import REFERENCE
+from bonus_her.study.config import TrainConfig
+from bonus_her.training.evaluate import evaluate_model
+from bonus_her.training.train import train_cell
 
 
 @pytest.mark.slow

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 import torch
 
-from bonus_her import train
-from bonus_her.cells import Cell
-from bonus_her.config import TrainConfig
-from bonus_her.ddpg import DDPG
-from bonus_her.replay import ReplayBuffer
+from bonus_her.agent.ddpg import DDPG
+from bonus_her.agent.replay import ReplayBuffer
+from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
+from bonus_her.training import train
 
 CELL = Cell.parse("50:-1:B")
 # 2 workers x 2 rollouts: 20 episodes are 5 cycles; epochs of 2 cycles end after cycles 2, 4, 5.

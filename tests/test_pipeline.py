@@ -24,7 +24,7 @@ from pipeline_helpers import (
     workdir,
 )
 
-from bonus_her.figure_specs import figures_of
+from bonus_her.report.figure_specs import figures_of
 
 pytestmark = pytest.mark.slow
 
@@ -98,23 +98,25 @@ def test_changing_the_test_budget_re_evaluates_without_retraining(tiny_run):
 AFTER_ANALYSIS = {"analysis": 1, "figures": 1, "paper": 1, "all": 1}
 # The README's rerun table, row by row: editing the module reruns exactly these jobs.
 CODE_EDITS = {
-    "figures": {"figures": 1, "paper": 1, "all": 1},
-    "figure_specs": {"figures": 1, "paper": 1, "all": 1},
-    "aggregate": AFTER_CHECK,
-    "stats": AFTER_CHECK,
-    "results": {"collect_run": 3, **DOWNSTREAM},
-    "claims": AFTER_ANALYSIS,
-    "compare": AFTER_ANALYSIS,
-    "reward_check": AFTER_CHECK,  # aggregate subtracts its stage rewards to get the bonus totals
-    "analysis": AFTER_ANALYSIS,
-    "latex": {**AFTER_ANALYSIS, "tables": 1},
-    "report": {"tables": 1, "paper": 1, "all": 1},
-    "example": {"episode_example": 1, "figures": 1, "paper": 1, "all": 1},
+    "report.figures": {"figures": 1, "paper": 1, "all": 1},
+    "report.figure_style": {"figures": 1, "paper": 1, "all": 1},
+    "report.figure_specs": {"figures": 1, "paper": 1, "all": 1},
+    "analysis.aggregate": AFTER_CHECK,
+    "analysis.stats": AFTER_CHECK,
+    "analysis.results": {"collect_run": 3, **DOWNSTREAM},
+    "analysis.claims": AFTER_ANALYSIS,
+    "analysis.claim_tests": AFTER_ANALYSIS,
+    "analysis.compare": AFTER_ANALYSIS,
+    "analysis.reward_check": AFTER_CHECK,  # aggregate subtracts its stage rewards to get the bonus totals
+    "report.analysis_tables": AFTER_ANALYSIS,
+    "report.latex": {**AFTER_ANALYSIS, "tables": 1},
+    "report.pdf": {"tables": 1, "paper": 1, "all": 1},
+    "training.example": {"episode_example": 1, "figures": 1, "paper": 1, "all": 1},
     # Retraining costs hundreds of core-hours: an edit of the trainer reruns nothing by
     # itself (README: force it with --forcerun train).
-    "train": {},
-    "ddpg": {},
-    "evaluate": {},
+    "training.train": {},
+    "agent.ddpg": {},
+    "training.evaluate": {},
 }
 
 
@@ -256,7 +258,7 @@ def test_a_damaged_result_file_stops_its_own_job_and_keeps_the_tables(tiny_run, 
 
 def test_a_forged_run_record_stops_check_runs_and_keeps_the_tables(tiny_run, tmp_path):
     """A run record whose numbers were changed and its checksum recomputed, as anyone can."""
-    from bonus_her.results import _record_digest
+    from bonus_her.analysis.results import _record_digest
 
     cwd = damaged_copy(tiny_run, tmp_path)
     results = cwd / "results" / "tiny"

@@ -9,10 +9,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy import stats
 
-from bonus_her.cells import MAX_BONUS, STAGES, Cell
-from bonus_her.her import future_probability, sample_her_indices
-from bonus_her.normalizer import Normalizer
-from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
+from bonus_her.agent.her import future_probability, sample_her_indices
+from bonus_her.agent.normalizer import Normalizer
+from bonus_her.agent.reward import bonus_reward, draw_bonus, stage_matches
+from bonus_her.study.cells import MAX_BONUS, STAGES, Cell
 
 settings.register_profile("bonus-her", deadline=None, max_examples=150, derandomize=True)
 settings.load_profile("bonus-her")

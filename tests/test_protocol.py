@@ -16,16 +16,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bonus_her.cells import Cell
-from bonus_her.config import TrainConfig
-from bonus_her.envs import EVALUATION_STREAM, episode_seed, make_env
-from bonus_her.evaluate import evaluate_model, evaluate_policy, load_policy
-from bonus_her.episodes import Episodes
-from bonus_her.errors import UserError
-from bonus_her.model import ModelFileError, load_model, save_model
-from bonus_her.rollout import POLICY_BLOCK_ROWS, run_episodes
-from bonus_her.run_files import TrainOutputs
-from bonus_her.train import Trainer, train_cell
+from bonus_her.agent.episodes import Episodes
+from bonus_her.common.errors import UserError
+from bonus_her.files.model import ModelFileError, load_model, save_model
+from bonus_her.files.run_files import TrainOutputs
+from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
+from bonus_her.training.envs import EVALUATION_STREAM, episode_seed, make_env
+from bonus_her.training.evaluate import evaluate_model, evaluate_policy, load_policy
+from bonus_her.training.rollout import POLICY_BLOCK_ROWS, run_episodes
+from bonus_her.training.train import Trainer, train_cell
 
 HORIZON = 500
 CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=HORIZON, n_workers=2, rollouts_per_worker=2, hidden_units=8,
@@ -174,7 +174,7 @@ def test_evaluation_uses_the_unmodified_reward(bonus_model):
 
 
 def test_evaluation_is_deterministic_and_steps_with_the_policys_own_actions(bonus_model, monkeypatch):
-    import bonus_her.evaluate
+    import bonus_her.training.evaluate
 
     agent, _ = load_policy(bonus_model)
     chosen, stepped = [], []
@@ -192,7 +192,7 @@ def test_evaluation_is_deterministic_and_steps_with_the_policys_own_actions(bonu
         return env
 
     monkeypatch.setattr(agent, "act", recording_act)
-    monkeypatch.setattr(bonus_her.evaluate, "make_env", recording_env)
+    monkeypatch.setattr(bonus_her.training.evaluate, "make_env", recording_env)
     np.random.seed(1)
     first = evaluate_policy(agent, "FetchReach-v4", 20, seed=9, episodes=4, parallel=4)
     np.random.seed(2)
@@ -233,7 +233,7 @@ def test_a_model_whose_tensors_do_not_fit_its_settings_names_them_before_buildin
 
 
 def test_a_reason_without_a_message_is_named_by_its_type(bonus_model, monkeypatch):
-    from bonus_her.normalizer import Normalizer
+    from bonus_her.agent.normalizer import Normalizer
 
     def refuses(self, state):
         raise KeyError()
@@ -265,11 +265,11 @@ def test_a_model_trained_on_a_gpu_is_evaluated_on_the_cpu(bonus_model, tmp_path)
 def test_evaluation_means_are_exact_fractions_of_the_episodes(bonus_model, monkeypatch):
     """47 of 50 is 0.94 exactly as the episodes say, not float32's 0.9399999976 (which the
     pipeline's file check rejects as not the mean of its episodes)."""
-    import bonus_her.evaluate
+    import bonus_her.training.evaluate
 
     successes = np.array([1.0] * 47 + [0.0] * 3, np.float32)
     returns = np.linspace(-50, -3, 50).astype(np.float32)
-    monkeypatch.setattr(bonus_her.evaluate, "test_episodes", lambda envs, seeds, horizon, act: (returns, successes))
+    monkeypatch.setattr(bonus_her.training.evaluate, "test_episodes", lambda envs, seeds, horizon, act: (returns, successes))
     agent, _ = load_policy(bonus_model)
     result = evaluate_policy(agent, "FetchReach-v4", 20, seed=9, episodes=50, parallel=1)
     assert result["test_success_rate"] == 47 / 50

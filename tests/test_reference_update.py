@@ -1,6 +1,6 @@
 """DDPG.update + update_targets against an obvious, slow, two-pass baselines-style update.
 
-The reference below is written from baselines' her/ddpg.py, not from bonus_her.ddpg: every
+The reference below is written from baselines' her/ddpg.py, not from bonus_her.agent.ddpg: every
 worker computes, on its own batch, the critic's gradient of its MSE to the clipped target
 and, separately, the actor's gradient of -mean Q(o, g, pi) + action_l2 * mean((pi/max_u)^2)
 with the critic held fixed; the workers' gradients are summed (MpiAdam,
@@ -17,9 +17,9 @@ import copy
 import numpy as np
 import torch
 
-from bonus_her.config import TrainConfig
-from bonus_her.ddpg import DDPG
-from bonus_her.episodes import Transitions
+from bonus_her.agent.ddpg import DDPG
+from bonus_her.agent.episodes import Transitions
+from bonus_her.study.config import TrainConfig
 
 OBS, GOAL, ACTION = 5, 3, 2
 CONFIG = TrainConfig(

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from bonus_her.cells import Cell
-from bonus_her.reward import bonus_reward, draw_bonus, stage_matches
+from bonus_her.agent.reward import bonus_reward, draw_bonus, stage_matches
+from bonus_her.study.cells import Cell
 
 ORIGINAL = np.array([-1, -1, 0, 0, -1, 0], np.float32)
 DRAWN = np.array([True, False, True, False, True, True])

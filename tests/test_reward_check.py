@@ -11,11 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bonus_her import aggregate, replay, reward_check
-from bonus_her.cells import Cell
-from bonus_her.errors import UserError
-from bonus_her.reward import stage_matches
-from bonus_her.train import Trainer
+from bonus_her.agent import replay
+from bonus_her.agent.reward import stage_matches
+from bonus_her.analysis import aggregate, reward_check
+from bonus_her.common.errors import UserError
+from bonus_her.study.cells import Cell
+from bonus_her.training.train import Trainer
 
 STEPS = {"NG": 40_000, "G": 8_000}
 REPLAYED = {("original", "NG"): 30_000, ("original", "G"): 6_000, ("relabelled", "NG"): 20_000,

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bonus_her.cells import Cell
-from bonus_her.episodes import Episodes, Transitions
-from bonus_her.run_files import REPLAY_KEYS
-from bonus_her.train import EpochTotals, ReplayTotals, StageTotals, add_replay_totals, episode_statistics
+from bonus_her.agent.episodes import Episodes, Transitions
+from bonus_her.files.run_files import REPLAY_KEYS
+from bonus_her.study.cells import Cell
+from bonus_her.training.progress import EpochTotals, ReplayTotals, StageTotals, add_replay_totals, episode_statistics
 
 
 def transitions(relabelled, original_reward, reward) -> Transitions:
@@ -86,10 +86,10 @@ def test_episode_statistics_give_bonus_returns_and_the_final_steps_success():
 def test_the_memory_check_counts_exactly_the_replay_buffers_bytes(monkeypatch):
     import os
 
-    from bonus_her.config import TrainConfig
-    from bonus_her.errors import UserError
-    from bonus_her.replay import ReplayBuffer
-    from bonus_her.train import check_replay_fits
+    from bonus_her.agent.replay import ReplayBuffer
+    from bonus_her.common.errors import UserError
+    from bonus_her.study.config import TrainConfig
+    from bonus_her.training.train import check_replay_fits
 
     # 75 // 10 = 7 episodes a worker: a true division would count 7.5.
     config = TrainConfig(env_id="FetchReach-v4", horizon=10, n_workers=3, buffer_size=75)

@@ -6,16 +6,17 @@ down in the fast suite, with a fresh object that differs before the load."""
 from __future__ import annotations
 
 import copy
+
 import numpy as np
 import pytest
 import torch
 from test_ddpg import random_batch
 from test_her import T, episodes_far_from_goal
 
-from bonus_her.config import TrainConfig
-from bonus_her.ddpg import DDPG
-from bonus_her.normalizer import Normalizer
-from bonus_her.replay import ReplayBuffer
+from bonus_her.agent.ddpg import DDPG
+from bonus_her.agent.normalizer import Normalizer
+from bonus_her.agent.replay import ReplayBuffer
+from bonus_her.study.config import TrainConfig
 
 CONFIG = TrainConfig(hidden_units=16, hidden_layers=2)
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from bonus_her import stats
-from bonus_her.errors import UserError
+from bonus_her.analysis import stats
+from bonus_her.common.errors import UserError
 
 
 def test_wilson_interval_matches_the_textbook_values() -> None:

@@ -13,7 +13,7 @@ import pytest
 import yaml
 from pipeline_helpers import snakemake, workdir
 
-from bonus_her.study import read_study
+from bonus_her.study.preset import read_study
 
 pytestmark = pytest.mark.slow
 

@@ -18,11 +18,11 @@ import pandas as pd
 import pytest
 from scipy import stats as scipy_stats
 
-from bonus_her import aggregate
-from bonus_her.cells import Cell
-from bonus_her.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
-from bonus_her.results import run_record, write_run_record
-from bonus_her.run_files import CURVE_COLUMNS
+from bonus_her.analysis import aggregate
+from bonus_her.analysis.results import run_record, write_run_record
+from bonus_her.files.run_files import CURVE_COLUMNS
+from bonus_her.study.cells import Cell
+from bonus_her.study.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
 
 CELLS = ("0:-5:NG", "100:0:REF", "30:+1:G")
 SEEDS = (0, 1, 3, 4)

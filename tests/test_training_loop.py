@@ -12,12 +12,14 @@ import re
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from bonus_her.cells import Cell
-from bonus_her.config import TrainConfig
-from bonus_her.run_files import TrainOutputs
-from bonus_her import provenance as provenance_module
-from bonus_her import train
-from bonus_her.train import Trainer, train_cell
+from bonus_her.files.run_files import TrainOutputs
+from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
+from bonus_her.training import outputs as outputs_module
+from bonus_her.training import progress as progress_module
+from bonus_her.training import provenance as provenance_module
+from bonus_her.training import train
+from bonus_her.training.train import Trainer, train_cell
 
 CELL = Cell.parse("50:-1:B")
 # 4 episodes per cycle (2 workers x 2 rollouts); 20 episodes are 5 cycles, so the epochs of
@@ -116,14 +118,14 @@ def fake_code(commit: str, dirty: bool = False):
 def test_the_code_version_is_taken_when_the_training_starts(tmp_path, monkeypatch):
     """The checkout moving on while a run trains changes nothing in its record."""
     monkeypatch.setattr(train, "code_version", fake_code("a" * 40))
-    original_write = Trainer.write_outputs
+    original_write = train.write_outputs
 
-    def checkout_moves_then_write(trainer, outputs):
+    def checkout_moves_then_write(*args):
         monkeypatch.setattr(train, "code_version", fake_code("b" * 40, dirty=True))
         monkeypatch.setattr(provenance_module, "code_version", fake_code("b" * 40, dirty=True))
-        return original_write(trainer, outputs)
+        return original_write(*args)
 
-    monkeypatch.setattr(Trainer, "write_outputs", checkout_moves_then_write)
+    monkeypatch.setattr(train, "write_outputs", checkout_moves_then_write)
     summary = train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(tmp_path), log=io.StringIO())
     record = summary["provenance"]
     assert (record["git_commit"], record["git_dirty"]) == ("a" * 40, False)
@@ -192,9 +194,9 @@ def test_a_damaged_checkpoint_starts_over_as_a_fresh_run_of_the_same_seed_and_th
 
 
 def test_a_checkpoint_from_before_code_parts_resumes_with_the_start_unknown():
-    data = train.Progress().to_dict()
+    data = progress_module.Progress().to_dict()
     del data["code_parts"]
-    progress = train.Progress.from_dict(data)
+    progress = progress_module.Progress.from_dict(data)
     assert progress.code_parts == []
     resumed = [{"from_episode": 800, "git_commit": "c" * 40, "git_dirty": False, "package": "0.1.0"}]
-    assert train.first_code_version(resumed) == {"git_commit": None, "git_dirty": None, "package": None}
+    assert outputs_module.first_code_version(resumed) == {"git_commit": None, "git_dirty": None, "package": None}

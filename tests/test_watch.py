@@ -13,8 +13,8 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from bonus_her import cli
-from bonus_her.display import EpochDisplay
-from bonus_her.provenance import provenance
+from bonus_her.training.display import EpochDisplay
+from bonus_her.training.provenance import provenance
 
 SETTINGS = "episodes: 8\nn_cycles: 1\nn_batches: 2\nbatch_size: 16\nn_test_rollouts: 1\nhidden_units: 16\n" \
            "buffer_size: 600\nenv_id: FetchReach-v4\nhorizon: 10\n"
@@ -44,7 +44,7 @@ def test_tensorboard_events_hold_every_scalar_of_every_epoch(trained):
 
 
 def write_steps_10_20_30(directory: Path) -> None:
-    from bonus_her.tensorboard_log import EpochLog
+    from bonus_her.training.tensorboard_log import EpochLog
 
     first = EpochLog(directory)
     for step in (10, 20, 30):
@@ -54,7 +54,7 @@ def write_steps_10_20_30(directory: Path) -> None:
 
 def resume_at_20_and_read(directory: Path) -> list[tuple[int, float]]:
     """Resumed from the checkpoint of step 20: the event of step 30 was written after it."""
-    from bonus_her.tensorboard_log import EpochLog
+    from bonus_her.training.tensorboard_log import EpochLog
 
     second = EpochLog(directory, resumed_at_episode=20)
     second.scalars(30, {"x": 31.0})
@@ -73,7 +73,7 @@ def test_a_run_resumed_within_the_second_of_the_earlier_file_still_sorts_after_i
     """TensorBoard reads event files in name order, and a name starts with its writer's second.
     Forced here: the first file is stamped a second ahead, with a tail that sorts after any
     counter, so a writer that did not wait for that second to pass would sort before it."""
-    from bonus_her.tensorboard_log import EVENT_FILE_PREFIX
+    from bonus_her.training.tensorboard_log import EVENT_FILE_PREFIX
 
     write_steps_10_20_30(tmp_path)
     [written] = list(tmp_path.iterdir())
@@ -96,7 +96,7 @@ def test_train_and_evaluation_results_record_where_they_were_computed(trained):
 
 
 def test_provenance_outside_a_checkout_gives_the_package_version(monkeypatch):
-    from bonus_her import provenance as module
+    from bonus_her.training import provenance as module
 
     monkeypatch.setattr(module, "_git", lambda *args: None)
     record = provenance()
@@ -139,9 +139,9 @@ def test_a_terminal_gets_a_live_bar_with_the_time_left():
 
 
 def test_loss_scalars_are_means_over_the_updates_made_in_a_partial_epoch():
-    from bonus_her.cells import Cell
-    from bonus_her.config import TrainConfig
-    from bonus_her.train import Trainer
+    from bonus_her.study.cells import Cell
+    from bonus_her.study.config import TrainConfig
+    from bonus_her.training.train import Trainer
 
     # Two cycles of an epoch of five: the last (only) epoch is partial.
     config = TrainConfig(env_id="FetchReach-v4", horizon=10, episodes=8, n_cycles=5, n_batches=3, batch_size=16,
@@ -152,7 +152,7 @@ def test_loss_scalars_are_means_over_the_updates_made_in_a_partial_epoch():
     trainer.agent.update = lambda batches: returned.append(update(batches)) or returned[-1]
     for _ in range(config.total_cycles):
         trainer.run_cycle()
-    scalars = trainer.monitoring(trainer.finish_epoch(), seconds=1.0, episodes=8)
+    scalars = trainer.scalars(trainer.finish_epoch(), seconds=1.0, episodes=8)
     assert len(returned) == 6
     critic, actor, mean_q = (sum(returned) / len(returned)).tolist()
     assert (scalars["loss/critic"], scalars["loss/actor"], scalars["train/mean_Q"]) == pytest.approx((critic, actor, mean_q))

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import torch
 
-from bonus_her import ddpg, train
-from bonus_her.cells import REFERENCE
-from bonus_her.run_files import TrainOutputs
-from bonus_her.study import read_study
+from bonus_her.agent import ddpg
+from bonus_her.files.run_files import TrainOutputs
+from bonus_her.study.cells import REFERENCE
+from bonus_her.study.preset import read_study
+from bonus_her.training import train
 
 
 def pytorch_default_init_(module: torch.nn.Module, generator: torch.Generator) -> None:

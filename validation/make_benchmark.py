@@ -1,8 +1,8 @@
 """Builds validation/benchmark/: the committed learning benchmark, from the trainings' files.
 
 For each task it copies every seed's curve.csv and train.json, and writes benchmark.csv and
-benchmark.pdf with the package's own functions (bonus_her.benchmark.benchmark_table and
-bonus_her.figures.plot_benchmark, the same ones the pipeline's benchmark presets run).
+benchmark.pdf with the package's own functions (bonus_her.analysis.benchmark.benchmark_table and
+bonus_her.report.figures_curves.plot_benchmark, the same ones the pipeline's benchmark presets run).
 Then it writes, per task investigated, comparison.csv and .pdf (and .png) for FetchPush and
 comparison-slide.* for FetchSlide: every curve of the investigation per epoch: this trainer
 (Xavier initialisation, baselines'), this trainer with PyTorch's default initialisation
@@ -27,10 +27,11 @@ import matplotlib
 import pandas as pd
 from matplotlib.figure import Figure
 
-from bonus_her.atomic import write_atomic, write_bytes_atomic
-from bonus_her.benchmark import benchmark_table, largest_gap
-from bonus_her.figures import PDF_METADATA, STYLE, plot_benchmark
-from bonus_her.frames import write_csv
+from bonus_her.analysis.benchmark import benchmark_table, largest_gap
+from bonus_her.common.atomic import write_atomic, write_bytes_atomic
+from bonus_her.common.frames import write_csv
+from bonus_her.report.figure_style import PDF_METADATA, STYLE
+from bonus_her.report.figures_curves import plot_benchmark
 
 TASKS = {"push": "her-pytorch/FetchPush-v1", "push-bf16": "her-pytorch/FetchPush-v1",
          "slide": "her-pytorch/FetchSlide-v1"}

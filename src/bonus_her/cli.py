@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from bonus_her.errors import MAX_SEED, UserError
+from bonus_her.common.errors import MAX_SEED, UserError
 
 
 def _positive_int(text: str) -> int:
@@ -74,13 +74,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from bonus_her.atomic import locked_directory
-    from bonus_her.cells import Cell
-    from bonus_her.config import load_config
-    from bonus_her.tasks import check_env_id
-    from bonus_her.layout import checkpoint_name
-    from bonus_her.run_files import TrainOutputs
-    from bonus_her.train import finished_training, train_cell
+    from bonus_her.common.atomic import locked_directory
+    from bonus_her.files.run_files import TrainOutputs
+    from bonus_her.study.cells import Cell
+    from bonus_her.study.config import load_config
+    from bonus_her.study.layout import checkpoint_name
+    from bonus_her.study.tasks import check_env_id
+    from bonus_her.training.outputs import finished_training
+    from bonus_her.training.train import train_cell
 
     cell = Cell.parse(args.cell)
     config = load_config(args.config).with_overrides(episodes=args.episodes, env_id=args.env, device=args.device)
@@ -129,8 +130,8 @@ def _retrain_hint(model: Path) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from bonus_her.evaluate import evaluate_to_file
-    from bonus_her.model import ModelFileError
+    from bonus_her.files.model import ModelFileError
+    from bonus_her.training.evaluate import evaluate_to_file
 
     check_evaluation_out(args.out, args.model)
     try:
@@ -145,7 +146,7 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _status(args: argparse.Namespace) -> None:
-    from bonus_her.status import print_status
+    from bonus_her.study.status import print_status
 
     print_status(args.root, args.run, args.configfile, args.cores)
 

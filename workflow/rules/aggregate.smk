@@ -3,7 +3,7 @@
 rule check_runs:
     input:
         runs=run_records(),
-        code=module_files("results"),
+        code=module_files("analysis.results"),
     output:
         result("runs.checked.json"),
     log:
@@ -22,7 +22,12 @@ rule aggregate:
     input:
         runs=run_records(),
         checked=result("runs.checked.json"),
-        code=module_files("aggregate", "stats", "results", "reward_check"),
+        code=module_files(
+            "analysis.aggregate",
+            "analysis.stats",
+            "analysis.results",
+            "analysis.reward_check",
+        ),
     output:
         table=report(
             result("table.csv"),
@@ -56,7 +61,7 @@ rule aggregate:
 rule episode_example:
     input:
         model=example_model(),
-        code=module_files("example"),
+        code=module_files("training.example"),
     output:
         result("episode_example.csv"),
     log:
@@ -78,7 +83,7 @@ rule episode_example:
 rule benchmark:
     input:
         curves=result("curves.csv"),
-        code=module_files("benchmark"),
+        code=module_files("analysis.benchmark"),
     output:
         report(
             result("benchmark.csv"),

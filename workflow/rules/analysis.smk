@@ -5,7 +5,14 @@ rule analysis:
         curves=result("curves.csv"),
         stage_rewards=result("stage_rewards.csv"),
         code=module_files(
-            "analysis", "compare", "claims", "reward_check", "stats", "latex"
+            "report.analysis_tables",
+            "analysis.compare",
+            "analysis.claims",
+            "analysis.claim_tests",
+            "analysis.claim_data",
+            "analysis.reward_check",
+            "analysis.stats",
+            "report.latex",
         ),
     output:
         comparison=report(

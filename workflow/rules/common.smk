@@ -2,11 +2,11 @@ import shutil
 import sys
 from importlib.util import find_spec
 
-from bonus_her import layout
-from bonus_her.cells import REFERENCE, Cell
-from bonus_her.errors import UserError
-from bonus_her.figure_specs import figures_of
-from bonus_her.study import load_study
+from bonus_her.study import layout
+from bonus_her.study.cells import REFERENCE, Cell
+from bonus_her.common.errors import UserError
+from bonus_her.report.figure_specs import figures_of
+from bonus_her.study.preset import load_study
 
 try:
     STUDY = load_study(config)
@@ -33,7 +33,7 @@ wildcard_constraints:
 
 
 def result(pattern):
-    """A path pattern of bonus_her.layout, under this run's results directory."""
+    """A path pattern of bonus_her.study.layout, under this run's results directory."""
     return f"{RESULTS}/{pattern}"
 
 

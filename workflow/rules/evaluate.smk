@@ -29,7 +29,7 @@ rule collect_run:
         curve=result(layout.CURVE),
         model=result(layout.MODEL),
         evaluations=evaluations_of_run,
-        code=module_files("results"),
+        code=module_files("analysis.results"),
     output:
         result(layout.RUN_RECORD),
     log:

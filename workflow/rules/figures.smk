@@ -2,7 +2,14 @@ rule figures:
     input:
         **figure_inputs(),
         # The plotting code is an input, so editing it redraws the figures (and only them).
-        code=module_files("figures", "figure_specs"),
+        code=module_files(
+            "report.figures",
+            "report.figures_results",
+            "report.figures_curves",
+            "report.figures_checks",
+            "report.figure_style",
+            "report.figure_specs",
+        ),
     output:
         **figure_outputs(),
     log:

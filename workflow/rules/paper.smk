@@ -2,7 +2,7 @@ rule tables:
     input:
         table=result("table.csv"),
         provenance=result("provenance.csv"),
-        code=module_files("latex", "report"),
+        code=module_files("report.latex", "report.pdf"),
     output:
         table=report(
             result("table.tex"),
@@ -42,7 +42,7 @@ rule paper:
             for name in ("table", "experiments", "run", "provenance", *ANALYSES)
         ],
         figures=[result(f"figures/{spec.name}") for spec in FIGURES],
-        code=module_files("report"),
+        code=module_files("report.pdf"),
     output:
         report(result("paper.pdf"), caption="../report/paper.rst", category="Report"),
     log:

@@ -1,10 +1,10 @@
 from pathlib import Path
 
-from bonus_her.jobs import logged_job
+from bonus_her.common.jobs import logged_job
 
 with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
-    from bonus_her.cells import Cell
-    from bonus_her.results import run_record, write_run_record
+    from bonus_her.analysis.results import run_record, write_run_record
+    from bonus_her.study.cells import Cell
 
     inputs = snakemake.input  # noqa: F821
     record = run_record(

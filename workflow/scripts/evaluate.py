@@ -1,11 +1,11 @@
 from pathlib import Path
 
-from bonus_her.jobs import logged_job
+from bonus_her.common.jobs import logged_job
 
 with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
-    from bonus_her.evaluate import evaluate_to_file
-    from bonus_her.model import ModelFileError
-    from bonus_her.results import retrain_hint
+    from bonus_her.analysis.results import retrain_hint
+    from bonus_her.files.model import ModelFileError
+    from bonus_her.training.evaluate import evaluate_to_file
 
     try:
         evaluate_to_file(

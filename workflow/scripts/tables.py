@@ -1,6 +1,6 @@
-from bonus_her.jobs import logged_job
+from bonus_her.common.jobs import logged_job
 
 with logged_job(snakemake.log[0]):  # noqa: F821 - Snakemake provides `snakemake`
-    from bonus_her.report import write_tables
+    from bonus_her.report.pdf import write_tables
 
     write_tables(dict(snakemake.input.items()), dict(snakemake.output.items()), snakemake.params)  # noqa: F821

@@ -1,14 +1,14 @@
 from dataclasses import fields
 from pathlib import Path
 
-from bonus_her.jobs import logged_job
+from bonus_her.common.jobs import logged_job
 
 with logged_job(snakemake.log[0]) as log:  # noqa: F821 - Snakemake provides `snakemake`
-    from bonus_her.cells import Cell
-    from bonus_her.config import config_from_mapping
-    from bonus_her.run_files import TrainOutputs
-    from bonus_her.study import Study
-    from bonus_her.train import train_cell
+    from bonus_her.files.run_files import TrainOutputs
+    from bonus_her.study.cells import Cell
+    from bonus_her.study.config import config_from_mapping
+    from bonus_her.study.preset import Study
+    from bonus_her.training.train import train_cell
 
     # Whether events are written is not a param: switching it must not retrain anything.
     events = snakemake.config.get("tensorboard", Study.tensorboard)  # noqa: F821

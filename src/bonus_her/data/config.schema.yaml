@@ -1,7 +1,7 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: >
   A bonus-her study: the grid of (P, B, N) cells, the seeds, the test budget and the
-  DDPG + HER training settings (names as in bonus_her.config.TrainConfig).
+  DDPG + HER training settings (names as in bonus_her.study.config.TrainConfig).
 type: object
 additionalProperties: false
 required: [run, series, train_seeds, test_seeds, test_episodes]
@@ -23,15 +23,15 @@ properties:
           description: B, the integer added to the reward when the bonus applies
           type: integer
         stage:
-          description: N, where the bonus may apply (bonus_her.cells.STAGES; REF is the plain-HER reference)
+          description: N, where the bonus may apply (bonus_her.study.cells.STAGES; REF is the plain-HER reference)
           type: string
         probabilities:
-          description: P values, percent of steps that keep the original reward (0..100, checked by bonus_her.cells.Cell)
+          description: P values, percent of steps that keep the original reward (0..100, checked by bonus_her.study.cells.Cell)
           type: array
           minItems: 1
           uniqueItems: true
           items: {type: integer}
-  # The seeds' maximum is filled in from bonus_her.errors.MAX_SEED.
+  # The seeds' maximum is filled in from bonus_her.common.errors.MAX_SEED.
   train_seeds:
     description: training seeds (32-bit); every cell is trained once per seed
     type: array
@@ -58,17 +58,17 @@ properties:
     description: write TensorBoard events per training under results/<run>/tensorboard/ (not a rerun trigger)
     type: boolean
   published_curve:
-    description: a learning benchmark compares the reference cell with this published curve (bonus_her.benchmark)
+    description: a learning benchmark compares the reference cell with this published curve (bonus_her.analysis.benchmark)
     type: string
   resources:
     description: per-rule scheduler resources (memory in MB, runtime in minutes)
     type: object
     additionalProperties: false
-    # x-each-key: the schema of every key of bonus_her.study.Resources, which fills in the
+    # x-each-key: the schema of every key of bonus_her.study.preset.Resources, which fills in the
     # properties (names and defaults) from that dataclass.
     x-each-key: {type: integer, minimum: 1, maximum: 100000000}
   training:
     # Its properties (names, types, defaults, ranges, descriptions) are generated from
-    # bonus_her.config.TrainConfig by bonus_her.study.study_schema: one definition of each setting.
-    description: DDPG + HER settings (see bonus_her.config.TrainConfig for each one's meaning)
+    # bonus_her.study.config.TrainConfig by bonus_her.study.preset.study_schema: one definition of each setting.
+    description: DDPG + HER settings (see bonus_her.study.config.TrainConfig for each one's meaning)
     type: object

@@ -1,0 +1,337 @@
+"""One training seed's result files, checked and condensed into a run record.
+
+The pipeline's collect_run job reads the train.json, curve.csv and evaluation JSONs of one
+(cell, training seed), checks each of them (every key, type and range that later stages
+rely on) and writes run.json. The aggregate job reads run records only. So a damaged or
+hand-edited per-cell file stops its own small job with one line that names the file and
+the command that rebuilds it, and the run's tables, which Snakemake deletes before a job
+that would rewrite them, are never touched. The run record carries a checksum of its
+content, so one changed after collect_run wrote it stops aggregate with the same command.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from bonus_her.common.atomic import write_json_atomic
+from bonus_her.common.errors import MAX_SEED, UserError
+from bonus_her.files.run_files import CURVE_COLUMNS, REPLAY_KEYS, REWARD_STAGES
+from bonus_her.study.cells import Cell
+
+RUN_RECORD_FORMAT = "bonus-her-run/1"
+_TOLERANCE = 1e-9
+# Bounds of the counts a result file may hold: TrainConfig's own limits on a run's size.
+_MAX_HORIZON = 10_000
+_MAX_EPISODES = 1_000_000_000
+_MAX_COUNT = 2**62
+
+
+def _short(value: Any) -> str:
+    """A value for an error message, cut to one short line (a forged file may hold anything)."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."
+
+
+class ResultFileError(UserError):
+    def __init__(self, path: Path, problem: str, remedy: str) -> None:
+        super().__init__(f"{path} {problem}; {remedy}")
+
+
+def retrain_hint(model: Path) -> str:
+    """The pipeline command that retrains the cell of `model` (and rewrites its four files)."""
+    return f"retrain that cell: rerun your snakemake command with --forcerun {model}"
+
+
+def rerun_hint(path: Path) -> str:
+    """The pipeline command that rebuilds `path` (and every file of its job)."""
+    return f"rebuild it: rerun your snakemake command with --forcerun {path}"
+
+
+class _Checker:
+    """Checks on one file's parsed content; the first failure becomes a ResultFileError."""
+
+    def __init__(self, path: Path, remedy: str) -> None:
+        self.path, self.remedy = Path(path), remedy
+
+    def fail(self, problem: str) -> ResultFileError:
+        return ResultFileError(self.path, problem, self.remedy)
+
+    def get(self, mapping: Any, key: str, where: str = "") -> Any:
+        if not isinstance(mapping, dict) or key not in mapping:
+            raise self.fail(f"has no {where}{key!r}")
+        return mapping[key]
+
+    def integer(self, mapping: Any, key: str, low: int = 0, high: int = _MAX_COUNT, where: str = "") -> int:
+        value = self.get(mapping, key, where)
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise self.fail(f"has {where}{key!r} = {_short(value)}, not an integer in [{low}, {high}]")
+        return value
+
+    def number(self, mapping: Any, key: str, low: float = -math.inf, high: float = math.inf, where: str = "") -> float:
+        value = self.get(mapping, key, where)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                or not low <= value <= high:
+            raise self.fail(f"has {where}{key!r} = {_short(value)}, not a finite number in [{low:g}, {high:g}]")
+        return float(value)
+
+    def equal(self, mapping: Any, key: str, expected: Any) -> None:
+        value = self.get(mapping, key)
+        if value != expected:
+            raise self.fail(f"has {key!r} = {_short(value)} where {expected!r} belongs (it is another run's file)")
+
+
+def _read_json_object(path: Path, remedy: str) -> dict:
+    try:
+        content = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ResultFileError(path, "does not exist", remedy) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ResultFileError(path, f"is not valid JSON ({error})", remedy) from None
+    if not isinstance(content, dict):
+        raise ResultFileError(path, "is not a JSON object", remedy)
+    return content
+
+
+def read_train_summary(path: Path, cell: Cell, seed: int, remedy: str) -> dict:
+    summary = _read_json_object(path, remedy)
+    check = _Checker(path, remedy)
+    check.equal(summary, "cell", cell.label)
+    check.equal(summary, "seed", seed)
+    if not isinstance(check.get(summary, "env"), str) or not isinstance(check.get(summary, "device"), str):
+        raise check.fail("has an env or device that is not a string")
+    check.integer(check.get(summary, "config"), "horizon", low=1, high=_MAX_HORIZON, where="config.")
+    check.integer(summary, "episodes", low=1, high=_MAX_EPISODES)
+    check.number(summary, "train_reward")
+    check.number(summary, "train_success_rate", 0.0, 1.0)
+    check.number(summary, "seconds", 0.0)
+    _check_stage_rewards(check, check.get(summary, "stage_rewards"))
+    _check_replay_rewards(check, check.get(summary, "replay_rewards"))
+    return summary
+
+
+def _check_stage_rewards(check: _Checker, stage_rewards: Any) -> None:
+    for stage in REWARD_STAGES:
+        where = f"stage_rewards.{stage}."
+        totals = check.get(stage_rewards, stage, "stage_rewards.")
+        steps = check.integer(totals, "steps", where=where)
+        check.number(totals, "reward_sum", where=where)
+        if check.integer(totals, "bonus_steps", where=where) > steps:
+            raise check.fail(f"has more bonus steps than steps in stage {stage}")
+
+
+def _check_replay_rewards(check: _Checker, replay_rewards: Any) -> None:
+    for key in REPLAY_KEYS:
+        where = f"replay_rewards.{key}."
+        totals = check.get(replay_rewards, key, "replay_rewards.")
+        count = check.integer(totals, "transitions", where=where)
+        check.number(totals, "reward_sum", where=where)
+        for name in ("bonus_transitions", "drawn_transitions"):
+            if check.integer(totals, name, where=where) > count:
+                raise check.fail(f"has {where}{name} above its transitions")
+
+
+def read_curve(path: Path, remedy: str) -> list[dict]:
+    check = _Checker(path, remedy)
+    try:
+        with open(path, newline="") as file:
+            reader = csv.DictReader(file)
+            header = tuple(reader.fieldnames or ())
+            rows = list(reader)
+    except FileNotFoundError:
+        raise check.fail("does not exist") from None
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise check.fail(f"is not a readable CSV file ({error})") from None
+    if header != CURVE_COLUMNS:
+        raise check.fail(f"has the columns {', '.join(header) or '(none)'}, not {', '.join(CURVE_COLUMNS)}")
+    if not rows:
+        raise check.fail("has no epochs")
+    curve: list[dict] = []
+    for index, row in enumerate(rows):
+        curve.append(_curve_point(check, row, index, curve[-1] if curve else None))
+    return curve
+
+
+def _curve_point(check: _Checker, row: dict, index: int, previous: dict | None) -> dict:
+    try:
+        point = {name: (int(row[name]) if name in ("epoch", "episodes", "updates") else float(row[name]))
+                 for name in CURVE_COLUMNS}
+    except (TypeError, ValueError):
+        raise check.fail(f"has a value that is not a number in epoch row {index}") from None
+    if point["epoch"] != index or not all(math.isfinite(point[name]) for name in CURVE_COLUMNS):
+        raise check.fail(f"has a malformed epoch row {index} (epochs count from 0, values are finite)")
+    if not (0 <= point["train_success_rate"] <= 1 and 0 <= point["test_success_rate"] <= 1):
+        raise check.fail(f"has a success rate outside [0, 1] in epoch row {index}")
+    if previous is not None and (point["episodes"] <= previous["episodes"] or point["updates"] < previous["updates"]):
+        raise check.fail(f"has episodes or updates that do not grow at epoch row {index}")
+    return point
+
+
+def read_evaluation(path: Path, cell: Cell, seed: int, test_seed: int, remedy: str,
+                    expected: dict[str, Any] | None = None) -> dict:
+    """One evaluation's result, checked; `expected` holds the env, horizon and number of
+    episodes that the run and the study say it must have."""
+    result = _read_json_object(path, remedy)
+    check = _Checker(path, remedy)
+    check.equal(result, "cell", cell.label)
+    check.equal(result, "train_seed", seed)
+    check.equal(result, "seed", test_seed)
+    for key, value in (expected or {}).items():
+        check.equal(result, key, value)
+    returns, successes = check.get(result, "returns"), check.get(result, "successes")
+    if not isinstance(returns, list) or not isinstance(successes, list) or not returns \
+            or len(returns) != len(successes):
+        raise check.fail("has no episodes, or returns and successes of different lengths")
+    if check.integer(result, "episodes", low=1) != len(returns):
+        raise check.fail(f"says 'episodes' = {result['episodes']} but holds {len(returns)} episodes")
+    horizon = (expected or {}).get("horizon", _MAX_HORIZON)
+    if any(isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+           or not -horizon <= value <= 0 for value in returns):
+        raise check.fail(f"has a return that is not a finite number in [-{horizon}, 0] (an unmodified episode's range)")
+    if any(value not in (0, 1) or isinstance(value, float) for value in successes):
+        raise check.fail("has a success that is not 0 or 1")
+    mean_reward, rate = sum(returns) / len(returns), sum(successes) / len(successes)
+    if abs(check.number(result, "test_reward") - mean_reward) > _TOLERANCE * max(1.0, abs(mean_reward)) \
+            or abs(check.number(result, "test_success_rate", 0.0, 1.0) - rate) > _TOLERANCE:
+        raise check.fail("has a test_reward or test_success_rate that is not the mean of its episodes")
+    return {"test_seed": test_seed, "episodes": len(successes), "successes": int(sum(successes)),
+            "test_reward": mean_reward, "test_success_rate": rate}
+
+
+def check_summary_matches_curve(check: _Checker, train: dict, points: list[dict]) -> None:
+    """The run's train reward and success are the episode-weighted means of its epochs'."""
+    episodes = [point["episodes"] for point in points]
+    weights = [episodes[0]] + [later - earlier for earlier, later in zip(episodes, episodes[1:])]
+    for key in ("train_reward", "train_success_rate"):
+        weighted = sum(weight * point[key] for weight, point in zip(weights, points)) / episodes[-1]
+        if abs(train[key] - weighted) > 1e-6 * max(1.0, abs(weighted)):
+            raise check.fail(f"has {key!r} = {_short(train[key])}, but its learning curve's epochs give {weighted:.6g}")
+
+
+def run_record(cell: Cell, seed: int, summary: Path, curve: Path, model: Path,
+               evaluations: dict[int, Path], test_episodes: int | None = None) -> dict:
+    """The checked content of one training seed's files (see the module docstring);
+    `test_episodes` is the number of episodes the study gives each evaluation."""
+    retrain = retrain_hint(model)
+    train = read_train_summary(summary, cell, seed, retrain)
+    points = read_curve(curve, retrain)
+    if points[-1]["episodes"] != train["episodes"]:
+        raise ResultFileError(curve, f"ends at {points[-1]['episodes']} episodes, its train.json at "
+                                     f"{train['episodes']} (files of different trainings)", retrain)
+    check_summary_matches_curve(_Checker(summary, retrain), train, points)
+    horizon = train["config"]["horizon"]
+    expected = {"env": train["env"], "horizon": horizon}
+    if test_episodes is not None:
+        expected["episodes"] = test_episodes
+    return {
+        "format": RUN_RECORD_FORMAT,
+        "cell": cell.label,
+        "seed": seed,
+        "env": train["env"],
+        "horizon": horizon,
+        "episodes": train["episodes"],
+        "train_reward": train["train_reward"],
+        "train_success_rate": train["train_success_rate"],
+        "seconds": train["seconds"],
+        "device": train["device"],
+        "stage_rewards": train["stage_rewards"],
+        "replay_rewards": train["replay_rewards"],
+        "provenance": train.get("provenance", {}),
+        "curve": points,
+        "evaluations": [read_evaluation(path, cell, seed, test_seed, rerun_hint(path), expected)
+                        for test_seed, path in sorted(evaluations.items())],
+    }
+
+
+def _record_digest(record: dict) -> str:
+    canonical = json.dumps(record, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def write_run_record(record: dict, path: Path) -> None:
+    write_json_atomic(path, {**record, "sha256": _record_digest(record)})
+
+
+def read_run_record(path: Path) -> dict:
+    """A run record as collect_run wrote it: its checksum shows that nothing has changed it
+    since, and its content is checked again, since anyone can recompute a checksum."""
+    record = _read_json_object(path, rerun_hint(path))
+    if record.get("format") != RUN_RECORD_FORMAT:
+        raise ResultFileError(path, f"is not a run record (format {RUN_RECORD_FORMAT!r} expected)", rerun_hint(path))
+    digest = record.pop("sha256", None)
+    if digest != _record_digest(record):
+        raise ResultFileError(path, "does not match its checksum (changed after collect_run wrote it)", rerun_hint(path))
+    check_run_record(record, path)
+    return record
+
+
+def check_run_records(paths: list[Path], out: Path) -> None:
+    """Read and check every run record of a run before the job that replaces its tables
+    starts, and write the list of them with their checksums: a bad record stops this small
+    job, and the tables of the last good run stay in place."""
+    seen: dict[tuple[str, int], Path] = {}
+    checked = []
+    for path in map(Path, paths):
+        record = read_run_record(path)
+        key = (record["cell"], record["seed"])
+        if key in seen:
+            raise ResultFileError(path, f"is a second run record of cell {key[0]} seed {key[1]}, beside {seen[key]}",
+                                  rerun_hint(path))
+        seen[key] = path
+        checked.append({"run": str(path), "sha256": _record_digest(record)})
+    write_json_atomic(out, checked)
+
+
+def check_run_record(record: dict, path: Path) -> None:
+    """Every number of a run record within its range and consistent with the others."""
+    check = _Checker(path, rerun_hint(path))
+    try:
+        Cell.parse(check.get(record, "cell"))
+    except (UserError, TypeError, AttributeError):
+        raise check.fail(f"has a cell {_short(record['cell'])} that is not a cell label") from None
+    check.integer(record, "seed", high=MAX_SEED)
+    if not isinstance(check.get(record, "env"), str) or not isinstance(check.get(record, "device"), str):
+        raise check.fail("has an env or device that is not a string")
+    horizon = check.integer(record, "horizon", low=1, high=_MAX_HORIZON)
+    episodes = check.integer(record, "episodes", low=1, high=_MAX_EPISODES)
+    check.number(record, "train_reward")
+    check.number(record, "train_success_rate", 0.0, 1.0)
+    check.number(record, "seconds", 0.0)
+    _check_stage_rewards(check, check.get(record, "stage_rewards"))
+    _check_replay_rewards(check, check.get(record, "replay_rewards"))
+    points = check.get(record, "curve")
+    if not isinstance(points, list) or not points:
+        raise check.fail("has no learning curve")
+    previous = None
+    for index, point in enumerate(points):
+        if not isinstance(point, dict) or set(point) != set(CURVE_COLUMNS):
+            raise check.fail(f"has a malformed curve point {index}")
+        for name in ("epoch", "episodes", "updates"):
+            check.integer(point, name, high=_MAX_COUNT, where=f"curve[{index}].")
+        for name in ("train_reward", "test_reward"):
+            check.number(point, name, where=f"curve[{index}].")
+        for name in ("train_success_rate", "test_success_rate"):
+            check.number(point, name, 0.0, 1.0, where=f"curve[{index}].")
+        if point["epoch"] != index or (previous is not None and (
+                point["episodes"] <= previous["episodes"] or point["updates"] < previous["updates"])):
+            raise check.fail(f"has curve point {index} out of order")
+        previous = point
+    if points[-1]["episodes"] != episodes:
+        raise check.fail(f"has a curve that ends at {points[-1]['episodes']} episodes, not its {episodes}")
+    check_summary_matches_curve(check, record, points)
+    evaluations = check.get(record, "evaluations")
+    if not isinstance(evaluations, list) or not evaluations:
+        raise check.fail("has no evaluations")
+    for index, result in enumerate(evaluations):
+        where = f"evaluations[{index}]."
+        check.integer(result, "test_seed", high=MAX_SEED, where=where)
+        count = check.integer(result, "episodes", low=1, where=where)
+        successes = check.integer(result, "successes", high=count, where=where)
+        rate = check.number(result, "test_success_rate", 0.0, 1.0, where=where)
+        check.number(result, "test_reward", -horizon, 0.0, where=where)
+        if abs(rate - successes / count) > _TOLERANCE:
+            raise check.fail(f"has {where}test_success_rate = {rate!r}, not its {successes} successes in {count}")

@@ -1,0 +1,33 @@
+"""The analysis stage: the paper beside the reproduction, the abstract's claims as tests,
+and the check of the bonus rule, each as a CSV file and a LaTeX table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from bonus_her.analysis.claims import check_claims
+from bonus_her.analysis.compare import build_comparison, protocol_differences
+from bonus_her.analysis.reward_check import build_reward_check
+from bonus_her.common.frames import write_csv
+from bonus_her.report import latex
+
+
+def analyse(inputs: dict[str, Path], outputs: dict[str, Path]) -> None:
+    """From the run's table, seeds, curves and stage rewards (inputs by name), write the three
+    analyses and their tables (outputs `comparison`, `comparison_tex`, and so on)."""
+    table, seeds = pd.read_csv(inputs["table"]), pd.read_csv(inputs["seeds"])
+    comparison = build_comparison(table, seeds)
+    claims = check_claims(seeds, pd.read_csv(inputs["curves"]))
+    check = build_reward_check(pd.read_csv(inputs["stage_rewards"]))
+    differences = protocol_differences(table)
+    for frame, name, render in (
+        (comparison, "comparison", lambda frame: latex.render_comparison_table(frame, differences)),
+        (claims, "claims", latex.render_claims_table),
+        (check, "reward_check", latex.render_reward_check_table),
+    ):
+        write_csv(frame, Path(outputs[name]))
+        latex.write_tex(render(frame), Path(outputs[f"{name}_tex"]))
+    flagged = check[check["flagged"]]
+    print(f"reward check: {len(flagged)} of {len(check)} rows (cell, source, goal, stage) flagged")

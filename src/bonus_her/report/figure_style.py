@@ -1,0 +1,152 @@
+"""What every figure shares: sizes, colours, the fixed style that makes a PDF's bytes a
+function of its data, the atomic save, and the legend and scatter helpers.
+
+Each public ``plot_*`` function (in figures_results, figures_curves, figures_checks) takes
+the aggregate step's data frames and one output path and writes exactly one PDF, atomically
+(a half-written figure never replaces a good one) and byte-identical on rerun, so Snakemake
+and readers of the report can trust that an unchanged figure means unchanged data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import matplotlib
+import matplotlib.colors as mcolors
+import pandas as pd
+import seaborn as sns
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from bonus_her.common.atomic import write_atomic
+from bonus_her.study.cells import Cell, signed_bonus
+
+ONE_COLUMN_IN = 3.4
+FULL_WIDTH_IN = 7.0
+REFERENCE_COLOUR = "#d62728"
+REFERENCE_GREY = "0.45"
+# The two ends of the bonus palette, for the -1 and +1 steps of Fig. 1.
+PENALTY_COLOUR = "#5e3c99"
+BONUS_COLOUR = "#e66101"
+_BONUS_PALETTE = "PuOr_r"
+# Fixed fonts, no timestamps and a fixed hash salt make the PDF bytes a function of the data.
+STYLE: dict[str, object] = {
+    "pdf.fonttype": 42,
+    "svg.hashsalt": "bonus-her",
+    "font.family": "DejaVu Sans",
+    "font.size": 8,
+    "axes.titlesize": 8,
+    "axes.labelsize": 8,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "legend.fontsize": 7,
+    "legend.title_fontsize": 7,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "axes.grid": True,
+    "axes.axisbelow": True,
+    "grid.color": "0.9",
+    "grid.linewidth": 0.5,
+    "lines.linewidth": 1.2,
+    "savefig.bbox": "standard",
+}
+PDF_METADATA: dict[str, str | None] = {
+    "Creator": "bonus-her",
+    "Producer": "bonus-her (matplotlib pdf backend)",
+    "CreationDate": None,
+    "ModDate": None,
+}
+TABLE_COLUMNS = (
+    "cell", "P", "B", "N", "test_reward_mean", "test_reward_std",
+    "test_success_mean", "test_success_std", "train_reward", "train_success",
+)
+
+
+def new_figure(width: float, height: float) -> Figure:
+    """A figure outside pyplot: no GUI backend is ever touched (headless runs need no
+    Agg switch) and nothing global keeps the figure alive after it is saved."""
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+def save_figure(build: Callable[[], Figure], path: Path) -> Path:
+    """Build and write the figure under STYLE; the style never leaks into the caller."""
+    path = Path(path)
+    with matplotlib.rc_context(STYLE):
+        figure = build()
+        write_atomic(path, lambda file: figure.savefig(file, format="pdf", metadata=PDF_METADATA), mode="wb")
+    return path
+
+
+def bonus_colours(bonuses: Iterable[int]) -> dict[int, tuple[float, float, float]]:
+    """Diverging, colour-blind safe colours: the k-th bonus nearest zero on either side
+    gets the same strength, so -1 and +1 look alike apart from their hue."""
+    values = sorted({int(b) for b in bonuses})
+    negatives = sorted((b for b in values if b < 0), reverse=True)
+    positives = [b for b in values if b > 0]
+    depth = max(len(negatives), len(positives), 1)
+    # Two extra shades beside the (almost white) centre are skipped to keep points visible.
+    palette = sns.color_palette(_BONUS_PALETTE, 2 * depth + 3)
+    centre = depth + 1
+    colours = {b: palette[centre - 1 - rank] for rank, b in enumerate(negatives, start=1)}
+    colours |= {b: palette[centre + 1 + rank] for rank, b in enumerate(positives, start=1)}
+    if 0 in values:
+        colours[0] = mcolors.to_rgb(REFERENCE_GREY)
+    return colours
+
+
+def cells_of(frame: pd.DataFrame) -> list[Cell]:
+    return [Cell(int(p), int(b), str(n)) for p, b, n in zip(frame["P"], frame["B"], frame["N"])]
+
+
+def is_reference(frame: pd.DataFrame) -> pd.Series:
+    return pd.Series([cell.is_reference for cell in cells_of(frame)], index=frame.index, dtype=bool)
+
+
+def series_of(frame: pd.DataFrame) -> pd.Series:
+    """The paper's series name 'B:N' of each row (with '+' on positive bonuses)."""
+    return pd.Series([cell.series for cell in cells_of(frame)], index=frame.index, dtype=object)
+
+
+def parse_series(series: str) -> str:
+    """Normalise a user's series name ('1:B' -> '+1:B') by parsing it as a cell."""
+    return Cell.parse(f"0:{series}").series
+
+
+# Not mutated: drawing (marks, sizes, colours, placement), which mutants change by the hundred
+# without changing a number. What each figure plots is pinned by test_figure_data; the data
+# preparation around it (colours by bonus, series, seed bands, finite intervals) is mutated.
+# pragma: no mutate start
+def bonus_legend(axes: Axes | Figure, colours: dict[int, tuple[float, float, float]], with_reference: bool,
+                  marker: str = "o", **placement: object) -> None:
+    """Legend of the bonus colours; marker matches what is drawn ('o' points, 's' bars)."""
+    handles = [
+        Line2D([], [], linestyle="none", marker=marker, markersize=4.5, markerfacecolor=colours[b],
+               markeredgecolor="0.25", markeredgewidth=0.4, label=signed_bonus(b))
+        for b in sorted(colours) if b != 0
+    ]
+    if with_reference:
+        handles.append(reference_handle("*" if marker == "o" else marker))
+    options: dict[str, object] = {"loc": "best", "frameon": False, "handletextpad": 0.2,
+                                  "borderaxespad": 0.2, "labelspacing": 0.25} | placement
+    axes.legend(handles=handles, title="bonus B", **options)
+
+
+def reference_handle(marker: str) -> Line2D:
+    return Line2D([], [], linestyle="none", marker=marker, markersize=8 if marker == "*" else 4.5,
+                  markerfacecolor=REFERENCE_COLOUR,
+                  markeredgecolor="black", markeredgewidth=0.5, label="HER ref.")
+
+
+def scatter_by_bonus(axes: Axes, table: pd.DataFrame, x: str, y: str) -> None:
+    """One point per cell coloured by bonus; the reference is a large red star on top."""
+    cells = table[~is_reference(table)]
+    colours = bonus_colours(cells["B"])
+    axes.scatter(cells[x], cells[y], c=[colours[int(b)] for b in cells["B"]], s=16,
+                 edgecolors="0.25", linewidths=0.4, zorder=2)
+    reference = table[is_reference(table)]
+    axes.scatter(reference[x], reference[y], marker="*", s=90, color=REFERENCE_COLOUR,
+                 edgecolors="black", linewidths=0.5, zorder=3)
+    bonus_legend(axes, colours, with_reference=not reference.empty)
+# pragma: no mutate end

@@ -1,0 +1,135 @@
+"""Learning curves over training: every cell's seed band and median, and the learning
+benchmark beside its published curve."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+import matplotlib.colors as mcolors
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter
+
+from bonus_her.common.errors import UserError
+from bonus_her.common.frames import require_columns
+from bonus_her.report.figure_style import (
+    FULL_WIDTH_IN,
+    ONE_COLUMN_IN,
+    REFERENCE_GREY,
+    is_reference,
+    new_figure,
+    save_figure,
+    series_of,
+)
+from bonus_her.report.figures_results import _PROBABILITY_CMAP, _PROBABILITY_CMAP_RANGE
+
+_CURVE_COLUMNS = 4
+NEEDED_CURVE_COLUMNS = ("P", "B", "N", "train_seed", "episodes", "test_success_rate")
+
+
+def _seed_band(curves: pd.DataFrame) -> pd.DataFrame:
+    """Mean, min and max of the test success over training seeds at each episode count."""
+    return (curves.groupby("episodes", sort=True)["test_success_rate"]
+            .agg(["mean", "min", "max"]).reset_index())
+
+
+# Not mutated: drawing (see above).
+# pragma: no mutate start
+def _draw_curve(axes: Axes, curves: pd.DataFrame, colour: object, linewidth: float, zorder: int,
+                linestyle: str = "-") -> None:
+    band = _seed_band(curves)
+    axes.plot(band["episodes"], band["mean"], color=colour, linewidth=linewidth, zorder=zorder, linestyle=linestyle)
+    if curves["train_seed"].nunique() > 1:
+        axes.fill_between(band["episodes"], band["min"], band["max"], color=colour, alpha=0.2,
+                          linewidth=0, zorder=zorder - 1)
+
+
+def _thousands(value: float, _position: int) -> str:
+    """'20k' rather than '20000', so tick labels of 96,000-episode runs fit a narrow panel."""
+    return f"{value / 1000:g}k" if value else "0"
+
+
+def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
+    names = series_of(curves)
+    reference = curves[is_reference(curves)]
+    series = [name for name in names.unique() if not name.endswith(":REF")]
+    if not series:
+        series = list(names.unique())
+    columns = min(_CURVE_COLUMNS, max(1, len(series)))
+    rows = math.ceil(len(series) / columns)
+    figure = new_figure(FULL_WIDTH_IN, 0.5 + 1.55 * rows)
+    grid = figure.subplots(rows, columns, sharex=True, sharey=True, squeeze=False)
+    full_cmap = matplotlib.colormaps[_PROBABILITY_CMAP]
+    cmap = mcolors.ListedColormap(full_cmap(np.linspace(*_PROBABILITY_CMAP_RANGE, 256)))
+    norm = mcolors.Normalize(vmin=0, vmax=100)
+    for axes, name in zip(grid.flat, series):
+        if not reference.empty:
+            _draw_curve(axes, reference, REFERENCE_GREY, 1.4, zorder=2, linestyle="--")
+        rows_of_series = curves[(names == name) & ~is_reference(curves)]
+        for probability, cell_curves in rows_of_series.groupby("P", sort=True):
+            _draw_curve(axes, cell_curves, cmap(norm(probability)), 1.0, zorder=4)
+        axes.set_title(f"[xx:{name}]")
+        axes.set_ylim(-0.03, 1.03)
+    for axes in grid.flat[len(series):]:
+        axes.set_visible(False)
+    grid[0, 0].xaxis.set_major_formatter(FuncFormatter(_thousands))
+    for column in range(columns):
+        # The lowest panel in use in each column carries the axis, also above an empty slot.
+        lowest = grid[(len(series) - 1 - column) // columns, column]
+        lowest.xaxis.set_tick_params(labelbottom=True)
+        lowest.set_xlabel("training episodes")
+    for axes in grid[:, 0]:
+        axes.set_ylabel("test success")
+    mappable = ScalarMappable(norm=norm, cmap=cmap)
+    colourbar = figure.colorbar(mappable, ax=grid, location="right", shrink=0.6, aspect=25, pad=0.01)
+    colourbar.set_label("P (% of steps without bonus)")
+    if not reference.empty:
+        figure.legend([Line2D([], [], color=REFERENCE_GREY, linewidth=1.4, linestyle="--")], ["HER reference"],
+                      loc="outside lower center", frameon=False)
+    return figure
+
+
+def plot_learning_curves(curves: pd.DataFrame, path: Path) -> Path:
+    """Learning speed, which the paper's title is about but its tables do not show."""
+    require_columns(curves, NEEDED_CURVE_COLUMNS, "learning curves")
+    if curves.empty:
+        raise UserError("learning curves table has no rows; nothing to plot")
+    return save_figure(lambda: _learning_curves_figure(curves), path)
+
+
+NEEDED_BENCHMARK_COLUMNS = ("epochs_trained", "seeds", "median", "low", "high", "published", "published_curve")
+
+
+def plot_benchmark(benchmark: pd.DataFrame, path: Path) -> Path:
+    """The learning benchmark: this run's median test success over training seeds with the
+    range of its seeds, beside the published median it is compared with."""
+    require_columns(benchmark, NEEDED_BENCHMARK_COLUMNS, "benchmark table")
+    if benchmark.empty:
+        raise UserError("benchmark table has no rows; nothing to plot")
+    return save_figure(lambda: _benchmark_figure(benchmark), path)
+
+
+def _benchmark_figure(benchmark: pd.DataFrame) -> Figure:
+    figure = new_figure(ONE_COLUMN_IN, 2.6)
+    axes = figure.subplots()
+    epochs = benchmark["epochs_trained"].to_numpy()
+    seeds = int(benchmark["seeds"].max())
+    axes.fill_between(epochs, benchmark["low"], benchmark["high"], color="#4c72b0", alpha=0.25, linewidth=0,
+                      label=f"range over {seeds} seeds")
+    axes.plot(epochs, benchmark["median"], color="#4c72b0", label="this trainer, median")
+    published = benchmark.dropna(subset=["published"])
+    axes.plot(published["epochs_trained"], published["published"], color="black", linestyle="--", marker="o",
+              markersize=3, linewidth=1.0, label="published median")
+    axes.set_title(str(benchmark["published_curve"].iloc[0]))
+    axes.set_xlabel("epochs trained")
+    axes.set_ylabel("test success rate")
+    axes.set_ylim(-0.02, 1.02)
+    axes.legend(loc="lower right", frameon=False)
+    return figure
+# pragma: no mutate end

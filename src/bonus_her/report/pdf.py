@@ -1,0 +1,113 @@
+"""The reproduction report: its run macros and its reproducible PDF build (latexmk).
+
+The LaTeX parts (tables) come from bonus_her.report.latex; this module puts them, the figures and
+paper/report.tex in a build directory and compiles them. The same inputs give the same PDF
+bytes: dates come from SOURCE_DATE_EPOCH, the report drops the trailer ID, and latexmk's
+own rc files are ignored (-norc) so a user's settings cannot change the build.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from bonus_her.common.atomic import write_bytes_atomic
+from bonus_her.common.errors import UserError
+from bonus_her.report import latex
+from bonus_her.report.latex import tex_escape
+from bonus_her.study.cells import signed_bonus
+
+LATEXMK_TIMEOUT_S = 600
+LOG_TAIL_LINES = 30
+# Fixed dates in the PDF: pdfTeX reads these instead of the clock.
+REPRODUCIBLE_ENV = {"SOURCE_DATE_EPOCH": "0", "FORCE_SOURCE_DATE": "1"}
+
+
+class LatexError(RuntimeError):
+    """latexmk failed; the message carries the end of the LaTeX log."""
+
+
+def run_macros(run: str, env_id: str, train_episodes: int, train_seeds: Sequence[int], test_seeds: Sequence[int],
+               test_episodes: int, series: Sequence[Mapping[str, object]]) -> str:
+    """run.tex: what was run, as macros for the report's text."""
+    values = {
+        "RunName": run,
+        "EnvId": env_id,
+        "TrainEpisodes": f"{train_episodes:,}",
+        "TrainSeeds": ", ".join(map(str, train_seeds)),
+        "TestSeeds": ", ".join(map(str, test_seeds)),
+        "TestEpisodes": f"{test_episodes:,}",
+        "CellCount": str(sum(len(entry["probabilities"]) for entry in series)),
+        "SeriesList": "; ".join(f"{signed_bonus(int(entry['bonus']))}:{entry['stage']}" for entry in series),
+    }
+    return "".join(f"\\newcommand{{\\{name}}}{{{tex_escape(value)}}}\n" for name, value in values.items())
+
+
+def _log_tail(build_dir: Path, job: str, fallback: str) -> str:
+    """The log's error lines and its end: where LaTeX says what went wrong."""
+    log = build_dir / f"{job}.log"
+    lines = log.read_text(errors="replace").splitlines() if log.exists() else fallback.splitlines()
+    errors = [line for line in lines if line.startswith("!") or re.match(r"^\S+:\d+: ", line)][:5]
+    return "\n".join([*errors, "...", *lines[-LOG_TAIL_LINES:]])
+
+
+def build_pdf(report_tex: Path, build_dir: Path, out_pdf: Path) -> Path:
+    """Compile report_tex inside build_dir (which holds its inputs) into out_pdf.
+
+    The same inputs give the same PDF bytes: dates come from SOURCE_DATE_EPOCH and the
+    report itself drops the trailer ID. latexmk's own rc files are ignored (-norc) so a
+    user's settings cannot change the build.
+    """
+    report_tex, build_dir, out_pdf = Path(report_tex), Path(build_dir), Path(out_pdf)
+    if not report_tex.is_file():
+        raise UserError(f"report source {report_tex} does not exist")
+    if not build_dir.is_dir():
+        raise UserError(f"build directory {build_dir} does not exist")
+    shutil.copyfile(report_tex, build_dir / report_tex.name)
+    command = ["latexmk", "-norc", "-pdf", "-interaction=nonstopmode", "-halt-on-error",
+               "-file-line-error", report_tex.name]
+    try:
+        result = subprocess.run(command, cwd=build_dir, env=os.environ | REPRODUCIBLE_ENV,
+                                capture_output=True, text=True, timeout=LATEXMK_TIMEOUT_S)
+    except FileNotFoundError as error:
+        raise LatexError("latexmk is not installed; install latexmk and TeX Live (pdflatex) to build the report") from error
+    except subprocess.TimeoutExpired as error:
+        raise LatexError(f"latexmk ran over {LATEXMK_TIMEOUT_S} s on {build_dir / report_tex.name}") from error
+    built = build_dir / f"{report_tex.stem}.pdf"
+    if result.returncode != 0 or not built.is_file():
+        tail = _log_tail(build_dir, report_tex.stem, result.stdout + result.stderr)
+        raise LatexError(f"LaTeX failed on {build_dir / report_tex.name} (latexmk exit {result.returncode}):\n{tail}")
+    write_bytes_atomic(out_pdf, built.read_bytes())
+    return out_pdf
+
+
+def build_report(report_tex: Path, parts: Sequence[Path], figures: Sequence[Path], build_dir: Path,
+                 out_pdf: Path) -> Path:
+    """A fresh build directory with the LaTeX parts and the figures, then the PDF."""
+    build_dir = Path(build_dir)
+    if build_dir.exists():
+        shutil.rmtree(build_dir)
+    (build_dir / "figures").mkdir(parents=True)
+    for path in parts:
+        shutil.copy(path, build_dir)
+    for path in figures:
+        shutil.copy(path, build_dir / "figures")
+    return build_pdf(Path(report_tex), build_dir, Path(out_pdf))
+
+
+def write_tables(inputs: Mapping[str, Path], outputs: Mapping[str, Path], settings) -> None:
+    """The report's LaTeX parts from the run's table and provenance (inputs by name) and the
+    study's settings (run, env_id, train_episodes, train_seeds, test_seeds, test_episodes,
+    series): table.tex, experiments.tex, run.tex and provenance.tex."""
+    table = pd.read_csv(inputs["table"])
+    latex.write_tex(latex.render_results_table(table), Path(outputs["table"]))
+    latex.write_tex(latex.render_experiments_table(settings.series), Path(outputs["experiments"]))
+    latex.write_tex(run_macros(settings.run, settings.env_id, settings.train_episodes, settings.train_seeds,
+                               settings.test_seeds, settings.test_episodes, settings.series), Path(outputs["run"]))
+    latex.write_tex(latex.render_provenance_table(pd.read_csv(inputs["provenance"])), Path(outputs["provenance"]))

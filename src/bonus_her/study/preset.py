@@ -1,0 +1,173 @@
+"""The study configuration of the pipeline: validation and expansion into cells.
+
+A study is a run name, the series of the grid (P values per (B, N)), training and test
+seeds, the test budget, the training settings and the scheduler resources. `load_study`
+checks it against the JSON schema (package data, its `training` block generated from
+TrainConfig) and the rules a schema cannot state, and reports the first problem in one
+line. The Snakefile, `bonus-her status` and the tests all load a study through it.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import yaml
+
+from bonus_her.common.errors import MAX_SEED, UserError
+from bonus_her.common.yamlfile import read_mapping
+from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig, config_from_mapping, training_schema
+from bonus_her.study.tasks import check_env_id
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What the scheduler is asked for per job of the heavy rules (MB, minutes); the
+    defaults fit a paper cell, measured in the README's cost table."""
+
+    train_mem_mb: int = 3000
+    train_runtime: int = 600
+    evaluate_mem_mb: int = 1000
+    evaluate_runtime: int = 30
+
+
+@dataclass(frozen=True)
+class Study:
+    run: str
+    cells: tuple[Cell, ...]  # in table order: series order, then P ascending
+    series: tuple[dict, ...]
+    train_seeds: tuple[int, ...]
+    test_seeds: tuple[int, ...]
+    test_episodes: int
+    training: TrainConfig
+    threads: int = 1
+    resources: Resources = field(default_factory=Resources)
+    tensorboard: bool = True  # TensorBoard events per training (bonus_her.training.tensorboard_log)
+    published_curve: str | None = None  # a learning benchmark's published curve (bonus_her.analysis.benchmark)
+
+
+def _location(path) -> str:
+    location = "config"
+    for part in path:
+        location += f"[{part}]" if isinstance(part, int) else f".{part}"
+    return location
+
+
+def schema_error_line(error: jsonschema.ValidationError) -> str:
+    """One line: where the bad value is, the value, and what the schema allows."""
+    where = _location(error.absolute_path)
+    if error.validator == "additionalProperties":
+        allowed = ", ".join(sorted(error.schema.get("properties", {})))
+        return f"{where}: {error.message}; allowed keys: {allowed}"
+    if error.validator == "enum":
+        allowed = ", ".join(map(str, error.validator_value))
+        return f"{where} = {error.instance!r} is not allowed; allowed: {allowed}"
+    return f"{where} = {error.instance!r} is not allowed: {error.message}"
+
+
+@functools.cache
+def study_schema() -> dict[str, Any]:
+    """The schema of a study config, its parts owned elsewhere filled in from their owner:
+    the `training` block from TrainConfig, the seed range from MAX_SEED, the resources'
+    names and defaults from Resources."""
+    schema = yaml.safe_load(resources.files("bonus_her").joinpath("data/config.schema.yaml").read_text())
+    properties = schema["properties"]
+    properties["training"] |= training_schema()
+    for name in ("train_seeds", "test_seeds"):
+        properties[name]["items"]["maximum"] = MAX_SEED
+    each = properties["resources"].pop("x-each-key")
+    properties["resources"]["properties"] = {spec.name: {**each, "default": spec.default} for spec in fields(Resources)}
+    return schema
+
+
+def validate_schema(config: dict[str, Any]) -> None:
+    validator = jsonschema.Draft202012Validator(study_schema())
+    errors = sorted(validator.iter_errors(config), key=lambda e: (list(map(str, e.absolute_path)), e.validator))
+    if errors:
+        raise UserError(schema_error_line(jsonschema.exceptions.best_match(errors)))
+
+
+def expand_cells(series: list[dict]) -> tuple[Cell, ...]:
+    cells: list[Cell] = []
+    for index, entry in enumerate(series):
+        for probability in sorted(entry["probabilities"]):
+            try:
+                cell = Cell(probability, entry["bonus"], entry["stage"])
+            except UserError as error:
+                raise UserError(f"config.series[{index}]: {error}") from None
+            if cell in cells:
+                raise UserError(f"config.series[{index}]: cell {cell.label} is listed twice; each cell may appear once")
+            cells.append(cell)
+    return tuple(cells)
+
+
+def _training_settings(config: dict[str, Any]) -> TrainConfig:
+    try:
+        training = config_from_mapping(config.get("training", {}))
+        check_env_id(training.env_id)
+    except UserError as error:
+        raise UserError(f"config.training: {error}") from None
+    return training
+
+
+def _published_curve_name(config: dict[str, Any]) -> str | None:
+    published = config.get("published_curve")
+    if published is not None:
+        # Imported here: the published curves need pandas, which a plain study need not load.
+        from bonus_her.study.published import published_curve
+
+        try:
+            published_curve(published)
+        except UserError as error:
+            raise UserError(f"config.published_curve: {error}") from None
+    return published
+
+
+def load_study(config: dict[str, Any]) -> Study:
+    validate_schema(config)
+    train_seeds, test_seeds = tuple(config["train_seeds"]), tuple(config["test_seeds"])
+    shared = sorted(set(train_seeds) & set(test_seeds))
+    if shared:
+        raise UserError(f"config.test_seeds: seed {shared[0]} is also a training seed; test seeds must be ones training never used")
+    training = _training_settings(config)
+    published = _published_curve_name(config)
+    return Study(
+        run=config["run"],
+        cells=expand_cells(config["series"]),
+        series=tuple(config["series"]),
+        train_seeds=train_seeds,
+        test_seeds=test_seeds,
+        test_episodes=config["test_episodes"],
+        training=training,
+        threads=config.get("threads", 1),
+        resources=Resources(**config.get("resources", {})),
+        tensorboard=config.get("tensorboard", True),
+        published_curve=published,
+    )
+
+
+def merged(base: dict, override: dict) -> dict:
+    """Snakemake's --configfile semantics (snakemake.utils.update_config): nested mappings
+    merge key by key, any other value replaces the earlier one."""
+    result = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(result.get(key), dict):
+            result[key] = merged(result[key], value)
+        else:
+            result[key] = value
+    return result
+
+
+def read_study(root: Path, configfiles: list[Path] | None = None) -> Study:
+    """The study as `snakemake --configfile F...` run in `root` sees it: the workflow's
+    config.yaml, then each file merged on top."""
+    root = Path(root)
+    config: dict[str, Any] = {}
+    for path in [root / "config.yaml", *(configfiles or [])]:
+        config = merged(config, read_mapping(path, "a YAML file of study settings"))
+    return load_study(config)

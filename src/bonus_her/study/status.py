@@ -1,0 +1,103 @@
+"""`bonus-her status`: which cells of a pipeline run are finished, in progress or pending.
+
+A cell (and training seed) is finished when its training's files and every evaluation
+exist, in progress when its checkpoint exists (the epoch comes from the checkpoint's
+progress file), pending otherwise; one whose train.json exists beside a missing or
+unreadable training file is reported with the command that rebuilds it (Snakemake by itself
+does not rebuild a deleted file whose consumers are newer). Time left is projected from the
+finished trainings' seconds per episode.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from bonus_her.common.errors import UserError
+from bonus_her.study.layout import (
+    CURVE,
+    EVALUATION,
+    MODEL,
+    SUMMARY,
+    TIMING,
+    cell_path,
+    checkpoint_path,
+    progress_path,
+    results_dir,
+)
+from bonus_her.study.preset import Study, read_study
+
+
+def cell_states(root: Path, study: Study) -> list[dict]:
+    results = root / results_dir(study.run)
+    epochs = study.training.total_epochs
+    rows = []
+    for cell in study.cells:
+        for seed in study.train_seeds:
+            summary_path = cell_path(results, SUMMARY, cell, seed)
+            checkpoint = checkpoint_path(results, cell, seed, study.training)
+            row = {"cell": cell.label, "seed": seed, "epochs": epochs}
+            missing = [name for name in (MODEL, CURVE, TIMING) if not cell_path(results, name, cell, seed).exists()]
+            summary = _read_summary(summary_path) if summary_path.exists() else None
+            if summary_path.exists() and (missing or summary is None):
+                damaged = [Path(name).name for name in missing] or ["train.json (unreadable)"]
+                row.update(state="incomplete", epoch=0, episodes=0, seconds=0.0, damaged=damaged,
+                           model=cell_path(results, MODEL, cell, seed).relative_to(root))
+            elif summary is not None:
+                evaluated = sum(cell_path(results, EVALUATION, cell, seed, test_seed=t).exists()
+                                for t in study.test_seeds)
+                row.update(state="finished" if evaluated == len(study.test_seeds) else "trained",
+                           epoch=epochs, seconds=summary["seconds"], episodes=summary["episodes"],
+                           evaluated=evaluated)
+            elif progress_path(checkpoint).exists():
+                progress = json.loads(progress_path(checkpoint).read_text())
+                row.update(state="in progress", epoch=progress["epoch"], episodes=progress["episodes"],
+                           seconds=progress["seconds"])
+            else:
+                row.update(state="pending", epoch=0, episodes=0, seconds=0.0)
+            rows.append(row)
+    return rows
+
+
+def _read_summary(path: Path) -> dict | None:
+    try:
+        summary = json.loads(path.read_text())
+        return summary if isinstance(summary.get("seconds"), (int, float)) and isinstance(summary.get("episodes"), int) \
+            else None
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
+    """Training seconds still to go, from the measured seconds per episode of finished runs."""
+    done = [row for row in rows if row["state"] in ("finished", "trained", "in progress") and row["episodes"]]
+    if not done:
+        return None
+    per_episode = sum(row["seconds"] for row in done) / sum(row["episodes"] for row in done)
+    remaining = sum(max(0, episodes_per_run - row["episodes"]) for row in rows)
+    return remaining * per_episode
+
+
+def print_status(root: Path, run: str | None, configfiles: list[Path] | None, cores: int = 1) -> None:
+    study = read_study(Path(root), configfiles)
+    if run is not None and run != study.run:
+        raise UserError(f"run {run!r} does not match the config's run name {study.run!r}; pass its --configfile")
+    rows = cell_states(Path(root), study)
+    for row in rows:
+        detail = {
+            "finished": "",
+            "trained": f"  ({row.get('evaluated', 0)}/{len(study.test_seeds)} evaluations)",
+            "in progress": f"  (epoch {row['epoch']}/{row['epochs']})",
+            "pending": "",
+            "incomplete": (f"  ({', '.join(row.get('damaged', []))} missing or damaged: rerun your snakemake "
+                           f"command with --forcerun {row.get('model')})"),
+        }[row["state"]]
+        print(f"{row['cell']:>12s}  seed {row['seed']:<4d} {row['state']}{detail}")
+    counts = {state: sum(row["state"] == state for row in rows)
+              for state in ("finished", "trained", "in progress", "pending", "incomplete")}
+    print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
+    left = seconds_left(rows, study.training.episodes)
+    if left is None:
+        print("time left: unknown until a training has reported its speed")
+    else:
+        print(f"time left: {left / 3600:.2f} core-hours of training ({left / 3600 / cores:.2f} h on {cores} cores)")
