@@ -8,14 +8,17 @@ cd "$(dirname "$0")"
 
 # The TeX packages build paper.pdf only; without root (a cluster's login node) or without
 # apt they are skipped with one line, and the pipeline builds everything else.
+# A tool is there when PATH holds it as an executable file (bash's `command -v` also names
+# files that cannot run).
+have() { local path; path=$(command -v "$1") && [[ -f $path && -x $path ]]; }
 latex_packages=(latexmk texlive-latex-base texlive-latex-recommended texlive-latex-extra texlive-fonts-recommended lmodern poppler-utils)
-if command -v dpkg >/dev/null && dpkg -s "${latex_packages[@]}" >/dev/null 2>&1; then
+if have dpkg && dpkg -s "${latex_packages[@]}" >/dev/null 2>&1; then
   :
-elif [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+elif [[ $(id -u) -eq 0 ]] && have apt-get; then
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
   apt-get install -y -qq "${latex_packages[@]}" >/dev/null
-elif ! command -v latexmk >/dev/null; then
+elif ! have latexmk; then
   echo "install.sh: no latexmk and no root to install it: paper.pdf will not be built (every table, its .tex and every figure will); to get it, ask for the Debian packages ${latex_packages[*]}, or put any TeX Live with latexmk on PATH" >&2
 fi
 
