@@ -129,3 +129,12 @@ def test_without_a_tex_engine_everything_but_the_pdf_is_planned(tmp_path):
     assert len(notes) == 1 and "paper.pdf is not built" in notes[0]
     planned = dict(re.findall(r"^(\w+)\s+(\d+)$", output, re.MULTILINE))
     assert "paper" not in planned and {"tables", "figures", "aggregate"} <= set(planned), planned
+
+
+def test_the_task_dimensions_are_those_of_the_envs():
+    from bonus_her.study.tasks import SUPPORTED_ENV_IDS, TASK_DIMENSIONS
+    from bonus_her.training.envs import env_dimensions, make_env
+
+    assert set(TASK_DIMENSIONS) == set(SUPPORTED_ENV_IDS)
+    for env_id, dimensions in TASK_DIMENSIONS.items():
+        assert env_dimensions(make_env(env_id)) == dimensions, env_id

@@ -157,3 +157,30 @@ def test_an_empty_or_full_replay_buffer_restores(rng, episodes):
     restored = ReplayBuffer(10, T, 5, 3, 4)
     restored.load_state_dict(buffer.state_dict())
     assert restored.size == episodes
+
+
+def test_episode_bytes_are_what_a_replay_buffer_allocates():
+    from bonus_her.agent.replay import episode_bytes
+
+    buffer = ReplayBuffer(7, 13, 25, 3, 4)
+    allocated = sum(getattr(buffer.storage, name).nbytes for name in buffer.storage.__dataclass_fields__)
+    assert allocated == 7 * episode_bytes(13, 25, 3, 4)
+
+
+def test_a_full_checkpoint_is_within_its_bound_and_close_to_it(tmp_path):
+    """The train rule's disk request comes from this bound: a checkpoint with full buffers
+    must fit under it, and the bound must not overstate it by more than its header allowance.
+    (At the paper budget the bound is 308 MB: 2 buffers of 16,666 FetchSlide episodes.)"""
+    from bonus_her.files.sizes import checkpoint_bytes_bound, header_bytes_bound
+    from bonus_her.study.cells import Cell
+    from bonus_her.study.tasks import TASK_DIMENSIONS
+    from bonus_her.training.train import Trainer
+
+    config = TrainConfig(env_id="FetchReach-v4", horizon=10, episodes=16, n_cycles=2, n_batches=1, batch_size=8,
+                         n_test_rollouts=1, hidden_units=16, buffer_size=40)
+    trainer = Trainer(Cell.parse("50:-1:B"), config, seed=0)
+    trainer.run(checkpoint_path=tmp_path / "checkpoint", log=open(tmp_path / "log", "w"))
+    assert all(buffer.size == buffer.capacity for buffer in trainer.buffers)
+    size = (tmp_path / "checkpoint").stat().st_size
+    bound = checkpoint_bytes_bound(config, *TASK_DIMENSIONS[config.env_id])
+    assert bound - header_bytes_bound(config) < size <= bound

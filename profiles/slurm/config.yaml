@@ -1,4 +1,6 @@
-# Snakemake 9 profile: run every job of bonus-her as its own SLURM job.
+# Snakemake 9 profile: bonus-her on SLURM. The train, evaluate and collect_run jobs of one
+# (cell, training seed) form the Snakemake group `cell` and go out as ONE SLURM job; every
+# other job (check_runs, aggregate, analysis, figures, tables, paper) is a SLURM job of its own.
 #
 #   snakemake --profile profiles/slurm                       # paper budget
 #   snakemake --profile profiles/slurm --configfile config/quick.yaml
@@ -11,10 +13,14 @@
 # Memory, time limit and threads of `train` and `evaluate` come from the
 # workflow config (`resources: train_mem_mb / train_runtime / evaluate_*`, and
 # `threads`), sized per budget: the paper budget asks 3000 MB and 600 min per
-# training cell (one cell is ~8.6 core-hours on a recent Xeon), the quick budget
-# 15 min. Change them in your config file. `set-resources` below would OVERRIDE
-# them for every budget, so use it only for what the config cannot say.
-# sbatch --cpus-per-task follows the rule's `threads`.
+# training cell (one cell is ~6.5 core-hours in fp32 on this project's 2-core Xeon VM,
+# README 'Reproducing the full paper'), the quick budget 15 min. Change them in your config
+# file. `set-resources` below would OVERRIDE them for every budget, so use it only for what
+# the config cannot say.
+# sbatch --cpus-per-task follows the rule's `threads`. The disk a training needs (`disk_mb`,
+# its checkpoint twice over while it is replaced: ~0.7 GB at the paper budget) is computed by
+# the workflow from the settings; the plugin does not pass it to sbatch, so it matters only
+# where a site maps it (e.g. to --tmp) or to Snakemake's own scheduling.
 #
 # WHAT TO CHANGE FOR YOUR SITE
 #  1. Partition: replace `main` below with your partition (`sinfo -s`).

@@ -1,12 +1,15 @@
+import math
 import shutil
 import sys
 from importlib.util import find_spec
 
+from bonus_her.files.sizes import checkpoint_bytes_bound
 from bonus_her.study import layout
 from bonus_her.study.cells import REFERENCE, Cell
 from bonus_her.common.errors import UserError
 from bonus_her.report.figure_specs import figures_of
 from bonus_her.study.preset import load_study
+from bonus_her.study.tasks import TASK_DIMENSIONS
 
 try:
     STUDY = load_study(config)
@@ -76,6 +79,15 @@ def checkpoint_of(wildcards):
 
 def train_gpus():
     return 1 if STUDY.training.device == "cuda" else 0
+
+
+def train_disk_mb():
+    """Peak disk of one training: its checkpoint (at most checkpoint_bytes_bound) written
+    beside the previous one, which the rename then replaces, plus 100 MB for the model,
+    curve and TensorBoard events. The checkpoint is deleted when the training finishes.
+    """
+    dims = TASK_DIMENSIONS[STUDY.training.env_id]
+    return math.ceil(2 * checkpoint_bytes_bound(STUDY.training, *dims) / 1e6) + 100
 
 
 def figure_outputs():

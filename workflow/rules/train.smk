@@ -17,6 +17,7 @@ rule train:
         mem_mb=STUDY.resources.train_mem_mb,
         runtime=STUDY.resources.train_runtime,
         gpu=train_gpus(),
+        disk_mb=train_disk_mb(),
     params:
         # Every training setting is a param, so changing any of them retrains every cell.
         training=STUDY.training.to_dict(),

@@ -46,6 +46,12 @@ def her_transitions(
     )
 
 
+def episode_bytes(horizon: int, obs_dim: int, goal_dim: int, action_dim: int) -> int:
+    """Bytes of one stored episode in ReplayBuffer's arrays: T + 1 observations and achieved
+    goals, T goals, actions, successes and rewards (float32), T bonus draws (bool)."""
+    return 4 * ((horizon + 1) * (obs_dim + goal_dim) + horizon * (goal_dim + action_dim + 2)) + horizon
+
+
 class ReplayBuffer:
     """One worker's buffer: up to buffer_size // T episodes; when full, new ones overwrite random slots."""
 

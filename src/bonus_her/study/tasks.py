@@ -13,6 +13,14 @@ from bonus_her.common.errors import UserError
 # The study's stages need the sparse reward (0 at the goal, -1 elsewhere), so the Dense
 # variants are left out; the -v1 ids need mujoco-py, which is not installed.
 SUPPORTED_ENV_IDS = ("FetchPickAndPlace-v4", "FetchPush-v4", "FetchReach-v4", "FetchSlide-v4")
+# (observation, goal, action) sizes of each task, for sizing a run's memory and disk before it
+# starts; tests/test_environment.py compares them with the envs.
+TASK_DIMENSIONS = {
+    "FetchPickAndPlace-v4": (25, 3, 4),
+    "FetchPush-v4": (25, 3, 4),
+    "FetchReach-v4": (10, 3, 4),
+    "FetchSlide-v4": (25, 3, 4),
+}
 
 
 def check_env_id(env_id: object) -> str:

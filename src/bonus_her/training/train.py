@@ -31,7 +31,7 @@ import torch
 from bonus_her.agent.ddpg import DDPG
 from bonus_her.agent.episodes import Episodes
 from bonus_her.agent.her import future_probability
-from bonus_her.agent.replay import HerSampler, ReplayBuffer
+from bonus_her.agent.replay import HerSampler, ReplayBuffer, episode_bytes
 from bonus_her.agent.reward import draw_bonus
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.common.errors import UserError
@@ -257,11 +257,8 @@ class Trainer:
 
 def check_replay_fits(config: TrainConfig, obs_dim: int, goal_dim: int, action_dim: int) -> None:
     """Refuse, before allocating, replay buffers that could never fit in this machine's memory."""
-    horizon = config.horizon
-    # ReplayBuffer's arrays: T + 1 observations and achieved goals, T goals, actions, success
-    # and reward (float32), T bonus draws (bool).
-    per_episode = 4 * ((horizon + 1) * (obs_dim + goal_dim) + horizon * (goal_dim + action_dim + 2)) + horizon
-    needed = config.n_workers * (config.buffer_size // horizon) * per_episode
+    per_episode = episode_bytes(config.horizon, obs_dim, goal_dim, action_dim)
+    needed = config.n_workers * (config.buffer_size // config.horizon) * per_episode
     available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     if needed > available:
         raise UserError(
