@@ -1,3 +1,5 @@
+import re
+
 import pytest
 
 from bonus_her.common.errors import UserError
@@ -26,12 +28,14 @@ def test_parse_and_label(text, cell, label):
         ("-1:-1:NG", "probability -1 is out of range"),
         ("50:-1:XX", "stage 'XX' is unknown; allowed: NG, G, B, REF"),
         ("50:1.5:G", "bonus '1.5'"),
-        ("50:-1", "not of the form P:B:N"),
+        ("50:-1", "not of the form P:B:N (e.g. 50:-5:NG) or a cell directory name (e.g. P50_B-5_NG)"),
+        ("P150_B-1_NG", "probability 150 is out of range; allowed: 0..100"),
+        ("P50_B-1_XX", "stage 'XX' is unknown"),
         ("90:0:REF", "the only REF cell is 100:0:REF"),
     ],
 )
 def test_bad_cells_name_the_bad_value(text, message):
-    with pytest.raises(UserError, match=message.replace("(", r"\(").replace(".", r"\.")):
+    with pytest.raises(UserError, match=re.escape(message)):
         Cell.parse(text)
 
 

@@ -108,3 +108,31 @@ def test_auto_device_trains_on_the_cpu_here_and_records_it(tmp_path):
     summary = json.loads((out / "train.json").read_text())
     assert summary["device"] == ("cuda" if torch.cuda.is_available() else "cpu")
     assert summary["config"]["device"] == "auto"
+
+
+def test_version():
+    from bonus_her import __version__
+
+    result = bonus_her("--version")
+    assert result.returncode == 0 and result.stdout.strip() == f"bonus-her {__version__}"
+
+
+def test_train_help_lists_every_setting_with_its_default():
+    from dataclasses import fields
+
+    from bonus_her.study.config import TrainConfig
+
+    result = bonus_her("train", "--help")
+    assert result.returncode == 0
+    lines = {line.split()[0]: line.split()[1] for line in result.stdout.splitlines()
+             if line.startswith("  ") and len(line.split()) > 2}
+    for spec in fields(TrainConfig):
+        assert lines.get(spec.name) == str(spec.default), spec.name
+
+
+def test_a_cell_directory_name_means_its_cell():
+    from bonus_her.study.cells import Cell
+
+    assert Cell.parse("P50_B-5_NG") == Cell.parse("50:-5:NG")
+    assert Cell.parse("P0_B1_B") == Cell.parse("0:+1:B")
+    assert Cell.parse(" P100_B0_REF ") == Cell.parse("100:0:REF")

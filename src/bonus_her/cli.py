@@ -38,13 +38,22 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from bonus_her import __version__
+    from bonus_her.study.config import settings_help
+
     parser = _OneLineParser(prog="bonus-her", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"bonus-her {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
 
-    train = commands.add_parser("train", help="train one cell P:B:N and write model.safetensors, curve.csv, train.json")
-    train.add_argument("--cell", required=True, help="P:B:N, e.g. 50:-5:NG, 0:+1:B or 100:0:REF")
+    train = commands.add_parser(
+        "train", help="train one cell P:B:N and write model.safetensors, curve.csv, train.json",
+        epilog=settings_help() + "\n\nFull reference with allowed values: docs/CONFIGURATION.md.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    train.add_argument("--cell", required=True, help="P:B:N, e.g. 50:-5:NG, 0:+1:B or 100:0:REF (or P50_B-5_NG)")
     train.add_argument("--out", required=True, type=Path, help="output directory")
-    train.add_argument("--config", type=Path, help="YAML file of training settings (defaults: the paper's)")
+    train.add_argument("--config", type=Path, help="YAML file of training settings, flat or a pipeline config's "
+                       "training: block (defaults: the paper's, listed below)")
     train.add_argument("--episodes", type=_positive_int, help="override the training episode budget")
     train.add_argument("--env", help="override the env id, e.g. FetchReach-v4")
     train.add_argument("--seed", type=_seed, default=0, help="training seed (default 0)")

@@ -49,10 +49,14 @@ class Cell:
 
     @classmethod
     def parse(cls, text: str) -> "Cell":
-        """Parse 'P:B:N' (e.g. '50:-5:NG', '0:+1:B', '100:0:REF')."""
+        """Parse 'P:B:N' (e.g. '50:-5:NG', '0:+1:B', '100:0:REF') or a directory name ('P50_B-5_NG')."""
         match = _CELL_PATTERN.match(text.strip())
+        if match is None and _DIRNAME_PATTERN.match(text.strip()):
+            # The name users see in results/<run>/cells/ means the same cell.
+            return cls.from_dirname(text.strip())
         if match is None:
-            raise UserError(f"cell {text!r} is not of the form P:B:N, e.g. 50:-5:NG")
+            raise UserError(f"cell {text!r} is not of the form P:B:N (e.g. 50:-5:NG) or a cell directory name "
+                            "(e.g. P50_B-5_NG)")
         try:
             probability = int(match["p"])
         except ValueError:

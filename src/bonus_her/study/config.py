@@ -16,6 +16,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 import reprlib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -23,6 +24,7 @@ from typing import Any
 
 from bonus_her.common.errors import UserError
 from bonus_her.common.yamlfile import read_mapping
+from bonus_her.study.tasks import SUPPORTED_ENV_IDS
 
 DEVICES = ("auto", "cpu", "cuda")
 PRECISIONS = ("fp32", "bf16")
@@ -75,6 +77,22 @@ def shown(value: Any) -> str:
     short.maxlevel, short.maxlist, short.maxdict = 2, 4, 4
     short.maxstring = short.maxlong = short.maxother = 40
     return short.repr(value)
+
+
+# YAML 1.1 (PyYAML, Snakemake) reads 3e-4 and 1e6 as strings: it wants a dot in the mantissa
+# and a sign in the exponent. Such a string is read as the number it writes.
+_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def number_from_text(spec_type: str, value: Any) -> Any:
+    """`value` as a number where it is exponent notation that YAML 1.1 left a string (an
+    integral one for an integer setting); anything else unchanged, for the checks."""
+    if spec_type not in ("int", "float") or not isinstance(value, str) or not _EXPONENT_NUMBER.fullmatch(value):
+        return value
+    number = float(value)
+    if spec_type == "int" and math.isfinite(number) and number.is_integer():
+        return int(number)
+    return number
 
 
 def setting(default: Any, doc: str, **allowed: Any) -> Any:
@@ -136,7 +154,8 @@ class TrainConfig:
     # pragma: no mutate start
     def __post_init__(self) -> None:
         for spec in fields(self):
-            value = getattr(self, spec.name)
+            value = number_from_text(spec.type, getattr(self, spec.name))
+            object.__setattr__(self, spec.name, value)
             allowed: Allowed = spec.metadata["allowed"]
             if spec.type == "bool":
                 if not isinstance(value, bool):
@@ -201,6 +220,16 @@ FIELD_NAMES = tuple(f.name for f in fields(TrainConfig))
 _JSON_TYPES = {"int": "integer", "float": "number", "bool": "boolean", "str": "string"}
 
 
+def numbers_read(mapping: Any) -> Any:
+    """A `training:` block with its exponent-notation strings read as numbers
+    (number_from_text), so that the schema sees what TrainConfig will; anything but a
+    mapping unchanged."""
+    if not isinstance(mapping, dict):
+        return mapping
+    types = {spec.name: spec.type for spec in fields(TrainConfig)}
+    return {name: number_from_text(types.get(name, ""), value) for name, value in mapping.items()}
+
+
 def training_schema() -> dict[str, Any]:
     """The JSON schema of the `training:` block: one property per field, with its range."""
     properties = {}
@@ -212,19 +241,44 @@ def training_schema() -> dict[str, Any]:
     return {"type": "object", "additionalProperties": False, "properties": properties}
 
 
-def config_from_mapping(mapping: dict[str, Any]) -> TrainConfig:
+def config_from_mapping(mapping: dict[str, Any], where: str = "") -> TrainConfig:
     if not isinstance(mapping, dict):
         raise UserError(f"training settings must be a mapping of setting: value, not {type(mapping).__name__}")
     unknown = sorted(set(mapping) - set(FIELD_NAMES))
     if unknown:
-        raise UserError(f"unknown training setting {unknown[0]!r}; allowed: {', '.join(FIELD_NAMES)}")
+        raise UserError(f"unknown training setting {unknown[0]!r}{where}; allowed: {', '.join(FIELD_NAMES)}")
     return TrainConfig(**mapping)
 
 
 def load_config(path: Path | None) -> TrainConfig:
-    """Read a YAML file of TrainConfig fields; no file means the paper's defaults."""
+    """Read a YAML file of training settings, flat (setting: value) or a pipeline config whose
+    `training:` block holds them (its other keys are the study's); no file means the paper's
+    defaults."""
     if path is None:
         return TrainConfig()
-    mapping = read_mapping(path, "a YAML file of training settings")
-    return config_from_mapping(mapping)
+    mapping = read_mapping(path, "a YAML file of training settings, flat or under a training: block")
+    if "training" in mapping:
+        return config_from_mapping(mapping["training"], where=f" in the training: block of {str(path)!r}")
+    return config_from_mapping(mapping, where=f" in {str(path)!r} (a flat file of settings, or a pipeline config "
+                                              "with a training: block)")
+
+
+def configuration_reference() -> str:
+    """Every training setting as a Markdown table: name, default, allowed values, meaning
+    (docs/CONFIGURATION.md holds it; a test keeps the two the same)."""
+    rows = ["| setting | default | allowed | meaning |", "|---|---|---|---|"]
+    for spec in fields(TrainConfig):
+        allowed: Allowed = spec.metadata["allowed"]
+        values = "true, false" if spec.type == "bool" else (
+            ", ".join(SUPPORTED_ENV_IDS) if spec.name == "env_id" else allowed.describe())
+        default = json.dumps(spec.default) if spec.type in ("bool", "str") else f"{spec.default:,}".replace(",", "_")
+        rows.append(f"| `{spec.name}` | `{default}` | {values} | {spec.metadata['doc']} |")
+    return "\n".join(rows) + "\n"
+
+
+def settings_help() -> str:
+    """The training settings, one per line with default and meaning, for `bonus-her train --help`."""
+    width = max(len(name) for name in FIELD_NAMES)
+    lines = [f"  {spec.name:<{width}}  {spec.default!s:<10} {spec.metadata['doc']}" for spec in fields(TrainConfig)]
+    return "training settings (a --config file sets them; default, meaning):\n" + "\n".join(lines)
 # pragma: no mutate end

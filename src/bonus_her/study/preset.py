@@ -21,7 +21,7 @@ import yaml
 from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.common.yamlfile import read_mapping
 from bonus_her.study.cells import Cell
-from bonus_her.study.config import TrainConfig, config_from_mapping, training_schema
+from bonus_her.study.config import TrainConfig, config_from_mapping, numbers_read, training_schema
 from bonus_her.study.tasks import check_env_id
 
 
@@ -85,6 +85,22 @@ def study_schema() -> dict[str, Any]:
     return schema
 
 
+def study_reference() -> str:
+    """The keys of a study config as a Markdown table: key, whether required, meaning
+    (docs/CONFIGURATION.md holds it; a test keeps the two the same)."""
+    schema = study_schema()
+    rows = ["| key | required | meaning |", "|---|---|---|"]
+    for key, entry in schema["properties"].items():
+        meaning = " ".join(entry["description"].split())
+        if key == "resources":
+            meaning += "; keys " + ", ".join(f"`{name}` (default {spec['default']})"
+                                              for name, spec in entry["properties"].items())
+        if key == "training":
+            meaning += "; the settings are in the table below"
+        rows.append(f"| `{key}` | {'yes' if key in schema['required'] else 'no'} | {meaning} |")
+    return "\n".join(rows) + "\n"
+
+
 def validate_schema(config: dict[str, Any]) -> None:
     validator = jsonschema.Draft202012Validator(study_schema())
     errors = sorted(validator.iter_errors(config), key=lambda e: (list(map(str, e.absolute_path)), e.validator))
@@ -129,6 +145,8 @@ def _published_curve_name(config: dict[str, Any]) -> str | None:
 
 
 def load_study(config: dict[str, Any]) -> Study:
+    if "training" in config:
+        config = {**config, "training": numbers_read(config["training"])}
     validate_schema(config)
     train_seeds, test_seeds = tuple(config["train_seeds"]), tuple(config["test_seeds"])
     shared = sorted(set(train_seeds) & set(test_seeds))
