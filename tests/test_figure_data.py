@@ -161,7 +161,7 @@ def test_interval_figure_draws_each_cells_t_and_wilson_intervals_and_mean_by_p()
     figure = figures_checks._interval_figure(TABLE)
     panels = {axes.get_title(): axes for axes in figure.axes if axes.get_visible() and axes.get_title()}
     for title, axes in panels.items():
-        series = title.strip("[]").removeprefix("xx:")
+        series = title.removeprefix("P:")
         bonus, stage = series.split(":")
         rows = CELLS_ONLY[(CELLS_ONLY["B"] == int(bonus)) & (CELLS_ONLY["N"] == stage)].sort_values("P")
         t_bars = [patch for patch in axes.patches if isinstance(patch, Rectangle) and patch.get_alpha() == 0.8]

@@ -92,13 +92,13 @@ def test_draw_figures_writes_what_the_rule_declares(tmp_path: Path) -> None:
 def test_a_series_without_cells_gets_a_not_run_panel() -> None:
     figure = figures_results._probability_figure(_table(), figures_results.PAPER_PANEL_SERIES)
     texts = {axes.get_title(): [t.get_text() for t in axes.texts] for axes in figure.axes}
-    assert texts["[xx:-10:NG]"] == ["not run"]
-    assert texts["[xx:-1:B]"] == [] and texts["[xx:+1:B]"] == []
+    assert texts["P:-10:NG"] == ["not run"]
+    assert texts["P:-1:B"] == [] and texts["P:+1:B"] == []
 
 
 def test_series_names_are_normalised_so_1_and_plus_1_match() -> None:
     figure = figures_results._probability_figure(_table(), ("1:B", "-1:B", "-5:NG", "-10:NG"))
-    assert figure.axes[0].get_title() == "[xx:+1:B]"
+    assert figure.axes[0].get_title() == "P:+1:B"
     assert len(figure.axes[0].texts) == 0
 
 
@@ -177,7 +177,7 @@ def test_each_figure_is_a_pdf_with_the_same_bytes_on_rerun(tmp_path: Path, name:
 def test_interval_panels_follow_the_series_and_show_the_reference() -> None:
     figure = figures_checks._interval_figure(_interval_table())
     titles = [axes.get_title() for axes in figure.axes if axes.get_visible()]
-    assert titles == ["[xx:-1:B]", "[xx:+1:B]", "[xx:-5:NG]"]
+    assert titles == ["P:-1:B", "P:+1:B", "P:-5:NG"]
     first = figure.axes[0]
     assert [tick.get_text() for tick in first.get_yticklabels()] == ["0", "50"]
     reference_mean = float(_interval_table().query("N == 'REF'")["test_success_mean"].iloc[0])
@@ -209,3 +209,20 @@ def test_interval_figure_with_only_the_reference(tmp_path: Path) -> None:
     table = _interval_table()
     path = figures_checks.plot_interval_estimates(table[table["N"] == "REF"], tmp_path / "interval_estimates.pdf")
     assert path.read_bytes().startswith(b"%PDF")
+
+
+@pytest.mark.parametrize(("episodes", "label"), [(0, "0"), (75, "75"), (100, "100"), (1500, "1.5k"), (96_000, "96k")])
+def test_episode_ticks_read_as_numbers_below_a_thousand(episodes, label):
+    assert figures_curves._thousands(episodes, 0) == label
+
+
+def test_the_interval_legend_names_only_what_is_drawn() -> None:
+    def labels(table: pd.DataFrame) -> list[str]:
+        return [text.get_text() for text in figures_checks._interval_figure(table).legends[0].get_texts()]
+
+    with_intervals = labels(_interval_table())
+    assert any("t interval over training seeds (3)" in label for label in with_intervals)
+    assert "its t interval" in with_intervals
+    one_seed = _interval_table().assign(train_seeds=1, test_success_ci_low=np.nan, test_success_ci_high=np.nan)
+    assert not any("t interval" in label for label in labels(one_seed))
+    assert "HER reference" in labels(one_seed)

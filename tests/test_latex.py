@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import shutil
+import subprocess
 from importlib import resources
 from pathlib import Path
 
@@ -55,11 +56,13 @@ def test_results_table_has_one_row_per_cell_and_signed_bonuses() -> None:
 
 def test_results_table_bolds_the_best_of_each_column_only() -> None:
     text = latex.render_results_table(_results(*TWO_CELLS))
-    assert text.count(r"\textbf{") == 4
+    assert text.count(r"\textbf{") == 3
     first, second = _body_rows(text)
     assert first[4] == r"\textbf{$-$30.000} $\pm$ 0.500"
     assert first[5] == r"\textbf{0.700} $\pm$ 0.010"
-    assert second[6] == r"\textbf{$-$100.000}" and second[7] == r"\textbf{0.200}"
+    assert second[7] == r"\textbf{0.200}"
+    # The train reward counts the bonuses: its highest value is never "best".
+    assert second[6] == r"$-$100.000"
     assert "textbf" not in first[6] + first[7] + second[4] + second[5]
 
 
@@ -77,7 +80,7 @@ def test_missing_values_print_as_dashes_and_are_never_bold() -> None:
 
 def test_negative_zero_prints_as_zero() -> None:
     table = _results({**TWO_CELLS[0], "train_reward": -0.0001}, TWO_CELLS[1])
-    assert _body_rows(latex.render_results_table(table))[0][6] == r"\textbf{0.000}"
+    assert _body_rows(latex.render_results_table(table))[0][6] == "0.000"
 
 
 def test_results_table_names_missing_columns() -> None:
@@ -136,7 +139,7 @@ def _build_dir(root: Path, figure_pdf: bytes) -> Path:
 
 @pytest.fixture(scope="module")
 def figure_pdf(tmp_path_factory: pytest.TempPathFactory) -> bytes:
-    from bonus_her.report.figures import plot_step_rewards
+    from bonus_her.report.figures_results import plot_step_rewards
 
     steps = np.arange(1, 5)
     example = pd.DataFrame({"step": steps, "reward": -1, "bonus_drawn": 1, "reward_with_bonus": 0})
@@ -192,16 +195,17 @@ def _comparison(seeds: int = 1, spread: float = 0.0, **protocol: object) -> pd.D
 
 def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
     comparison = _comparison()
-    rows = _longtable_rows(latex.render_comparison_table(comparison))
-    assert len(rows) == len(comparison) == 5
+    rendered = latex.render_comparison_table(comparison)
+    rows = _longtable_rows(rendered)
+    assert len(comparison) == 5 and len(rows) == 3  # the two cells this run did not train are left out
+    assert "The paper's 2 other cells, which this run did not train, are left out" in rendered
     assert all(len(row) == 14 for row in rows)
     by_cell = {row[1].split("}")[0].removeprefix(r"\texttt{"): row for row in rows}
     assert by_cell["0:+1:B"][:5] == ["44", r"\texttt{0:+1:B}", "$-$59.84", "$-$59.00", "+0.84"]
     assert by_cell["90:-1:B"][0] == "--" and by_cell["90:-1:B"][1].endswith(r"$^{\dagger}$")
     assert by_cell["90:-1:B"][2] == "--" and by_cell["90:-1:B"][4] == "--"
     assert by_cell["50:-15:NG"][1].endswith("$^{*}$")
-    assert by_cell["70:-15:NG"][1].endswith(r"$^{*\ddagger}$")
-    assert by_cell["0:+1:NG"][1].endswith(r"$^{\ddagger}$") and by_cell["0:+1:NG"][3] == "--"
+    assert "70:-15:NG" not in by_cell and "0:+1:NG" not in by_cell
 
 
 def test_comparison_table_explains_its_marks_and_has_no_sectioning() -> None:
@@ -301,3 +305,38 @@ def test_report_builds_with_comparison_claims_and_reward_check(tmp_path: Path, f
     log = (root / "report.log").read_text(errors="replace")
     assert "claims.tex" in log and "reward_check.tex" in log
     assert "Overfull \\hbox" not in log.split("comparison.tex", 1)[1].split("reward_check.tex", 1)[0]
+
+
+def test_every_supported_task_has_its_report_text() -> None:
+    from bonus_her.study.tasks import SUPPORTED_ENV_IDS
+
+    assert set(report.TASK_TEXT) == set(SUPPORTED_ENV_IDS)
+
+
+@needs_latexmk
+@pytest.mark.skipif(shutil.which("pdftotext") is None, reason="needs pdftotext (poppler-utils)")
+def test_the_report_describes_the_task_the_run_trained(tmp_path: Path, figure_pdf: bytes) -> None:
+    """A FetchReach run's PDF speaks of FetchReach and its gripper, never of FetchSlide's puck
+    except where it names the source study's task."""
+    root = _build_dir(tmp_path / "build", figure_pdf)
+    macros = report.run_macros("quick", "FetchReach-v4", 120, [0, 1], [1001], 50,
+                               [{"bonus": 0, "stage": "REF", "probabilities": [100]}], horizon=50)
+    (root / "run.tex").write_text(macros)
+    pdf = report.build_pdf(REPORT_TEX, root, tmp_path / "report.pdf")
+    text = " ".join(subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True, check=True).stdout.split())
+    assert "FetchReach (FetchReach-v4, episodes of T = 50 steps) a robot arm must move its gripper" in text
+    assert "the gripper within 5 cm of the goal" in text
+    assert "puck" not in text
+    assert "Vargas" in text and "Effects of sparse rewards of different magnitudes" in text
+
+
+def test_provenance_names_the_device_once() -> None:
+    provenance = pd.DataFrame({
+        "git_commit": ["a" * 40, "a" * 40, "a" * 40], "git_dirty": [False, False, True],
+        "hostname": ["node1", "node1", "node2"], "cpu": ["Xeon 8480", "Xeon 8480", "EPYC 9654"],
+        "torch_threads": [1, 1, 1], "device_name": ["Xeon 8480", "Xeon 8480", "NVIDIA H100"],
+    })
+    rows = [line.split(" & ") for line in latex.render_provenance_table(provenance).splitlines() if line.endswith(r"\\")][1:]
+    assert [row[0] for row in rows] == ["2", "1"]
+    assert rows[0][-1] == r"CPU \\" and rows[1][-1] == r"NVIDIA H100 \\"
+    assert rows[1][1] == "aaaaaaaaaaaa (modified)"

@@ -30,6 +30,7 @@ rule tables:
         train_seeds=list(STUDY.train_seeds),
         test_seeds=list(STUDY.test_seeds),
         test_episodes=STUDY.test_episodes,
+        horizon=STUDY.training.horizon,
     script:
         "../scripts/tables.py"
 

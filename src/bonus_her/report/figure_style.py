@@ -114,6 +114,11 @@ def parse_series(series: str) -> str:
     return Cell.parse(f"0:{series}").series
 
 
+def series_title(series: str) -> str:
+    """A panel's title: its series with P as the free part, e.g. 'P:-1:B'."""
+    return f"P:{series}"
+
+
 # Not mutated: drawing (marks, sizes, colours, placement), which mutants change by the hundred
 # without changing a number. What each figure plots is pinned by test_figure_data; the data
 # preparation around it (colours by bonus, series, seed bands, finite intervals) is mutated.

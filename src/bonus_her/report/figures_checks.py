@@ -25,6 +25,7 @@ from bonus_her.report.figure_style import (
     new_figure,
     save_figure,
     series_of,
+    series_title,
 )
 
 INTERVAL_COLUMNS = (
@@ -90,9 +91,9 @@ def _interval_figure(table: pd.DataFrame) -> Figure:
     counts = [int((names == name).sum()) for name in series]
     # Each row of panels is as tall as its longest series, so a bar has one height everywhere.
     row_slots = [max(counts[row * columns:(row + 1) * columns] + [1]) for row in range(rows)]
-    figure = new_figure(FULL_WIDTH_IN, 0.55 + sum(0.42 + 0.14 * slots for slots in row_slots))
-    grid = figure.subplots(rows, columns, sharex=True, squeeze=False,
-                           gridspec_kw={"height_ratios": [0.42 + 0.14 * slots for slots in row_slots]})
+    heights = [0.75 + 0.16 * slots for slots in row_slots]
+    figure = new_figure(FULL_WIDTH_IN, 0.8 + sum(heights))
+    grid = figure.subplots(rows, columns, sharex=True, squeeze=False, gridspec_kw={"height_ratios": heights})
     colours = bonus_colours(cells["B"]) if not cells.empty else {}
     for position, (axes, name) in enumerate(zip(grid.flat, series)):
         slots = row_slots[position // columns]
@@ -104,26 +105,30 @@ def _interval_figure(table: pd.DataFrame) -> Figure:
             axes.set_ylim(slots - 0.5, -0.5)
         else:
             _interval_panel(axes, members, colours[int(members["B"].iloc[0])], slots)
-        axes.set_title(f"[xx:{name}]")
+        axes.set_title(series_title(name))
         axes.set_xlim(-0.02, 1.02)
     for axes in grid.flat[len(series):]:
         axes.set_visible(False)
+    for axes in grid.flat[:len(series)]:
+        # Every panel keeps its tick labels: a panel above an empty slot is far from any axis.
+        axes.xaxis.set_tick_params(labelbottom=True)
     for column in range(columns):
         lowest = grid[(len(series) - 1 - column) // columns, column] if series else grid[0, column]
-        lowest.xaxis.set_tick_params(labelbottom=True)
         lowest.set_xlabel("test success, mean over training seeds")
     for axes in grid[:, 0]:
         axes.set_ylabel("P (%)")
-    handles = [
-        mpatches.Patch(color="0.55", alpha=0.8, label=f"95% t interval over training seeds ({seeds})"),
+    # The legend names only what is drawn: no t interval below the seeds it needs.
+    handles = []
+    if np.isfinite(cells["test_success_ci_low"].to_numpy(dtype=float)).any():
+        handles.append(mpatches.Patch(color="0.55", alpha=0.8, label=f"95% t interval over training seeds ({seeds})"))
+    handles += [
         Line2D([], [], color="black", linewidth=2.4, label="95% Wilson: evaluation noise only"),
         Line2D([], [], color="black", linewidth=1.1, label="mean"),
     ]
     if not reference.empty:
-        handles += [
-            Line2D([], [], color=REFERENCE_COLOUR, linestyle="--", linewidth=1.0, label="HER reference"),
-            mpatches.Patch(color=REFERENCE_COLOUR, alpha=0.14, label="its t interval"),
-        ]
+        handles.append(Line2D([], [], color=REFERENCE_COLOUR, linestyle="--", linewidth=1.0, label="HER reference"))
+        if np.isfinite(reference[["test_success_ci_low", "test_success_ci_high"]].to_numpy(dtype=float)).all():
+            handles.append(mpatches.Patch(color=REFERENCE_COLOUR, alpha=0.14, label="its t interval"))
     figure.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
     return figure
 

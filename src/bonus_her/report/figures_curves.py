@@ -26,6 +26,7 @@ from bonus_her.report.figure_style import (
     new_figure,
     save_figure,
     series_of,
+    series_title,
 )
 from bonus_her.report.figures_results import _PROBABILITY_CMAP, _PROBABILITY_CMAP_RANGE
 
@@ -51,8 +52,9 @@ def _draw_curve(axes: Axes, curves: pd.DataFrame, colour: object, linewidth: flo
 
 
 def _thousands(value: float, _position: int) -> str:
-    """'20k' rather than '20000', so tick labels of 96,000-episode runs fit a narrow panel."""
-    return f"{value / 1000:g}k" if value else "0"
+    """'20k' rather than '20000', so tick labels of 96,000-episode runs fit a narrow panel;
+    below a thousand the number itself ('75', not '0.075k')."""
+    return f"{value / 1000:g}k" if abs(value) >= 1000 else f"{value:g}"
 
 
 def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
@@ -74,7 +76,7 @@ def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
         rows_of_series = curves[(names == name) & ~is_reference(curves)]
         for probability, cell_curves in rows_of_series.groupby("P", sort=True):
             _draw_curve(axes, cell_curves, cmap(norm(probability)), 1.0, zorder=4)
-        axes.set_title(f"[xx:{name}]")
+        axes.set_title(series_title(name))
         axes.set_ylim(-0.03, 1.03)
     for axes in grid.flat[len(series):]:
         axes.set_visible(False)

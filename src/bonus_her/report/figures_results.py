@@ -31,6 +31,7 @@ from bonus_her.report.figure_style import (
     save_figure,
     scatter_by_bonus,
     series_of,
+    series_title,
 )
 
 _PROBABILITY_CMAP = "viridis"
@@ -94,7 +95,7 @@ def plot_test_scatter(table: pd.DataFrame, path: Path) -> Path:
 
 def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: pd.DataFrame) -> None:
     rows = table[series_of(table) == series].sort_values("P")
-    axes.set_title(f"[xx:{series}]")
+    axes.set_title(series_title(series))
     axes.set_xlim(-5, 105)
     if not reference.empty:
         axes.axhline(reference["test_success_mean"].iloc[0], color=REFERENCE_COLOUR, linestyle="--",

@@ -29,8 +29,9 @@ RESULT_COLUMNS = (
     "id", "P", "B", "N", "test_reward_mean", "test_reward_std", "test_success_mean",
     "test_success_std", "train_reward", "train_success",
 )
-# Result columns whose highest value is bolded; higher reward and success are better.
-BEST_IS_HIGHEST = ("test_reward_mean", "test_success_mean", "train_reward", "train_success")
+# Result columns whose highest value is bolded: those where higher is better for the reader.
+# Not the train reward: it counts the bonuses, so a positive bonus inflates it.
+BEST_IS_HIGHEST = ("test_reward_mean", "test_success_mean", "train_success")
 RESULTS_HEADER = ("Id", "$P$", "$B$", "$N$", "Test reward", "Test success", "Train reward", "Train success")
 
 _SPECIALS = {
@@ -104,7 +105,7 @@ def _results_row(row: Mapping[str, object], bold: Mapping[str, bool]) -> list[st
         str(int(row["id"])), str(int(row["P"])), _tex_minus(signed_bonus(int(row["B"]))), tex_escape(row["N"]),
         spread("test_reward_mean", "test_reward_std"),
         spread("test_success_mean", "test_success_std"),
-        _number(row["train_reward"], bold=bold["train_reward"]),
+        _number(row["train_reward"]),
         _number(row["train_success"], bold=bold["train_success"]),
     ]
 
@@ -224,7 +225,10 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
     if comparison.empty:
         raise UserError("comparison has no rows; there is nothing to tabulate")
     rows = []
-    for _, row in comparison.iterrows():
+    # The paper's cells this run did not train have only the paper's numbers: one line says
+    # how many, and comparison.csv keeps them.
+    trained = comparison[comparison["status"].astype(str) != "not reproduced"]
+    for _, row in trained.iterrows():
         cells = [MISSING if pd.isna(row["paper_id"]) else str(int(row["paper_id"])),
                  _cell_name(row["cell"]) + _comparison_marks(row)]
         for metric, _, decimals in COMPARISON_METRICS:
@@ -235,7 +239,11 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
     counts = {status: int((statuses == status).sum()) for status in ("reported", *STATUS_MARKS)}
     if "paper_suspicious" in comparison.columns:
         counts["suspicious"] = int(comparison["paper_suspicious"].astype(bool).sum())
-    legend = "; ".join(f"$^{{{mark}}}$ {text} ({counts[status]})" for status, (mark, text) in STATUS_MARKS.items())
+    legend = "; ".join(f"$^{{{mark}}}$ {text} ({counts[status]})" for status, (mark, text) in STATUS_MARKS.items()
+                       if status != "not reproduced")
+    left_out = counts["not reproduced"]
+    legend += (f". The paper's {left_out} other cells, which this run did not train, are left out (comparison.csv "
+               "lists them)" if left_out else "")
     groups = " & ".join(rf"\multicolumn{{3}}{{c}}{{{title}}}" for _, title, _ in COMPARISON_METRICS)
     rules = "".join(rf"\cmidrule(lr){{{3 * i + 3}-{3 * i + 5}}}" for i in range(len(COMPARISON_METRICS)))
     parts = " & ".join([r"paper & ours & $\Delta$"] * len(COMPARISON_METRICS))
@@ -310,7 +318,10 @@ def render_provenance_table(provenance: pd.DataFrame) -> str:
     code = [f"{str(commit)[:12]}{' (modified)' if str(dirty) == 'True' else ''}"
             for commit, dirty in zip(frame["git_commit"], frame["git_dirty"])]
     keys = pd.DataFrame({"code": code, "host": frame["hostname"].astype(str), "cpu": frame["cpu"].astype(str),
-                         "threads": frame["torch_threads"].astype(str), "device": frame["device_name"].astype(str)})
+                         "threads": frame["torch_threads"].astype(str),
+                         # A CPU training's device is the CPU already named: say so instead of repeating it.
+                         "device": ["CPU" if device == cpu else device
+                                    for device, cpu in zip(frame["device_name"].astype(str), frame["cpu"].astype(str))]})
     grouped = keys.value_counts(sort=False).reset_index(name="count")
     rows = [[str(int(row["count"])), *(tex_escape(row[name]) for name in ("code", "host", "cpu", "threads", "device"))]
             for _, row in grouped.iterrows()]

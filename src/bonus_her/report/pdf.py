@@ -33,12 +33,32 @@ class LatexError(RuntimeError):
     """latexmk failed; the message carries the end of the LaTeX log."""
 
 
+# The report's description of each task: its name, what the robot must do, and what must lie
+# within the goal's distance threshold (5 cm in every Fetch task) for a step to succeed.
+TASK_TEXT = {
+    "FetchPickAndPlace-v4": ("FetchPickAndPlace", "a robot arm must grasp a block and carry it to a goal, possibly in "
+                             "the air", "the block"),
+    "FetchPush-v4": ("FetchPush", "a robot arm must push a block across a table to a goal", "the block"),
+    "FetchReach-v4": ("FetchReach", "a robot arm must move its gripper to a goal in the air", "the gripper"),
+    "FetchSlide-v4": ("FetchSlide", "a robot arm must hit a puck so that it slides across a table to a goal out of "
+                      "the arm's reach", "the puck"),
+}
+GOAL_THRESHOLD_CM = 5
+
+
 def run_macros(run: str, env_id: str, train_episodes: int, train_seeds: Sequence[int], test_seeds: Sequence[int],
-               test_episodes: int, series: Sequence[Mapping[str, object]]) -> str:
-    """run.tex: what was run, as macros for the report's text."""
+               test_episodes: int, series: Sequence[Mapping[str, object]], horizon: int) -> str:
+    """run.tex: what was run, as macros for the report's text (the task's name and success
+    criterion included, so the text describes this run's task)."""
+    task, goal, target = TASK_TEXT[env_id]
     values = {
         "RunName": run,
         "EnvId": env_id,
+        "TaskName": task,
+        "TaskGoal": goal,
+        "SuccessTarget": target,
+        "GoalThreshold": f"{GOAL_THRESHOLD_CM} cm",
+        "Horizon": str(horizon),
         "TrainEpisodes": f"{train_episodes:,}",
         "TrainSeeds": ", ".join(map(str, train_seeds)),
         "TestSeeds": ", ".join(map(str, test_seeds)),
@@ -104,10 +124,11 @@ def build_report(report_tex: Path, parts: Sequence[Path], figures: Sequence[Path
 def write_tables(inputs: Mapping[str, Path], outputs: Mapping[str, Path], settings) -> None:
     """The report's LaTeX parts from the run's table and provenance (inputs by name) and the
     study's settings (run, env_id, train_episodes, train_seeds, test_seeds, test_episodes,
-    series): table.tex, experiments.tex, run.tex and provenance.tex."""
+    series, horizon): table.tex, experiments.tex, run.tex and provenance.tex."""
     table = pd.read_csv(inputs["table"])
     latex.write_tex(latex.render_results_table(table), Path(outputs["table"]))
     latex.write_tex(latex.render_experiments_table(settings.series), Path(outputs["experiments"]))
     latex.write_tex(run_macros(settings.run, settings.env_id, settings.train_episodes, settings.train_seeds,
-                               settings.test_seeds, settings.test_episodes, settings.series), Path(outputs["run"]))
+                               settings.test_seeds, settings.test_episodes, settings.series, settings.horizon),
+                    Path(outputs["run"]))
     latex.write_tex(latex.render_provenance_table(pd.read_csv(inputs["provenance"])), Path(outputs["provenance"]))
