@@ -26,3 +26,7 @@ rule all:
     default_target: True
     input:
         final_outputs(),
+
+
+onsuccess:
+    print(f"bonus-her: {finished_line()}", file=sys.stderr)

@@ -1,3 +1,5 @@
+import shutil
+
 import numpy as np
 import pytest
 from _pytest import nodes
@@ -32,4 +34,6 @@ def tiny_run(tmp_path_factory):
     cwd = workdir(tmp_path_factory.mktemp("tiny"))
     result = snakemake(cwd, "--configfile", "config/tiny.yaml")
     assert result.returncode == 0, result.stderr[-3000:]
+    if shutil.which("latexmk"):
+        assert "bonus-her: finished: results/tiny/paper.pdf (its tables and figures beside it)" in result.stderr
     return cwd

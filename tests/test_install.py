@@ -78,6 +78,7 @@ def test_a_user_without_root_or_tex_installs_and_runs_the_tiny_preset(user):
                               timeout=1200)
     assert run.returncode == 0, run.stderr[-3000:]
     assert run.stderr.count("latexmk is not on PATH: paper.pdf is not built") == 1
+    assert "bonus-her: finished: tables and figures under results/tiny (no paper.pdf" in run.stderr
     results = checkout / "results" / "tiny"
     assert (results / "table.csv").is_file() and (results / "table.tex").is_file()
     assert (results / "figures" / "learning_curves.pdf").is_file()

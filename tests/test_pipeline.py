@@ -73,12 +73,28 @@ def test_removing_a_cell_reruns_only_the_aggregate_and_after(tiny_run):
     assert planned_jobs(tiny_run, tiny_override(tiny_run, "remove", drop_plus_one)) == DOWNSTREAM
 
 
-def test_changing_a_training_setting_retrains_every_cell(tiny_run):
+def test_changing_a_training_setting_stops_then_retrains_every_cell_when_told(tiny_run):
     def polyak(config):
         config["training"]["polyak"] = 0.9
 
-    jobs = planned_jobs(tiny_run, tiny_override(tiny_run, "polyak", polyak))
+    refused = snakemake(tiny_run, "-n", "--configfile", tiny_override(tiny_run, "polyak", polyak))
+    assert refused.returncode != 0
+    assert ("bonus-her: results/tiny holds 3 finished trainings with other settings (polyak 0.95 -> 0.9); to keep "
+            "them, give this config another run: name; to replace them, add --config replace_finished=true"
+            in refused.stderr)
+
+    def polyak_replacing(config):
+        polyak(config)
+        config["replace_finished"] = True
+
+    jobs = planned_jobs(tiny_run, tiny_override(tiny_run, "polyak-replacing", polyak_replacing))
     assert jobs == {"train": 3, "evaluate": 6, "collect_run": 3, "episode_example": 1, **DOWNSTREAM}
+
+    def renamed(config):
+        polyak(config)
+        config["run"] = "tiny-polyak"
+
+    assert planned_jobs(tiny_run, tiny_override(tiny_run, "renamed", renamed))["train"] == 3
 
 
 def test_changing_the_test_budget_re_evaluates_without_retraining(tiny_run):

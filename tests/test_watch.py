@@ -156,3 +156,33 @@ def test_loss_scalars_are_means_over_the_updates_made_in_a_partial_epoch():
     assert len(returned) == 6
     critic, actor, mean_q = (sum(returned) / len(returned)).tolist()
     assert (scalars["loss/critic"], scalars["loss/actor"], scalars["train/mean_Q"]) == pytest.approx((critic, actor, mean_q))
+
+
+def test_finished_trainings_with_other_settings_are_found_and_named(tmp_path):
+    import json
+
+    from bonus_her.study.config import TrainConfig
+    from bonus_her.study.status import finished_with_other_settings, settings_change_line
+
+    now = TrainConfig(actor_lr=0.0005)
+    for cell, used in (("P0_B1_B", TrainConfig()), ("P50_B-1_B", TrainConfig(polyak=0.9)), ("P100_B0_REF", now)):
+        (tmp_path / "cells" / cell / "seed0").mkdir(parents=True)
+        (tmp_path / "cells" / cell / "seed0" / "train.json").write_text(json.dumps({"config": used.to_dict()}))
+    (tmp_path / "cells" / "P10_B-5_NG" / "seed0").mkdir(parents=True)
+    (tmp_path / "cells" / "P10_B-5_NG" / "seed0" / "train.json").write_text("{damaged")  # left to collect_run
+    count, changed = finished_with_other_settings(tmp_path, now)
+    assert count == 2
+    assert changed == {"actor_lr": ([0.001], 0.0005), "polyak": ([0.9], 0.95)}
+    assert settings_change_line("x", count, changed) == (
+        "results/x holds 2 finished trainings with other settings (actor_lr 0.001 -> 0.0005, polyak 0.9 -> 0.95); "
+        "to keep them, give this config another run: name; to replace them, add --config replace_finished=true")
+    assert finished_with_other_settings(tmp_path / "none", now) == (0, {})
+
+
+def test_the_cost_of_the_paper_grid_is_stated():
+    from bonus_her.study.preset import read_study
+    from bonus_her.study.status import cost_line
+
+    study = read_study(Path("."))
+    assert cost_line(study, 76) == ("run paper: 76 trainings to run, 96,000 episodes each: about 494 core-hours "
+                                    "(4.1 episodes per core-second, FetchSlide-v4 fp32)")

@@ -1,4 +1,5 @@
 import math
+import os
 import shutil
 import sys
 from importlib.util import find_spec
@@ -9,6 +10,12 @@ from bonus_her.study.cells import REFERENCE, Cell
 from bonus_her.common.errors import UserError
 from bonus_her.report.figure_specs import figures_of
 from bonus_her.study.preset import load_study
+from bonus_her.study.status import (
+    EPISODES_PER_CORE_SECOND,
+    cost_line,
+    finished_with_other_settings,
+    settings_change_line,
+)
 from bonus_her.study.tasks import TASK_DIMENSIONS
 
 try:
@@ -17,6 +24,22 @@ except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
 RESULTS = str(layout.results_dir(STUDY.run))
+# A changed training setting would retrain every cell into the same folder, replacing its
+# finished models: that takes a decision, not a silent rerun.
+if config.get("replace_finished") is not True:
+    _count, _changed = finished_with_other_settings(RESULTS, STUDY.training)
+    if _count:
+        sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed)}")
+_pending = sum(
+    not os.path.exists(
+        f"{RESULTS}/{layout.SUMMARY}".format(cell=cell.dirname, seed=seed)
+    )
+    for cell in STUDY.cells
+    for seed in STUDY.train_seeds
+)
+# Said before anything starts, when it is worth saying (an hour of cores or more).
+if _pending * STUDY.training.episodes >= 3600 * EPISODES_PER_CORE_SECOND:
+    print(f"bonus-her: {cost_line(STUDY, _pending)}", file=sys.stderr)
 # paper.pdf needs a TeX engine; without one every table (.csv and .tex) and figure is still built.
 TEX = shutil.which("latexmk") is not None
 if not TEX:
@@ -75,6 +98,13 @@ def checkpoint_of(wildcards):
     return str(
         layout.checkpoint_path(RESULTS, cell, int(wildcards.seed), STUDY.training)
     )
+
+
+def finished_line():
+    """Where a finished run's report is, said at the end of the run."""
+    if TEX:
+        return f"finished: {result('paper.pdf')} (its tables and figures beside it)"
+    return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
 
 
 def train_gpus():

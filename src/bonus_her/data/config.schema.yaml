@@ -60,6 +60,12 @@ properties:
   published_curve:
     description: a learning benchmark compares the reference cell with this published curve (bonus_her.analysis.benchmark)
     type: string
+  replace_finished:
+    description: >-
+      retrain cells whose finished trainings in results/<run>/ used other training settings,
+      replacing them (without it such a run stops and says what changed); usually given as
+      --config replace_finished=true
+    type: boolean
   resources:
     description: per-rule scheduler resources (memory in MB, runtime in minutes)
     type: object

@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 from bonus_her.common.errors import UserError
+from bonus_her.study.config import TrainConfig
 from bonus_her.study.layout import (
     CURVE,
     EVALUATION,
@@ -26,6 +27,49 @@ from bonus_her.study.layout import (
     results_dir,
 )
 from bonus_her.study.preset import Study, read_study
+
+
+# Whole-loop training throughput of one core, fp32, FetchSlide-v4 (bench/throughput.py on this
+# project's 2-core Xeon VM): the basis of the cost a run states before it starts.
+EPISODES_PER_CORE_SECOND = 4.1
+
+
+def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[int, dict[str, tuple[list, object]]]:
+    """How many finished trainings under `results` used other settings than `training`, and
+    per changed setting (the values they used, the value now). Unreadable files are left to
+    collect_run's checks."""
+    wanted = training.to_dict()
+    count, changed = 0, {}
+    for summary_path in sorted(Path(results).glob("cells/*/seed*/" + Path(SUMMARY).name)):
+        try:
+            used = json.loads(summary_path.read_text())["config"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if not isinstance(used, dict):
+            continue
+        differing = {name for name in wanted if used.get(name) != wanted[name]}
+        if differing:
+            count += 1
+            for name in differing:
+                earlier = changed.setdefault(name, ([], wanted[name]))[0]
+                if used.get(name) not in earlier:
+                    earlier.append(used.get(name))
+    return count, dict(sorted(changed.items()))
+
+
+def settings_change_line(run: str, count: int, changed: dict[str, tuple[list, object]]) -> str:
+    """The one line that stops a run about to replace finished trainings with other settings."""
+    what = ", ".join(f"{name} {' or '.join(map(str, earlier))} -> {now}" for name, (earlier, now) in changed.items())
+    return (f"results/{run} holds {count} finished training{'s' if count != 1 else ''} with other settings "
+            f"({what}); to keep them, give this config another run: name; to replace them, add "
+            "--config replace_finished=true")
+
+
+def cost_line(study: Study, pending: int) -> str:
+    hours = pending * study.training.episodes / EPISODES_PER_CORE_SECOND / 3600
+    return (f"run {study.run}: {pending} training{'s' if pending != 1 else ''} to run, {study.training.episodes:,} "
+            f"episodes each: about {hours:,.0f} core-hours ({EPISODES_PER_CORE_SECOND} episodes per core-second, "
+            "FetchSlide-v4 fp32)")
 
 
 def cell_states(root: Path, study: Study) -> list[dict]:
