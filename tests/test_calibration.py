@@ -8,7 +8,7 @@ Monte Carlo tolerance: a rate is checked against the 99.9% point of Binomial(R, 
 test whose true false-verdict rate is exactly ALPHA fails an assertion with probability
 0.001, while one at twice ALPHA passes with probability below 0.001 at these replication
 counts. Replications are fewer than the bench's so that the whole file runs in under a
-minute on one core; the bench's tables in the README are the precise figures.
+minute on one core; the bench's tables in docs/STATISTICS.md are the precise figures.
 """
 
 from __future__ import annotations

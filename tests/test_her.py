@@ -132,7 +132,7 @@ def test_each_transition_is_gathered_from_its_own_episode_and_step(rng):
 
 def test_stored_and_replayed_values_are_float32_as_in_baselines(rng):
     """baselines keeps its buffers in float32; a float64 buffer doubles the replay memory
-    (the README's 2 x 150 MB) and keeps digits the env's float32 path never had."""
+    (docs/CLUSTER.md's 2 x 150 MB) and keeps digits the env's float32 path never had."""
     buffer = ReplayBuffer(4, T, 5, 3, 4)
     for name in ("obs", "achieved_goal", "goal", "action", "success", "reward"):
         assert getattr(buffer.storage, name).dtype == np.float32, name

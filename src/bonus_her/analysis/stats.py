@@ -25,7 +25,7 @@ CONFIDENCE = 0.95
 # [0, 1] once two seeds differ by 0.08, so it says nothing a reader can use (it is valid:
 # bench/calibration.py finds it covering 0.95-0.97). From 3 seeds on it is informative;
 # below, only the evaluation-noise interval is printed. Where the seed distribution is
-# skewed (near the ceiling) its coverage falls to about 0.92 at 3-10 seeds; the README
+# skewed (near the ceiling) its coverage falls to about 0.92 at 3-10 seeds; docs/STATISTICS.md
 # gives the simulated coverage.
 MIN_SEEDS_INTERVAL = 3
 # Seeds are needed to learn the shape of the seed distribution (a variance, or the spread

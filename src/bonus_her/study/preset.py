@@ -28,7 +28,7 @@ from bonus_her.study.tasks import check_env_id
 @dataclass(frozen=True)
 class Resources:
     """What the scheduler is asked for per job of the heavy rules (MB, minutes); the
-    defaults fit a paper cell, measured in the README's cost table."""
+    defaults fit a paper cell, measured in docs/CLUSTER.md's cost table."""
 
     train_mem_mb: int = 3000
     train_runtime: int = 600
