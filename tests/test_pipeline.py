@@ -193,7 +193,14 @@ def test_status_reports_finished_cells(tiny_run):
     )
     assert result.returncode == 0, result.stderr
     assert "3 finished, 0 trained, 0 in progress, 0 pending, 0 incomplete of 3 trainings" in result.stdout
-    assert "time left: 0.00 core-hours" in result.stdout
+    assert "every training is finished and evaluated; the report is results/tiny/paper.pdf" in result.stdout
+    assert "time left" not in result.stdout
+    summary = subprocess.run(
+        [sys.executable, "-m", "bonus_her.cli", "status", "--root", str(tiny_run), "--configfile", "config/tiny.yaml",
+         "--summary"], cwd=tiny_run, capture_output=True, text=True, timeout=60,
+    )
+    assert summary.returncode == 0 and len(summary.stdout.splitlines()) == 2, summary.stdout
+    assert summary.stdout.splitlines()[0] == "3 finished, 0 trained, 0 in progress, 0 pending, 0 incomplete of 3 trainings"
 
 
 def test_status_reports_a_deleted_model_that_snakemake_would_not_rebuild(tiny_run, tmp_path):

@@ -79,6 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     status.add_argument("--configfile", type=Path, action="append", help="pipeline config file(s), as given to snakemake")
     status.add_argument("--root", type=Path, default=Path("."), help="the pipeline's working directory")
     status.add_argument("--cores", type=_positive_int, default=1, help="cores for the time-left estimate")
+    status.add_argument("--summary", action="store_true", help="only the counts and the time left, no line per training")
     return parser
 
 
@@ -157,7 +158,7 @@ def _evaluate(args: argparse.Namespace) -> None:
 def _status(args: argparse.Namespace) -> None:
     from bonus_her.study.status import print_status
 
-    print_status(args.root, args.run, args.configfile, args.cores)
+    print_status(args.root, args.run, args.configfile, args.cores, summary=args.summary)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -122,12 +122,14 @@ def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
     return remaining * per_episode
 
 
-def print_status(root: Path, run: str | None, configfiles: list[Path] | None, cores: int = 1) -> None:
+def print_status(root: Path, run: str | None, configfiles: list[Path] | None, cores: int = 1,
+                 summary: bool = False) -> None:
+    """One line per training (unless `summary`), then the counts and the time left."""
     study = read_study(Path(root), configfiles)
     if run is not None and run != study.run:
         raise UserError(f"run {run!r} does not match the config's run name {study.run!r}; pass its --configfile")
     rows = cell_states(Path(root), study)
-    for row in rows:
+    for row in [] if summary else rows:
         detail = {
             "finished": "",
             "trained": f"  ({row.get('evaluated', 0)}/{len(study.test_seeds)} evaluations)",
@@ -141,7 +143,11 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
               for state in ("finished", "trained", "in progress", "pending", "incomplete")}
     print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
     left = seconds_left(rows, study.training.episodes)
-    if left is None:
+    if counts["finished"] == len(rows):
+        report = results_dir(study.run) / "paper.pdf"
+        print(f"every training is finished and evaluated; the report is {report}" if (Path(root) / report).exists()
+              else "every training is finished and evaluated; the snakemake command builds the tables and report")
+    elif left is None:
         print("time left: unknown until a training has reported its speed")
     else:
         print(f"time left: {left / 3600:.2f} core-hours of training ({left / 3600 / cores:.2f} h on {cores} cores)")
