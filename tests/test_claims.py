@@ -322,3 +322,20 @@ def test_runs_with_no_spread_at_all_leave_the_claims_inconclusive_not_failing() 
     assert (table.loc[[2, 4, 5], "verdict"] == "inconclusive").all(), table["verdict"].to_dict()
     assert np.isnan(table.loc[2, "p_value"])
     assert "no cell could be compared" in table.loc[2, "note"]
+
+
+def test_claim_one_does_not_depend_on_float_noise_or_the_csv_rounding():
+    """Areas are means of k/n successes: cells often hold equal values, whose means may differ
+    by summation order alone. The p-value must be the same for the exact areas, for the areas
+    as seeds.csv stores them (6 decimals), and for the areas times (1 + 1e-15)."""
+    import dataclasses
+
+    from bonus_her.analysis import simulate
+
+    data = simulate.draw_studies(simulate.SHAPES["study"], simulate.effect_scenario(1, 1.0), 40,
+                                 np.random.default_rng(1))
+    exact = claim_tests.claim_pressure(data, 999, 0)
+    for auc in (np.round(data.auc, 6), data.auc * (1 + 1e-15)):
+        again = claim_tests.claim_pressure(dataclasses.replace(data, auc=auc), 999, 0)
+        np.testing.assert_array_equal(again.p_support, exact.p_support)
+        np.testing.assert_array_equal(again.p_contradict, exact.p_contradict)

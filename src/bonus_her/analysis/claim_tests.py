@@ -61,6 +61,12 @@ def permutation_min_seeds(cells: int) -> int:
                 if math.factorial(cells * s) >= needed * math.factorial(s) ** cells)
 
 
+# Cell means of areas in [0, 1] are ranked at this many decimals: two cells closer than 1e-5
+# tie. Coarse enough that float noise and the per-seed CSV's 6 decimals cannot reorder cells
+# (checked on simulated studies: the same p-values from exact and from CSV-rounded areas).
+MEAN_DECIMALS = 5
+
+
 def permutation_spearman(x: np.ndarray, units: np.ndarray, owner: np.ndarray, n_permutations: int,
                          seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Spearman's rho of x (per cell) with the per-cell mean of units (..., U) whose cells are
@@ -70,12 +76,19 @@ def permutation_spearman(x: np.ndarray, units: np.ndarray, owner: np.ndarray, n_
     is (1 + #{rho* >= rho}) / (1 + n_permutations), exact when the units are exchangeable."""
     counts = np.bincount(owner, minlength=len(x)).astype(float)
     membership = (owner[:, None] == np.arange(len(x))[None, :]) / counts
-    rho = stats.spearman(x, units @ membership)
+
+    def cell_means(assigned: np.ndarray) -> np.ndarray:
+        # Rounded before ranking: areas are means of k/n test successes, so two cells often
+        # hold equal sets of values, whose means differ only by summation order (1e-16). Those
+        # must tie, or the p-value would depend on float noise and on the CSV's rounding.
+        return np.round(assigned @ membership, MEAN_DECIMALS)
+
+    rho = stats.spearman(x, cell_means(units))
     permutations = np.argsort(np.random.default_rng(seed).random((n_permutations, len(owner))), axis=-1)
     greater = np.zeros(rho.shape)
     less = np.zeros(rho.shape)
     for chunk in np.array_split(permutations, max(1, n_permutations // 200)):
-        shuffled = stats.spearman(x, units[..., chunk] @ membership)
+        shuffled = stats.spearman(x, cell_means(units[..., chunk]))
         greater += np.sum(shuffled >= rho[..., None] - 1e-12, axis=-1)
         less += np.sum(shuffled <= rho[..., None] + 1e-12, axis=-1)
     scale = 1 + n_permutations
