@@ -211,6 +211,19 @@ def test_claim_3_evaluation_noise_alone_is_not_steadiness() -> None:
     assert row["verdict"] == "inconclusive" and row["p_support"] > 0.05
 
 
+def test_claim_3_one_failed_reference_seed_cannot_decide_it() -> None:
+    """Every cell alike, but the reference's first seed failed: its variance alone would make
+    the negative cells look steadier. With that seed left out the difference is gone, so the
+    claim stays undecided; a reference that is wide on every seed is still found."""
+    rng = np.random.default_rng(3)
+    alike = {label: list(np.clip(rng.normal(0.6, 0.04, 5), 0, 1)) for label in NEGATIVE}
+    failed = {**alike, "100:0:REF": [0.0, *alike["100:0:REF"][1:]]}
+    row = _check(failed).loc[3]
+    assert row["verdict"] == "inconclusive" and row["p_support"] > 0.05
+    wide = {**alike, "100:0:REF": [0.1, 0.3, 0.55, 0.8, 0.95]}
+    assert _check(wide).loc[3]["verdict"] == "supported"
+
+
 def test_claim_3_needs_five_training_seeds() -> None:
     row = _check({label: _spread(0.5, 4) for label in NEGATIVE}).loc[3]
     assert row["verdict"] == "inconclusive: needs 5 training seeds" and row["min_seeds"] == 5

@@ -163,6 +163,15 @@ def variance_difference_p(s2_a: np.ndarray, df_a: int, e_a: np.ndarray, s2_b: np
     return scipy_stats.chi2.cdf(np.maximum(bound, 0) * df_a / tau_a[..., None], df_a).mean(axis=-1)
 
 
+def _variance_test(scale: np.ndarray, noise: np.ndarray, negatives: list[int], reference: int) -> np.ndarray:
+    """P(D* <= D) of the negative cells' seed-variance component against the reference's."""
+    s2_negative, df_negative = _pooled_variance(scale, negatives)
+    s2_reference, df_reference = _pooled_variance(scale, [reference])
+    e_negative = np.nanmean(noise[..., negatives, :], axis=(-2, -1))
+    e_reference = np.nanmean(noise[..., [reference], :], axis=(-2, -1))
+    return variance_difference_p(s2_negative, df_negative, e_negative, s2_reference, df_reference, e_reference)
+
+
 def claim_seed_variance(data: StudyArrays) -> ClaimTest:
     reference = data.reference()
     negatives = data.index(lambda cell: cell.bonus < 0)
@@ -172,15 +181,24 @@ def claim_seed_variance(data: StudyArrays) -> ClaimTest:
         return not_run(_lead(data), stats.MIN_SEEDS_SHAPE, short=True)
     scale = stats.stabilised(data.successes, data.trials)
     noise = stats.stabilised_variance(data.trials)
+    # Robust to one wild run: a verdict must hold with each run of the compared cells left out
+    # in turn (an intersection-union over the deletions, so the larger p-value counts). A failed
+    # reference seed alone would otherwise make the reference's variance, and so the claim.
+    present = np.isfinite(scale[(0,) * (scale.ndim - 2)])
+    deletions = [None] + [(cell, seed) for cell in [reference, *negatives] for seed in np.flatnonzero(present[cell])]
+    p_less = []
+    for deleted in deletions:
+        kept = scale.copy()
+        if deleted is not None:
+            kept[..., deleted[0], deleted[1]] = np.nan
+        p_less.append(_variance_test(kept, noise, negatives, reference))
+    p_less = np.stack(p_less, axis=-1)
     s2_negative, df_negative = _pooled_variance(scale, negatives)
     s2_reference, df_reference = _pooled_variance(scale, [reference])
-    e_negative = np.nanmean(noise[..., negatives, :], axis=(-2, -1))
-    e_reference = np.nanmean(noise[..., [reference], :], axis=(-2, -1))
-    p_less = variance_difference_p(s2_negative, df_negative, e_negative, s2_reference, df_reference, e_reference)
-    sd_negative = np.sqrt(np.maximum(0.0, s2_negative - e_negative))
-    sd_reference = np.sqrt(np.maximum(0.0, s2_reference - e_reference))
+    sd_negative = np.sqrt(np.maximum(0.0, s2_negative - np.nanmean(noise[..., negatives, :], axis=(-2, -1))))
+    sd_reference = np.sqrt(np.maximum(0.0, s2_reference - np.nanmean(noise[..., [reference], :], axis=(-2, -1))))
     return ClaimTest(
-        estimate=sd_negative - sd_reference, p_support=p_less, p_contradict=1 - p_less,
+        estimate=sd_negative - sd_reference, p_support=p_less.max(axis=-1), p_contradict=(1 - p_less).max(axis=-1),
         runs=df_negative + len(negatives) + df_reference + 1, min_seeds=stats.MIN_SEEDS_SHAPE,
         details={"sd_negative": sd_negative, "sd_reference": sd_reference},
     )

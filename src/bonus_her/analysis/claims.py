@@ -76,11 +76,13 @@ CLAIMS = (
         3,
         "Negative bonuses make the results vary less from seed to seed.",
         "Seed-to-seed variance of test success on the arcsine scale asin(sqrt(p)) (where binomial noise "
-        "is 1/(4n) at any success rate, so the ceiling does not shrink it), pooled within the negative-"
+        "is 1/(4n + 2) at any success rate, so the ceiling does not shrink it), pooled within the negative-"
         "bonus cells, against the reference's, each with its binomial evaluation variance subtracted; "
-        "p-value from the chi-square laws of both sample variances at equal seed variance. Estimate: "
-        "the difference of the seed standard deviations. Supported: < 0. Needs 5 seeds.",
-        "variance-component test (chi-square)",
+        "p-value from the chi-square laws of both sample variances at equal seed variance, the largest "
+        "over leaving each run of these cells out in turn (intersection-union), so that one failed seed "
+        "cannot decide it. Estimate: the difference of the seed standard deviations. Supported: < 0. "
+        "Needs 5 seeds.",
+        "variance-component test (chi-square), robust to one run",
     ),
     Claim(
         4,
