@@ -129,7 +129,7 @@ def plot_comparison(table: pd.DataFrame, path: Path, title: str) -> None:
         axes.set_xlabel("epochs trained (800 episodes each)")
         axes.set_ylabel("test success rate")
         axes.set_title(title)
-        axes.legend(loc="lower right", frameon=False)
+        axes.legend(loc="upper left", frameon=False)  # the curves rise to the right
         write_atomic(path, lambda file: figure.savefig(file, format="pdf", metadata=PDF_METADATA), mode="wb")
         # A PNG beside it for the README, which cannot show a PDF inline.
         write_atomic(path.with_suffix(".png"), lambda file: figure.savefig(file, format="png", dpi=160), mode="wb")
