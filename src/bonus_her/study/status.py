@@ -82,8 +82,9 @@ def cell_states(root: Path, study: Study) -> list[dict]:
             checkpoint = checkpoint_path(results, cell, seed, study.training)
             row = {"cell": cell.label, "seed": seed, "epochs": epochs}
             missing = [name for name in (MODEL, CURVE, TIMING) if not cell_path(results, name, cell, seed).exists()]
-            summary = _read_summary(summary_path) if summary_path.exists() else None
-            if summary_path.exists() and (missing or summary is None):
+            trained = summary_path.exists()
+            summary = _read_summary(summary_path) if trained else None
+            if trained and (missing or summary is None):
                 damaged = [Path(name).name for name in missing] or ["train.json (unreadable)"]
                 row.update(state="incomplete", epoch=0, episodes=0, seconds=0.0, damaged=damaged,
                            model=cell_path(results, MODEL, cell, seed).relative_to(root))
