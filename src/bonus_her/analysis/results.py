@@ -102,16 +102,27 @@ def read_train_summary(path: Path, cell: Cell, seed: int, remedy: str) -> dict:
     check = _Checker(path, remedy)
     check.equal(summary, "cell", cell.label)
     check.equal(summary, "seed", seed)
-    if not isinstance(check.get(summary, "env"), str) or not isinstance(check.get(summary, "device"), str):
-        raise check.fail("has an env or device that is not a string")
-    check.integer(check.get(summary, "config"), "horizon", low=1, high=_MAX_HORIZON, where="config.")
-    check.integer(summary, "episodes", low=1, high=_MAX_EPISODES)
-    check.number(summary, "train_reward")
-    check.number(summary, "train_success_rate", 0.0, 1.0)
-    check.number(summary, "seconds", 0.0)
-    _check_stage_rewards(check, check.get(summary, "stage_rewards"))
-    _check_replay_rewards(check, check.get(summary, "replay_rewards"))
+    _check_training_totals(check, summary, horizon_under="config")
     return summary
+
+
+def _check_training_totals(check: _Checker, totals: dict, horizon_under: str | None = None) -> tuple[int, int]:
+    """What train.json and the run record both carry of a training: env and device names,
+    the horizon (in the mapping `horizon_under`, train.json's config, if named), episodes,
+    train reward and success, seconds, and the stage and replay rewards; returns (horizon,
+    episodes)."""
+    if not isinstance(check.get(totals, "env"), str) or not isinstance(check.get(totals, "device"), str):
+        raise check.fail("has an env or device that is not a string")
+    holder = check.get(totals, horizon_under) if horizon_under else totals
+    where = f"{horizon_under}." if horizon_under else ""
+    horizon = check.integer(holder, "horizon", low=1, high=_MAX_HORIZON, where=where)
+    episodes = check.integer(totals, "episodes", low=1, high=_MAX_EPISODES)
+    check.number(totals, "train_reward")
+    check.number(totals, "train_success_rate", 0.0, 1.0)
+    check.number(totals, "seconds", 0.0)
+    _check_stage_rewards(check, check.get(totals, "stage_rewards"))
+    _check_replay_rewards(check, check.get(totals, "replay_rewards"))
+    return horizon, episodes
 
 
 def _check_stage_rewards(check: _Checker, stage_rewards: Any) -> None:
@@ -294,15 +305,7 @@ def check_run_record(record: dict, path: Path) -> None:
     except (UserError, TypeError, AttributeError):
         raise check.fail(f"has a cell {_short(record['cell'])} that is not a cell label") from None
     check.integer(record, "seed", high=MAX_SEED)
-    if not isinstance(check.get(record, "env"), str) or not isinstance(check.get(record, "device"), str):
-        raise check.fail("has an env or device that is not a string")
-    horizon = check.integer(record, "horizon", low=1, high=_MAX_HORIZON)
-    episodes = check.integer(record, "episodes", low=1, high=_MAX_EPISODES)
-    check.number(record, "train_reward")
-    check.number(record, "train_success_rate", 0.0, 1.0)
-    check.number(record, "seconds", 0.0)
-    _check_stage_rewards(check, check.get(record, "stage_rewards"))
-    _check_replay_rewards(check, check.get(record, "replay_rewards"))
+    horizon, episodes = _check_training_totals(check, record)
     points = check.get(record, "curve")
     if not isinstance(points, list) or not points:
         raise check.fail("has no learning curve")
