@@ -2,15 +2,20 @@
 
 Run: python bench/calibration.py [--scale 1.0] [--permutations 999] [--out bench/out/calibration.json]
 
-Synthetic studies at the shapes of the quick preset, of a 5-seed study and of the paper's
-grid (bonus_her.analysis.simulate) go through the package's own claim tests (bonus_her.analysis.claims).
-Prints three tables (markdown, as pasted into the README) and writes them as JSON:
+Synthetic studies at the shapes of the quick preset, of the study preset and of the paper's
+grid (bonus_her.analysis.simulate), under every scenario of its generator family, go through
+the package's own claim tests (bonus_her.analysis.claims). Prints four tables (markdown, as
+pasted into docs/STATISTICS.md), each rate with its 95% Wilson interval over the
+replications, and writes them as JSON:
 
 1. false verdicts under no effect: the rate of supported + contradicted per claim, and of
    any false verdict in a study (the family-wise rate Holm controls), nominal 0.05;
-2. power: the rate of supported for each claim in a scenario where it alone is true;
-3. coverage of the 95% t interval over training seeds and of the prediction interval for
-   one new seed, by seed count.
+2. power: the rate of supported for each claim in a scenario where it alone is true, at the
+   paper's effect size and at two larger ones, with independent seeds and with a seed
+   effect shared by the cells of a training seed;
+3. the paper's table as the truth: every cell as far from the reference as the paper found;
+4. coverage of the 95% t interval, of the prediction interval for one new seed and of the
+   order-statistic interval for the median seed, by seed count.
 """
 
 from __future__ import annotations
@@ -23,12 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from bonus_her import versions
-from bonus_her.analysis import claim_data, simulate
+from bonus_her.analysis import claim_data, simulate, stats
 from bonus_her.common.atomic import write_json_atomic
 
-REPLICATIONS = {"quick": 10_000, "study": 10_000, "paper": 5_000}
+NULL_REPLICATIONS = {"quick": 10_000, "study": 10_000, "paper": 5_000}
+POWER_REPLICATIONS = 4_000
 COVERAGE_REPLICATIONS = 20_000
-COVERAGE_SEEDS = (2, 3, 5, 10)
+COVERAGE_SEEDS = (2, 3, 5, 6, 13)
+SHARED = simulate.NULL_SCENARIOS[-1]  # the shared seed effect
 SEED = 20261214
 
 
@@ -41,49 +48,77 @@ def _runs(shape: simulate.Shape, scenario: simulate.Scenario, permutations: int)
 def false_verdicts(scale: float, permutations: int) -> list[dict]:
     rows = []
     for name, shape in simulate.SHAPES.items():
-        for scenario in (*simulate.NULL_SCENARIOS, *simulate.STRESS_SCENARIOS):
-            rates = simulate.calibrate(shape, scenario, round(scale * REPLICATIONS[name]), SEED, permutations)
+        for scenario in simulate.NULL_SCENARIOS:
+            rates = simulate.calibrate(shape, scenario, round(scale * NULL_REPLICATIONS[name]), SEED, permutations)
             rows.append(rates.as_dict())
             print(f"  {name}, {scenario.name}: done", file=sys.stderr, flush=True)
     return rows
 
 
+def _power_row(shape_name: str, scenario: simulate.Scenario, claim: int, size: float, generator: str,
+               replications: int, permutations: int) -> dict:
+    shape = simulate.SHAPES[shape_name]
+    row = {"shape": shape_name, "claim": claim, "size": size, "generator": generator}
+    if not _runs(shape, scenario, permutations)[claim - 1]:
+        return {**row, "power": None, "replications": 0}
+    rates = simulate.calibrate(shape, scenario, replications, SEED + claim, permutations)
+    return {**row, "supported": int(rates.supported[claim - 1]), "contradicted": int(rates.contradicted[claim - 1]),
+            "power": float(rates.supported[claim - 1] / rates.replications), "replications": rates.replications}
+
+
 def power(scale: float, permutations: int) -> list[dict]:
+    replications = round(scale * POWER_REPLICATIONS)
     rows = []
-    for name, shape in simulate.SHAPES.items():
+    for shape_name in simulate.SHAPES:
         for claim in range(1, claim_data.CLAIM_COUNT + 1):
             for size in simulate.EFFECT_SIZES:
-                scenario = simulate.effect_scenario(claim, size)
-                row = {"shape": name, "claim": claim, "size": size}
-                if not _runs(shape, scenario, permutations)[claim - 1]:
-                    rows.append({**row, "power": None, "replications": 0})
-                    continue
-                rates = simulate.calibrate(shape, scenario, round(scale * REPLICATIONS[name]), SEED + claim, permutations)
-                rows.append({**row, "power": float(rates.supported[claim - 1] / rates.replications),
-                             "wrong_side": float(rates.contradicted[claim - 1] / rates.replications),
-                             "replications": rates.replications})
-            print(f"  {name}, claim {claim}: done", file=sys.stderr, flush=True)
+                rows.append(_power_row(shape_name, simulate.effect_scenario(claim, size), claim, size, "independent",
+                                       replications, permutations))
+            if shape_name == "study":
+                rows.append(_power_row(shape_name, simulate.effect_scenario(claim, simulate.PAPER_SIZE, SHARED), claim,
+                                       simulate.PAPER_SIZE, "shared seed effect", replications, permutations))
+            print(f"  {shape_name}, claim {claim}: done", file=sys.stderr, flush=True)
+    return rows
+
+
+def paper_table(scale: float, permutations: int) -> list[dict]:
+    rows = []
+    for shape_name in ("quick", "study"):
+        for generator, base in (("independent", simulate.NULL_SCENARIOS[0]), ("shared seed effect", SHARED)):
+            rates = simulate.calibrate(simulate.SHAPES[shape_name], simulate.paper_scenario(base),
+                                       round(scale * POWER_REPLICATIONS), SEED, permutations)
+            rows.append({**rates.as_dict(), "generator": generator})
     return rows
 
 
 def coverage(scale: float) -> list[dict]:
     rng = np.random.default_rng(SEED)
     rows = []
-    for scenario in (*simulate.NULL_SCENARIOS, *simulate.STRESS_SCENARIOS):
+    for scenario in simulate.NULL_SCENARIOS:
         for seeds in COVERAGE_SEEDS:
             shape = simulate.with_seeds(simulate.SHAPES["study"], seeds)
-            t_cover, predicted = simulate.interval_coverage(shape, scenario, round(scale * COVERAGE_REPLICATIONS), rng)
-            rows.append({"scenario": scenario.name, "seeds": seeds, "t_interval": t_cover, "prediction": predicted})
+            found = simulate.interval_coverage(shape, scenario, round(scale * COVERAGE_REPLICATIONS), rng)
+            rows.append({"scenario": scenario.name, "seeds": seeds, "t_interval": found.t_interval,
+                         "prediction": found.prediction, "median": found.median})
     return rows
 
 
-def _rate(count: int, total: int) -> str:
-    return f"{count / total:.3f}"
+def _rate(count: int, total: int, interval: bool = False) -> str:
+    if not interval:
+        return f"{count / total:.3f}"
+    low, high = stats.wilson_interval(np.array(count), np.array(total))
+    return f"{count / total:.3f} ({float(low):.3f}-{float(high):.3f})"
+
+
+def _coverage_cell(value: float, replications: int) -> str:
+    if not np.isfinite(value):
+        return "-"
+    return _rate(round(value * replications), replications, interval=True)
 
 
 def print_tables(result: dict) -> None:
     print("\n### False verdicts with no true claim (nominal 0.05; supported + contradicted)\n")
-    print("| shape | scenario | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 | any claim |")
+    print("| shape | scenario | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 | any claim (95% interval) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for row in result["false_verdicts"]:
         total = row["replications"]
@@ -92,21 +127,37 @@ def print_tables(result: dict) -> None:
             for i in range(claim_data.CLAIM_COUNT)
         ]
         print(f"| {row['shape']} | {row['scenario']} | {total} | " + " | ".join(cells)
-              + f" | {_rate(row['any_verdict'], total)} |")
-    print("\n### Power: rate of 'supported' when only that claim is true\n")
-    sizes = simulate.EFFECT_SIZES
-    print("| shape | " + " | ".join(f"claim {c}, size {s:g}" for c in range(1, 6) for s in sizes) + " |")
-    print("|---|" + "---|" * (claim_data.CLAIM_COUNT * len(sizes)))
-    for name in simulate.SHAPES:
-        cells = []
-        for row in (r for r in result["power"] if r["shape"] == name):
-            cells.append("not run" if row["power"] is None else f"{row['power']:.3f}")
-        print(f"| {name} | " + " | ".join(cells) + " |")
-    print("\n### Coverage of the 95% intervals (study shape, 5,000 test episodes per seed)\n")
-    print("| scenario | seeds | t interval of the mean | prediction interval, one new seed |")
-    print("|---|---|---|---|")
+              + f" | {_rate(row['any_verdict'], total, interval=True)} |")
+    print(f"\n### Power: rate of 'supported' when only that claim is true (95% interval; "
+          f"size {simulate.PAPER_SIZE:g} is the paper's)\n")
+    print("| shape | claim | seeds | " + " | ".join(f"size {size:g}" for size in simulate.EFFECT_SIZES) + " |")
+    print("|---|---|---|" + "---|" * len(simulate.EFFECT_SIZES))
+    for shape_name in simulate.SHAPES:
+        for claim in range(1, claim_data.CLAIM_COUNT + 1):
+            for generator in ("independent", "shared seed effect"):
+                chosen = {row["size"]: row for row in result["power"]
+                          if row["shape"] == shape_name and row["claim"] == claim and row["generator"] == generator}
+                if not chosen:
+                    continue
+                cells = [("not run" if row["power"] is None else _rate(row["supported"], row["replications"], True))
+                         if (row := chosen.get(size)) else "" for size in simulate.EFFECT_SIZES]
+                print(f"| {shape_name} | {claim} | {generator} | " + " | ".join(cells) + " |")
+    print("\n### The paper's table as the truth: rate of 'supported' per claim (claim 3 is false there)\n")
+    print("| shape | seeds | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 |")
+    print("|---|---|---|---|---|---|---|---|")
+    for row in result["paper_table"]:
+        total = row["replications"]
+        cells = ["not run" if row["not_run"][i] == total else _rate(row["supported"][i], total, interval=True)
+                 for i in range(claim_data.CLAIM_COUNT)]
+        print(f"| {row['shape']} | {row['generator']} | {total} | " + " | ".join(cells) + " |")
+    replications = round(result["scale"] * COVERAGE_REPLICATIONS)
+    print(f"\n### Coverage of the 95% intervals (study shape, R = {replications} per row)\n")
+    print("| scenario | seeds | t interval of the mean | prediction interval, one new seed | "
+          "order statistics, the median seed |")
+    print("|---|---|---|---|---|")
     for row in result["coverage"]:
-        print(f"| {row['scenario']} | {row['seeds']} | {row['t_interval']:.3f} | {row['prediction']:.3f} |")
+        print(f"| {row['scenario']} | {row['seeds']} | {_coverage_cell(row['t_interval'], replications)} | "
+              f"{_coverage_cell(row['prediction'], replications)} | {_coverage_cell(row['median'], replications)} |")
 
 
 def main() -> None:
@@ -117,10 +168,14 @@ def main() -> None:
     args = parser.parse_args()
     start = time.perf_counter()
     result = {
-        "alpha": claim_data.ALPHA, "permutations": args.permutations, "seed": SEED,
-        "replications": {name: round(args.scale * count) for name, count in REPLICATIONS.items()},
+        "alpha": claim_data.ALPHA, "permutations": args.permutations, "seed": SEED, "scale": args.scale,
+        "replications": {"null": {name: round(args.scale * count) for name, count in NULL_REPLICATIONS.items()},
+                         "power": round(args.scale * POWER_REPLICATIONS),
+                         "coverage": round(args.scale * COVERAGE_REPLICATIONS)},
+        "paper_size": simulate.PAPER_SIZE,
         "false_verdicts": false_verdicts(args.scale, args.permutations),
         "power": power(args.scale, args.permutations),
+        "paper_table": paper_table(args.scale, args.permutations),
         "coverage": coverage(args.scale),
         "versions": versions(),
     }

@@ -1,14 +1,16 @@
 """The claim tests keep their error rates: synthetic studies with no true claim give a
-false supported or contradicted verdict at most at the nominal rate, at the shapes of the
-quick preset, of a multi-seed study and of the paper's grid; studies with a real effect
-show that the tests can find it. The synthetic studies and the tests are the package's own
-(bonus_her.analysis.simulate, bonus_her.analysis.claims); bench/calibration.py runs more replications.
+false supported or contradicted verdict at most at the nominal rate, under every scenario of
+the generator family (smooth, skewed, heavy-tailed, failed runs, failed seeds, late learners,
+a shared seed effect), at the shapes of the quick preset, of the study preset and of the
+paper's grid; and the study preset finds claims 2, 4 and 5 at the paper's own effect size.
+The synthetic studies and the tests are the package's own (bonus_her.analysis.simulate,
+bonus_her.analysis.claims); bench/calibration.py runs more replications.
 
 Monte Carlo tolerance: a rate is checked against the 99.9% point of Binomial(R, ALPHA), so a
 test whose true false-verdict rate is exactly ALPHA fails an assertion with probability
 0.001, while one at twice ALPHA passes with probability below 0.001 at these replication
-counts. Replications are fewer than the bench's so that the whole file runs in under a
-minute on one core; the bench's tables in docs/STATISTICS.md are the precise figures.
+counts. Replications are fewer than the bench's so that the whole file runs in a few minutes
+on one core; the bench's tables in docs/STATISTICS.md are the precise figures.
 """
 
 from __future__ import annotations
@@ -20,10 +22,11 @@ import pytest
 from scipy import stats as scipy_stats
 
 from bonus_her.analysis import claim_data, simulate
+from bonus_her.study.cells import Cell
 from bonus_her.study.preset import read_study
 
 REPO = Path(__file__).resolve().parents[1]
-REPLICATIONS = {"quick": 4000, "study": 2000, "paper": 2000}
+REPLICATIONS = {"quick": 2000, "study": 2000, "paper": 1000}
 # The fewest that let a one-sided p-value reach ALPHA / (2 x 5), the first Holm step.
 PERMUTATIONS = 199
 SEED = 20261213
@@ -61,16 +64,46 @@ def test_each_shape_runs_only_the_tests_its_seeds_allow(null_rates) -> None:
     assert (study.not_run == 0).all()
 
 
-@pytest.mark.parametrize("claim", range(1, claim_data.CLAIM_COUNT + 1))
-def test_a_real_effect_is_found_in_a_five_seed_study(claim) -> None:
+POWER_REPLICATIONS = 400
+
+
+@pytest.mark.parametrize("claim", [2, 4, 5])
+def test_the_study_preset_finds_claims_2_4_and_5_at_the_papers_effect_size(claim) -> None:
+    """Power 0.8 or more (bench/calibration.py: 0.85-0.95): with R = 400 the observed rate has
+    a standard error of 0.02 there, so 0.74 leaves three of them."""
+    scenario = simulate.effect_scenario(claim, simulate.PAPER_SIZE)
+    rates = simulate.calibrate(simulate.SHAPES["study"], scenario, POWER_REPLICATIONS, SEED + claim, PERMUTATIONS)
+    assert rates.supported[claim - 1] / rates.replications >= 0.74
+    assert rates.contradicted[claim - 1] == 0
+
+
+@pytest.mark.parametrize("claim", [1, 3])
+def test_claims_1_and_3_are_found_in_the_study_preset_at_a_large_effect(claim) -> None:
     scenario = simulate.effect_scenario(claim, simulate.EFFECT_SIZES[-1])
-    rates = simulate.calibrate(simulate.SHAPES["study"], scenario, 400, SEED + claim, PERMUTATIONS)
+    rates = simulate.calibrate(simulate.SHAPES["study"], scenario, POWER_REPLICATIONS, SEED + claim, PERMUTATIONS)
     assert rates.supported[claim - 1] / rates.replications >= 0.15
     assert rates.contradicted[claim - 1] == 0
 
 
+def test_the_papers_table_as_truth_is_found_and_gives_no_false_claim_3() -> None:
+    """Every cell as far from the reference as in the paper's table: claims 2, 4 and 5 hold
+    there and are found; the seed spread is the same in every cell, so claim 3 is false."""
+    rates = simulate.calibrate(simulate.SHAPES["study"], simulate.paper_scenario(), POWER_REPLICATIONS, SEED,
+                               PERMUTATIONS)
+    assert (rates.supported[[1, 3, 4]] / rates.replications >= 0.74).all(), rates.supported
+    assert (rates.supported[2] + rates.contradicted[2]) / rates.replications <= _bound(rates.replications)
+
+
+def test_the_papers_effect_size_is_its_median_negative_cell() -> None:
+    shifts = simulate.paper_shifts()
+    assert shifts[Cell(100, 0, "REF")] == 0.0
+    assert simulate.PAPER_SIZE == pytest.approx(0.71)
+    assert simulate.paper_shift(Cell(90, -1, "B")) == pytest.approx(
+        np.mean([shift for cell, shift in shifts.items() if cell.series == "-1:B"]))
+
+
 def test_claim_1_is_found_on_the_paper_grid_with_its_one_seed() -> None:
-    scenario = simulate.effect_scenario(1, simulate.EFFECT_SIZES[0])
+    scenario = simulate.effect_scenario(1, 1.0)
     rates = simulate.calibrate(simulate.SHAPES["paper"], scenario, 200, SEED, PERMUTATIONS)
     assert rates.supported[0] / rates.replications >= 0.25
 
@@ -81,9 +114,20 @@ def test_the_t_interval_covers_at_mid_range_and_two_seeds_over_cover() -> None:
     coverage = {seeds: simulate.interval_coverage(simulate.with_seeds(base, seeds), simulate.NULL_SCENARIOS[0],
                                                   4000, rng, truth_runs=200_000)
                 for seeds in (2, 3, 5)}
-    assert coverage[2][0] >= 0.96  # mean +- 6.35 |y1 - y2|: valid but too wide to print
-    assert coverage[3][0] >= 0.93 and coverage[5][0] >= 0.93
-    assert coverage[5][1] >= 0.93  # the prediction interval for one new seed
+    assert coverage[2].t_interval >= 0.96  # mean +- 6.35 |y1 - y2|: valid but too wide to print
+    assert coverage[3].t_interval >= 0.93 and coverage[5].t_interval >= 0.93
+    assert coverage[5].prediction >= 0.93  # the prediction interval for one new seed
+
+
+@pytest.mark.parametrize("scenario", simulate.NULL_SCENARIOS, ids=lambda scenario: scenario.name)
+def test_the_median_interval_keeps_its_coverage_whatever_the_seeds_law(scenario) -> None:
+    """Order statistics cover the median seed at 0.95 or more under every scenario, failed
+    runs and heavy tails included (the t interval does not: docs/STATISTICS.md)."""
+    rng = np.random.default_rng(SEED)
+    for seeds in (6, 13):
+        coverage = simulate.interval_coverage(simulate.with_seeds(simulate.SHAPES["study"], seeds), scenario, 2000,
+                                              rng, truth_runs=200_000)
+        assert coverage.median >= 0.95 - 3 * np.sqrt(0.95 * 0.05 / 2000), (seeds, coverage)
 
 
 def test_the_quick_shape_is_the_quick_preset() -> None:

@@ -114,26 +114,40 @@ def test_claim_1_unrelated_areas_are_inconclusive() -> None:
     assert _check(dict.fromkeys(NEGATIVE, [0.5]), auc=auc).loc[1, "verdict"] == "inconclusive"
 
 
-@pytest.mark.parametrize("seeds", [1, 2])
-def test_claim_1_permutation_p_values_by_brute_force(seeds: int) -> None:
+@pytest.mark.parametrize("seeds", [1, 2, 3])
+def test_claim_1_permutations_deal_each_seeds_runs_anew_by_brute_force(seeds: int) -> None:
     rng = np.random.default_rng(11)
     x = np.array([0.0, 0.5, 1.0, 2.0, 5.0])
-    owner = np.repeat(np.arange(len(x)), seeds)
-    units = rng.random((3, len(owner)))
-    rho, greater, less = claim_tests.permutation_spearman(x, units, owner, 50, seed=4)
-    permutations = np.argsort(np.random.default_rng(4).random((50, len(owner))), axis=-1)
+    values = rng.random((3, len(x), seeds))
+    rho, greater, less = claim_tests.permutation_spearman(x, values, 50, seed=4)
+    # Permutation p, seed s: cell i gets the run that row order[p, s, i] had on seed s.
+    order = np.argsort(np.random.default_rng(4).random((50, seeds, len(x))), axis=-1)
     for row in range(3):
-        def statistic(values: np.ndarray) -> float:
-            return scipy_stats.spearmanr(x, [values[owner == c].mean() for c in range(len(x))]).statistic
-        observed = statistic(units[row])
-        shuffled = np.array([statistic(units[row][permutation]) for permutation in permutations])
+        def statistic(runs: np.ndarray) -> float:
+            return np.mean([scipy_stats.spearmanr(x, runs[:, s]).statistic for s in range(seeds)])
+        observed = statistic(values[row])
+        shuffled = np.array([
+            statistic(np.array([[values[row, order[p, s, i], s] for s in range(seeds)] for i in range(len(x))]))
+            for p in range(50)])
         assert rho[row] == pytest.approx(observed)
         assert greater[row] == pytest.approx((1 + np.sum(shuffled >= observed - 1e-12)) / 51)
         assert less[row] == pytest.approx((1 + np.sum(shuffled <= observed + 1e-12)) / 51)
 
 
+def test_claim_1_a_seed_good_in_every_cell_makes_no_trend() -> None:
+    """Seed 0 is 0.4 better than seed 1 in every cell; within each seed the areas are the
+    same set in a shuffled order. Dealing runs across seeds would mix the good seed's runs
+    into some cells only; within seeds the observed trend is the permutations' typical one."""
+    cells = len(NEGATIVE)
+    base = np.random.default_rng(2).permutation(cells) / 100
+    values = np.stack([base + 0.4, np.random.default_rng(3).permutation(base)], axis=-1)
+    x = np.array([claim_tests.pressure(Cell.parse(label)) for label in NEGATIVE])
+    _, greater, less = claim_tests.permutation_spearman(x, values, PERMUTATIONS, seed=0)
+    assert min(greater, less) > 0.05
+
+
 def test_claim_1_needs_enough_arrangements_to_reach_the_first_holm_step() -> None:
-    assert [claim_tests.permutation_min_seeds(cells) for cells in (2, 3, 4, 6)] == [5, 3, 2, 1]
+    assert [claim_tests.permutation_min_seeds(cells) for cells in (2, 3, 4, 6)] == [8, 3, 2, 1]
     four = NEGATIVE[:4]
     row = _check({label: [0.5] for label in four}, auc={label: [0.1 * i] for i, label in enumerate(four)}).loc[1]
     assert row["verdict"] == "inconclusive: needs 2 training seeds" and np.isnan(row["p_value"])
@@ -158,12 +172,34 @@ FAST = [800.0, 1000, 1200]
 SLOW = [3000.0, 3400, 3200]
 
 
-def test_claim_2_a_cell_better_and_faster_is_supported() -> None:
-    success = {"100:0:REF": _spread(0.4, 3), "50:-5:NG": _spread(0.9, 3), "0:+1:B": _spread(0.3, 3)}
-    row = _check(success, time={"100:0:REF": SLOW, "50:-5:NG": FAST, "0:+1:B": SLOW}).loc[2]
+def test_claim_2_negative_cells_better_and_faster_on_average_are_supported() -> None:
+    """The mean of two negative cells against the reference, seed by seed. Every cell moves
+    alike from seed to seed, so the success contrast is 0.3 on each seed (only the binomial
+    floor gives it a variance) and the speed p-value is the paired t test's on the log times."""
+    success = {"100:0:REF": _spread(0.4, 3), "50:-5:NG": _spread(0.9, 3), "0:-5:NG": _spread(0.5, 3),
+               "0:+1:B": _spread(0.3, 3)}
+    time = {"100:0:REF": SLOW, "50:-5:NG": FAST, "0:-5:NG": SLOW, "0:+1:B": SLOW}
+    row = _check(success, time=time).loc[2]
     assert row["verdict"] == "supported"
-    assert row["estimate"] == pytest.approx(0.5)
-    assert row["n"] == 9 and "strongest cell 50:-5:NG" in row["note"]
+    assert row["estimate"] == pytest.approx(0.3)
+    # The reference's log time minus the mean of the two cells' log times, seed by seed.
+    gained = [np.log(slow) - (np.log(fast) + np.log(slow)) / 2 for slow, fast in zip(SLOW, FAST)]
+    expected = scipy_stats.ttest_1samp(gained, 0.0, alternative="greater").pvalue
+    assert row["p_support"] == pytest.approx(expected)
+    ratio = np.exp(np.mean(gained))
+    assert row["n"] == 9 and "strongest cell 50:-5:NG" in row["note"] and f"{ratio:.2f}x as fast" in row["note"]
+
+
+def test_claim_2_pairs_the_cells_of_each_training_seed() -> None:
+    """Seeds differ a lot (0.2 to 0.8) but the negative cell is 0.1 above the reference on
+    every one: unpaired, that gain would drown in the seed spread; paired, it is plain."""
+    seeds = [0.2, 0.5, 0.8, 0.35, 0.65]
+    success = {"100:0:REF": seeds, "50:-5:NG": [value + 0.1 for value in seeds]}
+    faster = [value - 500 for value in SLOW + SLOW[:2]]
+    row = _check(success, time={"100:0:REF": SLOW + SLOW[:2], "50:-5:NG": faster}).loc[2]
+    assert row["verdict"] == "supported" and row["estimate"] == pytest.approx(0.1)
+    unpaired = scipy_stats.ttest_ind([value + 0.1 for value in seeds], seeds, alternative="greater").pvalue
+    assert unpaired > 0.2 and row["p_support"] < 1e-3
 
 
 def test_claim_2_better_but_not_faster_is_not_supported() -> None:
@@ -211,17 +247,26 @@ def test_claim_3_evaluation_noise_alone_is_not_steadiness() -> None:
     assert row["verdict"] == "inconclusive" and row["p_support"] > 0.05
 
 
-def test_claim_3_one_failed_reference_seed_cannot_decide_it() -> None:
-    """Every cell alike, but the reference's first seed failed: its variance alone would make
-    the negative cells look steadier. With that seed left out the difference is gone, so the
-    claim stays undecided; a reference that is wide on every seed is still found."""
+@pytest.mark.parametrize("failed_seeds", [1, 2])
+def test_claim_3_failed_reference_seeds_cannot_decide_it(failed_seeds: int) -> None:
+    """Every cell alike, but one or two of the reference's five seeds failed: their variance
+    alone would make the negative cells look steadier. On ranks, a failed run is one large
+    deviation however far it fell, so the claim stays undecided; a reference that is wide on
+    every seed is still found."""
     rng = np.random.default_rng(3)
     alike = {label: list(np.clip(rng.normal(0.6, 0.04, 5), 0, 1)) for label in NEGATIVE}
-    failed = {**alike, "100:0:REF": [0.0, *alike["100:0:REF"][1:]]}
+    failed = {**alike, "100:0:REF": [0.0] * failed_seeds + alike["100:0:REF"][failed_seeds:]}
     row = _check(failed).loc[3]
     assert row["verdict"] == "inconclusive" and row["p_support"] > 0.05
     wide = {**alike, "100:0:REF": [0.1, 0.3, 0.55, 0.8, 0.95]}
     assert _check(wide).loc[3]["verdict"] == "supported"
+
+
+def test_claim_3_needs_the_same_test_episodes_in_every_run() -> None:
+    seeds, curves = _frames({label: _spread(0.5, 5) for label in NEGATIVE})
+    seeds.loc[0, ["test_episodes", "test_successes"]] = [500, 250]
+    row = claims.check_claims(seeds, curves, n_permutations=PERMUTATIONS).set_index("claim").loc[3]
+    assert row["verdict"] == "inconclusive" and "the same number of test episodes" in row["note"]
 
 
 def test_claim_3_needs_five_training_seeds() -> None:
@@ -236,10 +281,10 @@ PEAKED = {"100:0:REF": _spread(0.3, 3), "90:-1:B": _spread(0.5, 3), "50:-1:B": _
           "0:-5:NG": _spread(0.5, 3)}
 
 
-def test_claim_4_a_peak_inside_every_series_is_supported() -> None:
+def test_claim_4_a_peak_before_the_most_adverse_cell_is_supported() -> None:
     row = _check(PEAKED).loc[4]
     assert row["verdict"] == "supported"
-    # Series -1:B: 0.7 - 0.4; series -5:NG: 0.8 - 0.5.
+    # The last step of pressure, averaged over the series: (0.7 - 0.4 + 0.8 - 0.5) / 2.
     assert row["estimate"] == pytest.approx(0.3)
     assert row["n"] == 21 and row["note"].startswith("p per series: ")
     assert "-1:B " in row["note"] and "-5:NG " in row["note"]
@@ -249,14 +294,25 @@ def test_claim_4_a_plateau_within_the_margin_counts() -> None:
     # Showing "no better by the margin" takes precision: many test episodes, steady seeds.
     plateau = {**PEAKED, "0:-1:B": _spread(0.7, 3), "0:-5:NG": _spread(0.8, 3)}
     assert _check(plateau, trials=20_000).loc[4, "verdict"] == "supported"
-    # Twice the margin above the peak makes the most adverse cell its series' best: still rising.
-    beyond = {**PEAKED, "0:-5:NG": _spread(0.8 + 2 * claim_tests.PLATEAU_MARGIN, 3)}
+    # Twice the margin above the next cell in both series: the last step still helps.
+    beyond = {**PEAKED, "0:-1:B": _spread(0.7 + 2 * claim_tests.PLATEAU_MARGIN, 3),
+              "0:-5:NG": _spread(0.8 + 2 * claim_tests.PLATEAU_MARGIN, 3)}
     row = _check(beyond, trials=20_000).loc[4]
-    assert row["verdict"] == "contradicted" and row["p_support"] == 1.0
+    assert row["verdict"] == "contradicted" and row["p_support"] > 0.99
+
+
+def test_claim_4_averages_the_series_and_reports_each() -> None:
+    """One series peaks by 0.3, the other still rises by 0.1: on average the last step loses
+    0.1, which the pooled test reads as levelling off; the per-series note shows the split."""
+    mixed = {**PEAKED, "0:-5:NG": _spread(0.9, 3)}
+    row = _check(mixed, trials=20_000).loc[4]
+    assert row["estimate"] == pytest.approx((0.3 - 0.1) / 2)
+    per_series = dict(part.split() for part in row["note"].removeprefix("p per series: ").split("; "))
+    assert float(per_series["-1:B"]) < 0.01 and float(per_series["-5:NG"]) > 0.5
 
 
 def test_claim_4_success_still_rising_at_the_most_adverse_setting_is_contradicted() -> None:
-    rising = {**PEAKED, "0:-5:NG": _spread(0.95, 3)}
+    rising = {**PEAKED, "0:-1:B": _spread(0.9, 3), "0:-5:NG": _spread(0.95, 3)}
     row = _check(rising).loc[4]
     assert row["verdict"] == "contradicted"
 
@@ -278,10 +334,13 @@ def test_claim_5_positive_bonuses_worse_and_slower_are_supported() -> None:
     assert "2 of 2 positive cells below" in row["note"]
 
 
-def test_claim_5_needs_every_positive_cell_slower_too() -> None:
+def test_claim_5_needs_the_positive_cells_slower_too() -> None:
     success = {"100:0:REF": _spread(0.6, 3), "0:+1:B": _spread(0.1, 3), "50:+1:NG": _spread(0.2, 3)}
-    row = _check(success, time={"100:0:REF": FAST, "0:+1:B": SLOW, "50:+1:NG": FAST}).loc[5]
+    row = _check(success, time={"100:0:REF": FAST, "0:+1:B": FAST, "50:+1:NG": FAST}).loc[5]
     assert row["verdict"] == "inconclusive"
+    # On average: one positive cell slower by 2200 episodes, the other as fast, still slower.
+    row = _check(success, time={"100:0:REF": FAST, "0:+1:B": SLOW, "50:+1:NG": FAST}).loc[5]
+    assert row["verdict"] == "supported"
 
 
 def test_claim_5_seeds_tied_at_the_ceiling_are_no_evidence() -> None:

@@ -51,25 +51,31 @@ def test_prediction_interval_is_wider_than_the_mean_interval_and_needs_five_seed
     assert np.isnan(stats.prediction_interval(values[:4])[0])
 
 
-def test_welch_matches_scipy_and_respects_floor_margin_and_seed_count() -> None:
-    a, b = np.array([0.8, 0.7, 0.9, 0.85]), np.array([0.5, 0.6, 0.4])
-    expected = scipy_stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue
-    assert float(stats.welch_greater(a, b)) == pytest.approx(expected)
-    shifted = scipy_stats.ttest_ind(a - 0.2, b, equal_var=False, alternative="greater").pvalue
-    assert float(stats.welch_greater(a, b, margin=0.2)) == pytest.approx(shifted)
-    assert float(stats.welch_greater(a, b, floor_a=0.05, floor_b=0.05)) > expected
-    assert np.isnan(stats.welch_greater(a, np.array([0.5, np.nan])))
-    # Both arms without spread: only the floor keeps the p-value finite and above 0.
-    tied = stats.welch_greater(np.array([1.0, 1.0]), np.array([0.99, 0.99]), 0.001, 0.001)
-    assert 0.3 < float(tied) < 0.5
+def test_median_interval_uses_the_order_statistics_that_reach_95_percent() -> None:
+    # n = 6: [min, max], 1 - 2/64 = 0.969; n = 10: [y(2), y(9)], 1 - 2 * 11/1024 = 0.979; n = 5: none.
+    assert [stats.median_rank(n) for n in (5, 6, 8, 10, 13)] == [0, 1, 1, 2, 3]
+    for n in (6, 8, 10, 13, 20):
+        k = stats.median_rank(n)
+        assert 1 - 2 * scipy_stats.binom.cdf(k - 1, n, 0.5) >= 0.95 > 1 - 2 * scipy_stats.binom.cdf(k, n, 0.5)
+    values = np.array([[0.9, 0.1, 0.5, 0.7, 0.3, 0.2, 0.8, 0.6, 0.4, 0.0], [0.5, 0.6, 0.1, 0.9, 0.3, 0.2] + [np.nan] * 4])
+    low, high = stats.median_interval(values)
+    np.testing.assert_allclose(low, [0.1, 0.1])
+    np.testing.assert_allclose(high, [0.8, 0.9])
+    assert np.isnan(stats.median_interval(np.array([0.1, 0.2, 0.3, 0.4, 0.5]))[0])
+    assert stats.MIN_SEEDS_MEDIAN == min(n for n in range(1, 20) if stats.median_rank(n))
 
 
-def test_welch_runs_over_leading_axes() -> None:
-    rng = np.random.default_rng(1)
-    a, b = rng.normal(size=(7, 3, 4)), rng.normal(size=(7, 3, 5))
-    together = stats.welch_greater(a, b)
-    assert together.shape == (7, 3)
-    assert float(together[4, 2]) == pytest.approx(float(stats.welch_greater(a[4, 2], b[4, 2])))
+def test_paired_test_matches_scipy_drops_missing_seeds_and_respects_floor_and_margin() -> None:
+    d = np.array([0.12, 0.05, 0.2, 0.08, np.nan])
+    present = d[:4]
+    assert float(stats.paired_greater(d)) == pytest.approx(
+        scipy_stats.ttest_1samp(present, 0.0, alternative="greater").pvalue)
+    assert float(stats.paired_greater(d, margin=-0.05)) == pytest.approx(
+        scipy_stats.ttest_1samp(present + 0.05, 0.0, alternative="greater").pvalue)
+    assert float(stats.paired_greater(d, floor=1.0)) > float(stats.paired_greater(d))
+    assert np.isnan(stats.paired_greater(np.array([0.1, np.nan])))
+    together = stats.paired_greater(np.random.default_rng(2).normal(size=(6, 4, 5)))
+    assert together.shape == (6, 4)
 
 
 def test_holm_by_hand_with_tests_not_performed() -> None:

@@ -1,7 +1,7 @@
 """The study preset (config/study.yaml) through the whole pipeline at a tiny budget.
 
 Its grid, its env, its 8 workers and its curve point every n_cycles stay; the budget, the
-networks and the test episodes shrink so that the 11 cells x 3 training seeds run in a few
+networks and the test episodes shrink so that its 4 cells x 3 training seeds run in a few
 minutes. It checks that the preset's shape reaches the claim tests: with 3 seeds every claim
 that needs 2 seeds gets a real test, and claim 3 says it needs 5.
 """
@@ -34,11 +34,11 @@ def test_the_study_preset_runs_end_to_end_at_a_tiny_budget(tmp_path):
 
     results = cwd / "results" / "study-smoke"
     seeds = pd.read_csv(results / "seeds.csv")
-    assert len(seeds) == len(preset.cells) * 3 == 33
+    assert len(seeds) == len(preset.cells) * 3 == 12
     # The smoke budget is 2 cycles, less than the preset's epoch of n_cycles = 10: one curve
     # point per run, after the partial epoch, and the same for every run.
     points = pd.read_csv(results / "curves.csv").groupby(["cell", "train_seed"]).size()
-    assert len(points) == 33 and (points == 1).all(), points.value_counts()
+    assert len(points) == 12 and (points == 1).all(), points.value_counts()
     claims = pd.read_csv(results / "claims.csv").set_index("claim")
     assert len(claims) == 5
     needs_five = claims["verdict"].str.contains("needs 5 training seeds")

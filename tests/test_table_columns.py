@@ -176,6 +176,14 @@ def expected_seeds(study: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def median_interval(success: np.ndarray) -> dict:
+    """[y(k), y(n + 1 - k)] for the largest k whose coverage of the median is 95% or more; NaN if none."""
+    n, ordered = len(success), np.sort(success)
+    ks = [k for k in range(1, n // 2 + 1) if 1 - 2 * scipy_stats.binom.cdf(k - 1, n, 0.5) >= 0.95]
+    low, high = (ordered[max(ks) - 1], ordered[n - max(ks)]) if ks else (np.nan, np.nan)
+    return {"test_success_median_low": low, "test_success_median_high": high}
+
+
 def expected_table(study: dict, seeds: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for number, label in enumerate(CELLS, start=1):
@@ -201,6 +209,8 @@ def expected_table(study: dict, seeds: pd.DataFrame) -> pd.DataFrame:
                "test_success_std": np.std([rate for rate, _ in evaluations], ddof=0),
                "test_success_ci_low": success.mean() - half, "test_success_ci_high": success.mean() + half,
                "test_success_wilson_low": centre - wilson_half, "test_success_wilson_high": centre + wilson_half,
+               "test_success_median": np.median(success),
+               **median_interval(success),
                "seed_sd_success": np.std(success, ddof=1),
                "train_reward": runs["train_reward"].mean(), "train_success": runs["train_success"].mean(),
                "auc_test_success": runs["auc_test_success"].mean()}

@@ -36,7 +36,8 @@ TABLE_COLUMNS = (
     "id", "cell", "P", "B", "N", "env", "horizon", "episodes", "train_seeds", "test_episodes",
     "test_reward_mean", "test_reward_std", "test_success_mean", "test_success_std",
     "test_success_ci_low", "test_success_ci_high", "test_success_wilson_low", "test_success_wilson_high",
-    "seed_sd_success", "train_reward", "train_success", "auc_test_success", *SPEED_COLUMNS,
+    "test_success_median", "test_success_median_low", "test_success_median_high", "seed_sd_success",
+    "train_reward", "train_success", "auc_test_success", *SPEED_COLUMNS,
 )
 EVALUATION_COLUMNS = (
     "cell", "P", "B", "N", "train_seed", "test_seed", "test_episodes", "test_successes", "test_reward",
@@ -179,6 +180,7 @@ def build_table(records: Runs, seeds: pd.DataFrame, evaluations: pd.DataFrame) -
         success = runs["test_success"].to_numpy(float)
         floor = float(np.mean(stats.evaluation_variance(runs["test_successes"], runs["test_episodes"])))
         low, high = stats.t_interval(success, floor)
+        median_low, median_high = stats.median_interval(success)
         wilson_low, wilson_high = stats.wilson_interval(runs["test_successes"].sum(), runs["test_episodes"].sum())
         summary = records[cell, records.seeds(cell)[0]]
         speeds = {}
@@ -198,7 +200,8 @@ def build_table(records: Runs, seeds: pd.DataFrame, evaluations: pd.DataFrame) -
             "test_success_std": tests["test_success_rate"].std(ddof=0),
             "test_success_ci_low": float(low), "test_success_ci_high": float(high),
             "test_success_wilson_low": float(wilson_low), "test_success_wilson_high": float(wilson_high),
-            "seed_sd_success": float(stats.seed_sd(success)),
+            "test_success_median": float(np.median(success)), "test_success_median_low": float(median_low),
+            "test_success_median_high": float(median_high), "seed_sd_success": float(stats.seed_sd(success)),
             "train_reward": float(runs["train_reward"].mean()), "train_success": float(runs["train_success"].mean()),
             "auc_test_success": float(runs["auc_test_success"].mean()), **speeds,
         })

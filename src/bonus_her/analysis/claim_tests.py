@@ -17,35 +17,65 @@ N_PERMUTATIONS = 9999
 # The smallest gain in test success counted as "better results" (claim 4): past the peak,
 # more pressure must not add this much. A declared margin, as a non-superiority test needs.
 PLATEAU_MARGIN = 0.05
-# Welch's test needs a variance in both arms.
-MIN_SEEDS_WELCH = 2
-_QUADRATURE_POINTS = 512
+# A paired t test over training seeds needs a variance of the per-seed contrasts.
+MIN_SEEDS_PAIRED = 2
+
+Weights = dict[int, float]  # a contrast: weight per cell index, summing to 0
 
 
 def _lead(data: StudyArrays) -> tuple[int, ...]:
     return data.success.shape[:-2]
 
 
-def _speed_floor(data: StudyArrays) -> float:
-    """An epoch-resolution time is known to +-1 evaluation interval: the variance of a
-    uniform rounding error, h^2/12, is the least seed-to-seed variance it can show."""
-    return data.resolution**2 / 12
+def _log_time_floor(data: StudyArrays) -> np.ndarray:
+    """An epoch-resolution time t is known to +-1 evaluation interval h: on the log scale
+    the variance of that rounding error, (h / t)^2 / 12, is the least seed-to-seed variance
+    a log time can show."""
+    return (data.resolution / data.time) ** 2 / 12
 
 
-def _welch_success(data: StudyArrays, a: int, b: int, margin: float = 0.0) -> np.ndarray:
-    floor_a = stats.seed_mean(data.eval_variance[..., a, :])
-    floor_b = stats.seed_mean(data.eval_variance[..., b, :])
-    return stats.welch_greater(data.success[..., a, :], data.success[..., b, :], floor_a, floor_b, margin)
+def difference(high: list[int], low: list[int]) -> Weights:
+    """The mean over the cells `high` minus the mean over the cells `low`."""
+    weights: Weights = {}
+    for rows, sign in ((high, 1.0), (low, -1.0)):
+        for row in rows:
+            weights[row] = weights.get(row, 0.0) + sign / len(rows)
+    return weights
 
 
-def _welch_faster(data: StudyArrays, a: int, b: int) -> np.ndarray:
-    """p-value for cell a reaching the threshold in fewer episodes than cell b."""
-    floor = _speed_floor(data)
-    return stats.welch_greater(data.time[..., b, :], data.time[..., a, :], floor, floor)
+def _average(contrasts: list[Weights]) -> Weights:
+    weights: Weights = {}
+    for contrast in contrasts:
+        for row, weight in contrast.items():
+            weights[row] = weights.get(row, 0.0) + weight / len(contrasts)
+    return weights
 
 
-def _mean(values: np.ndarray, row: int) -> np.ndarray:
-    return stats.seed_mean(values[..., row, :])
+def _per_seed(values: np.ndarray, weights: Weights) -> np.ndarray:
+    """The contrast on each training seed (last axis); NaN where a cell lacks that seed."""
+    rows = sorted(weights)
+    return np.tensordot(values[..., rows, :], np.array([weights[row] for row in rows]), axes=([-2], [0]))
+
+
+def paired_success(data: StudyArrays, weights: Weights, margin: float = 0.0) -> np.ndarray:
+    """One-sided paired p-value for the contrast of test success being above `margin`, over
+    training seeds; its variance floored at the contrast's binomial evaluation variance."""
+    squared = {row: weight**2 for row, weight in weights.items()}
+    floor = stats.seed_mean(_per_seed(data.eval_variance, squared))
+    return stats.paired_greater(_per_seed(data.success, weights), floor, margin)
+
+
+def paired_faster(data: StudyArrays, weights: Weights) -> np.ndarray:
+    """One-sided paired p-value for the contrast's positive side reaching the threshold in
+    fewer episodes, on the log scale: a rule acts on learning speed as a factor, and seeds
+    spread in speed as factors too. The variance is floored at the epoch resolution's."""
+    squared = {row: weight**2 for row, weight in weights.items()}
+    floor = stats.seed_mean(_per_seed(_log_time_floor(data), squared))
+    return stats.paired_greater(-_per_seed(np.log(data.time), weights), floor)
+
+
+def _estimate(values: np.ndarray, weights: Weights) -> np.ndarray:
+    return stats.seed_mean(_per_seed(values, weights))
 
 
 def pressure(cell: Cell) -> float:
@@ -54,46 +84,50 @@ def pressure(cell: Cell) -> float:
 
 
 def permutation_min_seeds(cells: int) -> int:
-    """Fewest seeds per cell for which the runs can be dealt to the cells in enough distinct
-    ways that a one-sided p-value can reach ALPHA / (2 CLAIM_COUNT), the first Holm step."""
+    """Fewest seeds per cell for which the runs of each training seed can be dealt to the
+    cells in enough distinct ways, (cells!)^seeds, that a one-sided p-value can reach
+    ALPHA / (2 CLAIM_COUNT), the first Holm step."""
     needed = math.ceil(2 * CLAIM_COUNT / ALPHA)
-    return next(s for s in range(1, needed + 1)
-                if math.factorial(cells * s) >= needed * math.factorial(s) ** cells)
+    return next(s for s in range(1, needed + 1) if math.factorial(cells) ** s >= needed)
 
 
-# Cell means of areas in [0, 1] are ranked at this many decimals: two cells closer than 1e-5
-# tie. Coarse enough that float noise and the per-seed CSV's 6 decimals cannot reorder cells
-# (checked on simulated studies: the same p-values from exact and from CSV-rounded areas).
+# Areas in [0, 1] are ranked at this many decimals: two runs closer than 1e-5 tie. Coarse
+# enough that float noise and the per-seed CSV's 6 decimals cannot reorder runs (an area is a
+# mean of k/m test successes; checked on simulated studies: the same p-values from exact and
+# from CSV-rounded areas).
 MEAN_DECIMALS = 5
 
 
-def permutation_spearman(x: np.ndarray, units: np.ndarray, owner: np.ndarray, n_permutations: int,
+def trend(x: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Spearman's rho of x (per cell) with the cells' values (..., cells, seeds) within each
+    training seed, averaged over the seeds (Page's trend statistic for blocks); a seed whose
+    cells all tie counts 0."""
+    ranked = np.round(np.swapaxes(values, -1, -2), MEAN_DECIMALS)
+    return np.mean(np.nan_to_num(stats.spearman(x, ranked), nan=0.0), axis=-1)
+
+
+def permutation_spearman(x: np.ndarray, values: np.ndarray, n_permutations: int,
                          seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Spearman's rho of x (per cell) with the per-cell mean of units (..., U) whose cells are
-    `owner` (U,), and its two one-sided permutation p-values: (rho, p_greater, p_less).
+    """The trend of values (..., cells, seeds) with x and its two one-sided permutation
+    p-values: (rho, p_greater, p_less).
 
-    The same permutations of the units (from `seed`) serve every leading index; each p-value
-    is (1 + #{rho* >= rho}) / (1 + n_permutations), exact when the units are exchangeable."""
-    counts = np.bincount(owner, minlength=len(x)).astype(float)
-    membership = (owner[:, None] == np.arange(len(x))[None, :]) / counts
-
-    def cell_means(assigned: np.ndarray) -> np.ndarray:
-        # Rounded before ranking: areas are means of k/n test successes, so two cells often
-        # hold equal sets of values, whose means differ only by summation order (1e-16). Those
-        # must tie, or the p-value would depend on float noise and on the CSV's rounding.
-        return np.round(assigned @ membership, MEAN_DECIMALS)
-
-    rho = stats.spearman(x, cell_means(units))
-    permutations = np.argsort(np.random.default_rng(seed).random((n_permutations, len(owner))), axis=-1)
+    Each permutation deals the runs of each training seed to the cells anew, independently
+    per seed: cells trained with one seed share its initialisation and test goals, so each
+    seed is a block and only the order of the cells within it counts. The same permutations
+    (from `seed`) serve every leading index; each p-value is (1 + #{rho* >= rho}) /
+    (1 + n_permutations), exact when the runs of a seed are exchangeable among the cells."""
+    cells, seeds = values.shape[-2:]
+    rho = trend(x, values)
+    draws = np.random.default_rng(seed).random((n_permutations, seeds, cells))
+    dealt = np.argsort(draws, axis=-1).swapaxes(-1, -2)  # (permutation, cell, seed): the run's row
     greater = np.zeros(rho.shape)
     less = np.zeros(rho.shape)
-    for chunk in np.array_split(permutations, max(1, n_permutations // 200)):
-        shuffled = stats.spearman(x, cell_means(units[..., chunk]))
+    for chunk in np.array_split(dealt, max(1, n_permutations // 200)):
+        shuffled = trend(x, values[..., chunk, np.arange(seeds)])
         greater += np.sum(shuffled >= rho[..., None] - 1e-12, axis=-1)
         less += np.sum(shuffled <= rho[..., None] + 1e-12, axis=-1)
     scale = 1 + n_permutations
-    defined = np.isfinite(rho)
-    return rho, np.where(defined, (1 + greater) / scale, np.nan), np.where(defined, (1 + less) / scale, np.nan)
+    return rho, (1 + greater) / scale, (1 + less) / scale
 
 
 def claim_pressure(data: StudyArrays, n_permutations: int = N_PERMUTATIONS, seed: int = 0) -> ClaimTest:
@@ -106,39 +140,35 @@ def claim_pressure(data: StudyArrays, n_permutations: int = N_PERMUTATIONS, seed
     seeds = data.seeds_of(rows)
     if seeds < needed:
         return not_run(_lead(data), needed, short=True)
-    auc = data.auc[..., rows, :seeds]
-    owner = np.repeat(np.arange(len(rows)), seeds)
-    units = auc.reshape(*auc.shape[:-2], len(rows) * seeds)
-    rho, greater, less = permutation_spearman(x, units, owner, n_permutations, seed)
+    rho, greater, less = permutation_spearman(x, data.auc[..., rows, :seeds], n_permutations, seed)
     return ClaimTest(rho, greater, less, runs=len(rows) * seeds, min_seeds=needed)
 
 
-def _against_reference(data: StudyArrays, reference: int, cells: list[int]) -> tuple[np.ndarray, ...]:
-    """Per cell (last axis), the one-sided Welch p-values that it is better, faster, worse and
-    slower than the reference."""
-    def per_cell(test, cell_first: bool) -> np.ndarray:
-        return np.stack([test(data, c, reference) if cell_first else test(data, reference, c) for c in cells], axis=-1)
+def _better_and_faster(data: StudyArrays, weights: Weights) -> tuple[np.ndarray, np.ndarray]:
+    """(p that the contrast's positive side is better *and* faster: intersection-union, the
+    larger p-value; p that it is worse *or* slower: Bonferroni over the two)."""
+    against = {row: -weight for row, weight in weights.items()}
+    both = np.maximum(paired_success(data, weights), paired_faster(data, weights))
+    either = np.minimum(1.0, 2 * np.minimum(paired_success(data, against), paired_faster(data, against)))
+    return both, either
 
-    return (per_cell(_welch_success, True), per_cell(_welch_faster, True),
-            per_cell(_welch_success, False), per_cell(_welch_faster, False))
 
-
-def claim_best_cell(data: StudyArrays) -> ClaimTest:
+def claim_negative_bonus(data: StudyArrays) -> ClaimTest:
     reference = data.reference()
-    others = data.index(lambda cell: not cell.is_reference)
-    if reference is None or not others:
-        return not_run(_lead(data), MIN_SEEDS_WELCH, missing="the reference and another cell")
-    if data.seeds_of([reference, *others]) < MIN_SEEDS_WELCH:
-        return not_run(_lead(data), MIN_SEEDS_WELCH, short=True)
-    better, faster, worse, slower = _against_reference(data, reference, others)
-    per_cell = np.maximum(better, faster)
-    gains = np.stack([_mean(data.success, c) - _mean(data.success, reference) for c in others], axis=-1)
+    negatives = data.index(lambda cell: cell.bonus < 0)
+    if reference is None or not negatives:
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a negative-bonus cell")
+    if data.seeds_of([reference, *negatives]) < MIN_SEEDS_PAIRED:
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+    contrast = difference(negatives, [reference])
+    support, contradict = _better_and_faster(data, contrast)
+    # Descriptive: each negative cell on its own against the reference, unadjusted.
+    per_cell = np.stack([_better_and_faster(data, difference([c], [reference]))[0] for c in negatives], axis=-1)
     return ClaimTest(
-        estimate=gains.max(axis=-1),
-        p_support=np.minimum(1.0, len(others) * per_cell.min(axis=-1)),
-        p_contradict=np.minimum(1.0, 2 * np.minimum(worse, slower)).max(axis=-1),
-        runs=data.seeds_of([reference, *others]) * (1 + len(others)), min_seeds=MIN_SEEDS_WELCH,
-        details={"cells": [data.cells[c] for c in others], "per_cell": per_cell, "gains": gains},
+        estimate=_estimate(data.success, contrast), p_support=support, p_contradict=contradict,
+        runs=data.seeds_of([reference, *negatives]) * (1 + len(negatives)), min_seeds=MIN_SEEDS_PAIRED,
+        details={"cells": [data.cells[c] for c in negatives], "per_cell": per_cell,
+                 "speed_ratio": np.exp(_estimate(-np.log(data.time), contrast))},
     )
 
 
@@ -150,26 +180,27 @@ def _pooled_variance(values: np.ndarray, rows: list[int]) -> tuple[np.ndarray, i
     return np.nansum(deviations**2, axis=(-2, -1)) / df, df
 
 
-def variance_difference_p(s2_a: np.ndarray, df_a: int, e_a: np.ndarray, s2_b: np.ndarray, df_b: int,
-                          e_b: np.ndarray) -> np.ndarray:
-    """P(D* <= D) for D = (s2_a - e_a) - (s2_b - e_b), the difference of two seed-variance
-    components, when both equal the pooled estimate (floored at 0): s2 ~ (sigma^2 + e) chi2/df.
-    The expectation over the second chi-square is a midpoint rule over its quantiles, so the
-    p-value is a deterministic function of the data."""
-    sigma2 = np.maximum(0.0, (df_a * (s2_a - e_a) + df_b * (s2_b - e_b)) / (df_a + df_b))
-    tau_a, tau_b = sigma2 + e_a, sigma2 + e_b
-    quantiles = scipy_stats.chi2.ppf((np.arange(_QUADRATURE_POINTS) + 0.5) / _QUADRATURE_POINTS, df_b) / df_b
-    bound = (s2_a - s2_b)[..., None] + tau_b[..., None] * quantiles
-    return scipy_stats.chi2.cdf(np.maximum(bound, 0) * df_a / tau_a[..., None], df_a).mean(axis=-1)
+def _seed_sd(scale: np.ndarray, noise: np.ndarray, rows: list[int]) -> np.ndarray:
+    """The seed standard deviation within these cells, pooled, their evaluation variance taken out."""
+    variance, _ = _pooled_variance(scale, rows)
+    return np.sqrt(np.maximum(0.0, variance - np.nanmean(noise[..., rows, :], axis=(-2, -1))))
 
 
-def _variance_test(scale: np.ndarray, noise: np.ndarray, negatives: list[int], reference: int) -> np.ndarray:
-    """P(D* <= D) of the negative cells' seed-variance component against the reference's."""
-    s2_negative, df_negative = _pooled_variance(scale, negatives)
-    s2_reference, df_reference = _pooled_variance(scale, [reference])
-    e_negative = np.nanmean(noise[..., negatives, :], axis=(-2, -1))
-    e_reference = np.nanmean(noise[..., [reference], :], axis=(-2, -1))
-    return variance_difference_p(s2_negative, df_negative, e_negative, s2_reference, df_reference, e_reference)
+def scale_test(scale: np.ndarray, negatives: list[int], reference: int) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided p-values (negative cells steadier, reference steadier) from the rank-sum test
+    of each run's absolute deviation from its cell's median (scale: (..., cells, seeds), every
+    seed present): a Brown-Forsythe comparison of spread on ranks, so that a failed run is one
+    large rank however far it fell. Normal approximation with the tie correction."""
+    deviation = np.sort(np.abs(scale - np.median(scale, axis=-1, keepdims=True)), axis=-1)
+    if scale.shape[-1] % 2:
+        # With an odd seed count the median run's own deviation is 0 by construction, not
+        # a measurement of spread: it is dropped (Hines and Hines 2000).
+        deviation = deviation[..., 1:]
+    pooled = deviation[..., negatives, :].reshape(*deviation.shape[:-2], -1)
+    against = deviation[..., reference, :]
+    less = scipy_stats.mannwhitneyu(pooled, against, alternative="less", axis=-1, method="asymptotic").pvalue
+    greater = scipy_stats.mannwhitneyu(pooled, against, alternative="greater", axis=-1, method="asymptotic").pvalue
+    return np.asarray(less, float), np.asarray(greater, float)
 
 
 def claim_seed_variance(data: StudyArrays) -> ClaimTest:
@@ -177,29 +208,24 @@ def claim_seed_variance(data: StudyArrays) -> ClaimTest:
     negatives = data.index(lambda cell: cell.bonus < 0)
     if reference is None or not negatives:
         return not_run(_lead(data), stats.MIN_SEEDS_SHAPE, missing="the reference and a negative-bonus cell")
-    if data.seeds_of([reference, *negatives]) < stats.MIN_SEEDS_SHAPE:
+    rows = [reference, *negatives]
+    if data.seeds_of(rows) < stats.MIN_SEEDS_SHAPE:
         return not_run(_lead(data), stats.MIN_SEEDS_SHAPE, short=True)
-    scale = stats.stabilised(data.successes, data.trials)
-    noise = stats.stabilised_variance(data.trials)
-    # Robust to one wild run: a verdict must hold with each run of the compared cells left out
-    # in turn (an intersection-union over the deletions, so the larger p-value counts). A failed
-    # reference seed alone would otherwise make the reference's variance, and so the claim.
-    present = np.isfinite(scale[(0,) * (scale.ndim - 2)])
-    deletions = [None] + [(cell, seed) for cell in [reference, *negatives] for seed in np.flatnonzero(present[cell])]
-    p_less = []
-    for deleted in deletions:
-        kept = scale.copy()
-        if deleted is not None:
-            kept[..., deleted[0], deleted[1]] = np.nan
-        p_less.append(_variance_test(kept, noise, negatives, reference))
-    p_less = np.stack(p_less, axis=-1)
-    s2_negative, df_negative = _pooled_variance(scale, negatives)
-    s2_reference, df_reference = _pooled_variance(scale, [reference])
-    sd_negative = np.sqrt(np.maximum(0.0, s2_negative - np.nanmean(noise[..., negatives, :], axis=(-2, -1))))
-    sd_reference = np.sqrt(np.maximum(0.0, s2_reference - np.nanmean(noise[..., [reference], :], axis=(-2, -1))))
+    # On the arcsine scale the binomial noise of a run is 1/(4n + 2) at any success rate, so
+    # with the same test episodes everywhere it adds the same spread to every cell.
+    first = (0,) * (data.trials.ndim - 2)
+    common = np.all(np.isfinite(data.trials[first][rows]), axis=0)
+    trials = data.trials[first][rows][:, common]
+    if np.ptp(trials) > 0:
+        return not_run(_lead(data), stats.MIN_SEEDS_SHAPE,
+                       missing="the same number of test episodes in every run of the compared cells")
+    scale = stats.stabilised(data.successes, data.trials)[..., common]
+    noise = stats.stabilised_variance(data.trials)[..., common]
+    p_less, p_greater = scale_test(scale, negatives, reference)
+    sd_negative, sd_reference = _seed_sd(scale, noise, negatives), _seed_sd(scale, noise, [reference])
     return ClaimTest(
-        estimate=sd_negative - sd_reference, p_support=p_less.max(axis=-1), p_contradict=(1 - p_less).max(axis=-1),
-        runs=df_negative + len(negatives) + df_reference + 1, min_seeds=stats.MIN_SEEDS_SHAPE,
+        estimate=sd_negative - sd_reference, p_support=p_less, p_contradict=p_greater,
+        runs=int(common.sum()) * len(rows), min_seeds=stats.MIN_SEEDS_SHAPE,
         details={"sd_negative": sd_negative, "sd_reference": sd_reference},
     )
 
@@ -218,28 +244,29 @@ def claim_saturation(data: StudyArrays) -> ClaimTest:
     reference = data.reference()
     series = negative_series(data.cells)
     if reference is None or not series:
-        return not_run(_lead(data), MIN_SEEDS_WELCH, missing="the reference and a negative-bonus series of 2+ cells")
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a negative-bonus series of 2+ cells")
     involved = [reference, *(i for members in series.values() for i in members)]
-    if data.seeds_of(involved) < MIN_SEEDS_WELCH:
-        return not_run(_lead(data), MIN_SEEDS_WELCH, short=True)
-    support, contradict, drops = [], [], []
-    for members in series.values():
-        *others, adverse = members
-        rises = np.stack([_welch_success(data, k, reference) for k in others], axis=-1)
-        # H0: the most adverse cell beats k by PLATEAU_MARGIN or more.
-        levels = np.stack([_welch_success(data, k, adverse, margin=-PLATEAU_MARGIN) for k in others], axis=-1)
-        support.append(np.minimum(1.0, len(others) * np.maximum(rises, levels).min(axis=-1)))
-        still_rising = [_welch_success(data, adverse, j) for j in [*others, reference]]
-        contradict.append(np.max(np.stack(still_rising, axis=-1), axis=-1))
-        best = np.max(np.stack([_mean(data.success, k) for k in others], axis=-1), axis=-1)
-        drops.append(best - _mean(data.success, adverse))
-    support, contradict = np.stack(support, axis=-1), np.stack(contradict, axis=-1)
+    if data.seeds_of(involved) < MIN_SEEDS_PAIRED:
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+    # Per series, the last step of pressure: from its second most adverse cell k to its most
+    # adverse one. Averaged over the series with equal weight.
+    step = {name: [members[-2]] for name, members in series.items()}
+    adverse = {name: [members[-1]] for name, members in series.items()}
+    rise = _average([difference(step[name], [reference]) for name in series])
+    level = _average([difference(step[name], adverse[name]) for name in series])
+    # H0 of the level test: the most adverse cells beat k by PLATEAU_MARGIN or more.
+    support = np.maximum(paired_success(data, rise), paired_success(data, level, margin=-PLATEAU_MARGIN))
+    still_rising = _average([difference(adverse[name], step[name]) for name in series])
+    above_reference = _average([difference(adverse[name], [reference]) for name in series])
+    contradict = np.maximum(paired_success(data, still_rising), paired_success(data, above_reference))
+    per_series = np.stack([
+        np.maximum(paired_success(data, difference(step[name], [reference])),
+                   paired_success(data, difference(step[name], adverse[name]), margin=-PLATEAU_MARGIN))
+        for name in series], axis=-1)
     return ClaimTest(
-        estimate=np.mean(np.stack(drops, axis=-1), axis=-1),
-        p_support=support.max(axis=-1),
-        p_contradict=np.minimum(1.0, len(series) * contradict.min(axis=-1)),
-        runs=data.seeds_of(involved) * len(involved), min_seeds=MIN_SEEDS_WELCH,
-        details={"series": list(series), "per_series": support},
+        estimate=_estimate(data.success, level), p_support=support, p_contradict=contradict,
+        runs=data.seeds_of(involved) * len(involved), min_seeds=MIN_SEEDS_PAIRED,
+        details={"series": list(series), "per_series": per_series},
     )
 
 
@@ -247,16 +274,16 @@ def claim_positive_bonus(data: StudyArrays) -> ClaimTest:
     reference = data.reference()
     positives = data.index(lambda cell: cell.bonus > 0)
     if reference is None or not positives:
-        return not_run(_lead(data), MIN_SEEDS_WELCH, missing="the reference and a positive-bonus cell")
-    if data.seeds_of([reference, *positives]) < MIN_SEEDS_WELCH:
-        return not_run(_lead(data), MIN_SEEDS_WELCH, short=True)
-    better, faster, worse, slower = _against_reference(data, reference, positives)
-    losses = np.stack([_mean(data.success, c) - _mean(data.success, reference) for c in positives], axis=-1)
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a positive-bonus cell")
+    if data.seeds_of([reference, *positives]) < MIN_SEEDS_PAIRED:
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+    # The reference better and faster than the positive cells' mean is the claim.
+    support, contradict = _better_and_faster(data, difference([reference], positives))
+    losses = np.stack([_estimate(data.success, difference([c], [reference])) for c in positives], axis=-1)
     return ClaimTest(
-        estimate=losses.mean(axis=-1),
-        p_support=np.maximum(worse, slower).max(axis=-1),
-        p_contradict=np.minimum(1.0, 2 * len(positives) * np.minimum(better, faster).min(axis=-1)),
-        runs=data.seeds_of([reference, *positives]) * (1 + len(positives)), min_seeds=MIN_SEEDS_WELCH,
+        estimate=_estimate(data.success, difference(positives, [reference])), p_support=support,
+        p_contradict=contradict,
+        runs=data.seeds_of([reference, *positives]) * (1 + len(positives)), min_seeds=MIN_SEEDS_PAIRED,
         details={"cells": [data.cells[c] for c in positives], "losses": losses},
     )
 
@@ -264,7 +291,7 @@ def claim_positive_bonus(data: StudyArrays) -> ClaimTest:
 def run_tests(data: StudyArrays, n_permutations: int = N_PERMUTATIONS, seed: int = 0) -> list[ClaimTest]:
     return [
         claim_pressure(data, n_permutations, seed),
-        claim_best_cell(data),
+        claim_negative_bonus(data),
         claim_seed_variance(data),
         claim_saturation(data),
         claim_positive_bonus(data),

@@ -57,50 +57,54 @@ CLAIMS = (
         1,
         "Sample efficiency grows with the adversity (negative bonus pressure) met in training.",
         "Spearman rank correlation between the nominal pressure -B(1-P/100) (0 for the reference) and "
-        "the cell's mean area under its test-success curve, over the negative-bonus cells and the "
-        "reference. H0: the areas of all (cell, seed) runs are exchangeable; p-value from permutations "
-        "of the runs among the cells (pressure fixed by design). Supported: rho > 0.",
-        "permutation test of Spearman's rho",
+        "the area under the test-success curve, over the negative-bonus cells and the reference, within "
+        "each training seed and averaged over the seeds (Page's trend statistic, seeds as blocks). H0: "
+        "within each training seed, the areas of its runs are exchangeable among the cells; p-value from "
+        "dealing each seed's runs to the cells anew (pressure fixed by design). Supported: rho > 0.",
+        "permutation test of Spearman's rho within training seeds",
     ),
     Claim(
         2,
-        "Some bonus rule reaches a higher performance in less time (fewer training episodes) than plain HER.",
-        "Per non-reference cell, two one-sided Welch tests against the reference over training seeds: "
-        "higher final test success, and fewer training episodes to reach half the reference's final "
-        "success (a running mean that stays above it; censored runs count at the budget); a cell "
-        "counts when both hold (intersection-union), cells Holm-corrected. Contradicted: every cell "
-        "is worse or slower.",
-        "Welch tests per cell, intersection-union, Holm over cells",
+        "Random negative bonuses reach a higher performance in less time (fewer training episodes) than "
+        "plain HER, on average over the negative-bonus cells.",
+        "Per training seed, the mean over the negative-bonus cells minus the reference, in final test "
+        "success and in the log of the training episodes to reach half the reference's final success (a "
+        "running mean that stays above it; censored runs count at the budget); two one-sided paired t "
+        "tests over training seeds, both required (intersection-union). Contradicted: worse or slower on average "
+        "(Bonferroni over the two). Each cell alone is reported, unadjusted, as description.",
+        "paired t tests over training seeds, intersection-union",
     ),
     Claim(
         3,
         "Negative bonuses make the results vary less from seed to seed.",
-        "Seed-to-seed variance of test success on the arcsine scale asin(sqrt(p)) (where binomial noise "
-        "is 1/(4n + 2) at any success rate, so the ceiling does not shrink it), pooled within the negative-"
-        "bonus cells, against the reference's, each with its binomial evaluation variance subtracted; "
-        "p-value from the chi-square laws of both sample variances at equal seed variance, the largest "
-        "over leaving each run of these cells out in turn (intersection-union), so that one failed seed "
-        "cannot decide it. Estimate: the difference of the seed standard deviations. Supported: < 0. "
-        "Needs 5 seeds.",
-        "variance-component test (chi-square), robust to one run",
+        "Spread of test success over training seeds on the arcsine scale asin(sqrt(p)), where binomial "
+        "noise is 1/(4n + 2) at any success rate (so the ceiling does not shrink it, and with the same "
+        "test episodes it adds the same spread to every cell): each run's absolute deviation from its "
+        "cell's median, the negative-bonus cells' pooled against the reference's, compared by a one-sided "
+        "rank-sum test (Brown-Forsythe on ranks), so that a failed run counts as one large rank however "
+        "far it fell. Estimate: the difference of the seed standard deviations, evaluation variance "
+        "taken out. Supported: < 0. Needs 5 seeds.",
+        "rank-sum test of absolute deviations from the cell median",
     ),
     Claim(
         4,
-        "Past some point, more pressure stops helping: each negative-bonus series peaks or levels off.",
-        "Per negative-bonus series, for some cell k other than the most adverse one (lowest P): k beats "
-        f"the reference, and the most adverse cell does not beat k by {PLATEAU_MARGIN:g} or more (Welch, "
-        "non-superiority); Bonferroni over k, required in every series. Contradicted: in some series the "
-        "most adverse cell beats all others and the reference.",
-        "Welch tests, intersection-union over series",
+        "Past some point, more pressure stops helping: the negative-bonus series peak or level off.",
+        "Per training seed, averaged over the negative-bonus series with 2+ cells, the last step of "
+        "pressure: the series' second most adverse cell k (next-lowest P) minus the reference, and k minus "
+        "the most adverse cell (lowest P). Supported when k beats the reference and the most adverse cell "
+        f"does not beat k by {PLATEAU_MARGIN:g} or more (non-superiority): two one-sided paired t tests "
+        "over training seeds, both required. Contradicted: the most adverse cells beat both k and the "
+        "reference.",
+        "paired t tests over training seeds, intersection-union",
     ),
     Claim(
         5,
         "Random positive bonuses make learning worse and slower.",
-        "Per positive-bonus cell, one-sided Welch tests against the reference over training seeds: lower "
-        "final test success and more episodes to reach half the reference's final success; required "
-        "for every positive cell (intersection-union). Contradicted: some positive cell is better or "
-        "faster (Bonferroni).",
-        "Welch tests, intersection-union over cells",
+        "Per training seed, the reference minus the mean over the positive-bonus cells, in final test "
+        "success and in the log of the training episodes to reach half the reference's final success; two "
+        "one-sided paired t tests over training seeds, both required (intersection-union). Contradicted: the "
+        "positive cells better or faster on average (Bonferroni over the two).",
+        "paired t tests over training seeds, intersection-union",
     ),
 )
 
@@ -145,7 +149,9 @@ def _strongest_cell_note(result: ClaimTest) -> str:
     if np.isnan(per_cell).all():
         return "no cell could be compared: no spread over seeds nor evaluation noise in success or speed"
     best = int(np.nanargmin(per_cell))
-    return f"strongest cell {result.details['cells'][best].label} (both tests: p = {per_cell[best]:.3g})"
+    ratio = float(result.details["speed_ratio"])
+    return (f"{ratio:.2f}x as fast to half the reference's success (geometric mean); strongest cell "
+            f"{result.details['cells'][best].label} (alone, unadjusted: p = {per_cell[best]:.3g})")
 
 
 def _spread_note(result: ClaimTest) -> str:

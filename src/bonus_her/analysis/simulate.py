@@ -1,12 +1,20 @@
 """Synthetic studies for calibrating the claim tests: error rates under no effect, power under one.
 
 A synthetic study has the shape of a real one (its cells, training seeds, test episodes and
-learning-curve points) and draws every (cell, training seed) run from a simple model:
+learning-curve points) and draws every (cell, training seed) run from a model with a family
+of variants (Scenario), so that the tests are checked against more than one idea of how
+training seeds vary:
 
-* the run's final success p = expit(eta_cell + sigma_cell z), z standard normal: the
-  seed-to-seed variation, on the logit scale so that it shrinks at the 0 and 1 bounds;
-* its learning curve p (1 - exp(-(e + 1) / tau)) at evaluation point e, with a time
-  constant tau = tau_cell exp(omega w), w standard normal: seeds also learn at different speeds;
+* the run's final success (plateau): expit(eta_cell + sigma_cell z) with z standard normal
+  (the seed-to-seed variation on the logit scale, shrinking at the 0 and 1 bounds), or z
+  Student t with 2 degrees of freedom (heavy tails), or a Beta law with the same median
+  logit (skewed); a run may fail outright (final success 0.02), alone or with every other
+  run of its training seed;
+* z (and the speed draw w below) may be partly shared by all cells of one training seed,
+  which train from the same initialisation and are tested on the same goals;
+* its learning curve: p (1 - exp(-(e + 1) / tau)) at evaluation point e, or a logistic rise
+  p expit(4 (e - tau) / tau) that starts late, with a time constant tau = tau_cell exp(omega w),
+  w standard normal: seeds also learn at different speeds;
 * per-epoch test success Binomial(m, curve) / m on fresh goals, and a final evaluation
   Binomial(n, p) / n over all test episodes;
 * the speed: episodes until the running mean of the curve stays at or above half the
@@ -14,8 +22,9 @@ learning-curve points) and draws every (cell, training seed) run from a simple m
 
 Under a null scenario every cell is drawn like the reference, so no claim is true and any
 supported or contradicted verdict is false. An effect scenario makes one claim true and
-leaves the rest as in the null. `calibrate` runs the package's own claim tests
-(bonus_her.analysis.claims) on many such studies at once and counts the verdicts.
+leaves the rest as in the null; the "paper" effect gives every cell the logit shift of its
+success over the reference's in the paper's table. `calibrate` runs the package's own claim
+tests (bonus_her.analysis.claims) on many such studies at once and counts the verdicts.
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ from dataclasses import dataclass, replace
 from importlib import resources
 
 import numpy as np
+from scipy import stats as scipy_stats
 from scipy.special import expit, logit
 
 from bonus_her.analysis import claim_data, claim_tests, claims, stats
@@ -32,10 +42,38 @@ from bonus_her.common.errors import UserError
 from bonus_her.study.cells import Cell
 
 
+def _paper_rows() -> list[dict[str, str]]:
+    return list(csv.DictReader(resources.files("bonus_her").joinpath("data/paper_results.csv").read_text().splitlines()))
+
+
 def paper_cells() -> tuple[Cell, ...]:
     text = resources.files("bonus_her").joinpath("data/paper_grid.csv").read_text()
     return tuple(Cell(int(p), int(row["bonus"]), row["stage"])
                  for row in csv.DictReader(text.splitlines()) for p in row["probabilities"].split())
+
+
+def paper_shifts() -> dict[Cell, float]:
+    """Per cell of the paper's results table, logit(its test success) - logit(the reference's)."""
+    success = {Cell(int(row["probability"]), int(row["bonus"]), row["stage"]): float(row["test_success_rate"])
+               for row in _paper_rows()}
+    reference = float(logit(success[Cell(100, 0, "REF")]))
+    return {cell: float(logit(value)) - reference for cell, value in success.items()}
+
+
+def paper_shift(cell: Cell) -> float:
+    """The paper's shift for a cell, or for a cell it did not report, the mean of its series'."""
+    shifts = paper_shifts()
+    if cell in shifts:
+        return shifts[cell]
+    series = [shift for other, shift in shifts.items() if other.series == cell.series]
+    if not series:
+        raise UserError(f"the paper reports no cell of series {cell.series}; cannot give {cell.label} its effect")
+    return float(np.mean(series))
+
+
+# The paper's own effect size: the median over its negative-bonus cells of their logit shift
+# over the reference (0.71: 0.60 test success against 0.39 at the median).
+PAPER_SIZE = round(float(np.median([shift for cell, shift in paper_shifts().items() if cell.bonus < 0])), 2)
 
 
 def _cells(*labels: str) -> tuple[Cell, ...]:
@@ -57,20 +95,25 @@ class Shape:
 
 
 # config/quick.yaml (2 seeds, 5 x 50 test episodes, 3 epochs of 40 episodes), config/study.yaml
-# (11 cells, 5 seeds, 5 x 100 test episodes, 50 epochs of 160 episodes with 80 test
-# episodes each) and config.yaml's paper grid with its one seed; tests keep each in step
-# with its file. The paper's 480
-# epochs of 40 test episodes are drawn as 48 points of 400 (10 epochs pooled): the area
-# under the curve, the only curve statistic a one-seed study can test, has the same
+# (4 cells, 13 seeds, 5 x 100 test episodes, 50 epochs of 160 episodes with 80 test episodes
+# each) and config.yaml's paper grid with its one seed; tests keep each in step with its file.
+# The paper's 480 epochs of 40 test episodes are drawn as 48 points of 400 (10 epochs pooled):
+# the area under the curve, the only curve statistic a one-seed study can test, has the same
 # distribution, at a tenth of the draws.
 QUICK_CELLS = _cells("0:-10:NG", "50:-10:NG", "0:-5:NG", "50:-5:NG", "0:-1:B", "50:-1:B", "100:0:REF",
                      "0:+1:B", "50:+1:B")
 SHAPES = {
     "quick": Shape("quick", QUICK_CELLS, 2, 250, 3, 40, 40),
-    "study": Shape("study", _cells("0:-10:NG", "50:-10:NG", "0:-5:NG", "50:-5:NG", "90:-5:NG", "0:-1:B",
-                                   "50:-1:B", "90:-1:B", "100:0:REF", "0:+1:B", "50:+1:B"), 5, 500, 50, 160, 80),
+    "study": Shape("study", _cells("0:-10:NG", "50:-10:NG", "100:0:REF", "50:+1:B"), 13, 500, 50, 160, 80),
     "paper": Shape("paper", paper_cells(), 1, 5000, 48, 2000, 400),
 }
+
+
+PLATEAU_LAWS = ("logit-normal", "heavy-tailed", "beta")
+CURVES = ("exponential", "logistic")
+FAILED_SUCCESS = 0.02
+TAIL_DF = 2  # Student t degrees of freedom of the heavy-tailed law: no finite variance
+BETA_CONCENTRATION = 5.0  # a + b of the Beta law at the scenario's seed_sd (Beta(3, 2) at 0.6)
 
 
 @dataclass(frozen=True)
@@ -82,9 +125,18 @@ class Scenario:
     seed_sd: float = 0.4  # sigma, logit scale
     speed_sd: float = 0.3  # omega, log scale
     time_constant: float = 0.25  # tau of the reference, as a fraction of the epochs
-    fail_rate: float = 0.0  # chance that a run fails outright (final success ~0.02)
-    effect: str = ""  # which claim the scenario makes true: "" (none) or "claim1".."claim5"
+    plateau_law: str = "logit-normal"  # one of PLATEAU_LAWS
+    curve: str = "exponential"  # one of CURVES
+    fail_rate: float = 0.0  # chance that a run fails outright, alone
+    seed_fail_rate: float = 0.0  # chance that a training seed fails in every cell
+    shared: float = 0.0  # share of the variance of z and w common to all cells of one training seed
+    effect: str = ""  # which claim the scenario makes true: "" (none), "claim1".."claim5", or "paper"
     size: float = 1.0  # effect size: logit shift of success, or log factor of speed
+
+    def __post_init__(self) -> None:
+        if self.plateau_law not in PLATEAU_LAWS or self.curve not in CURVES or not 0 <= self.shared <= 1:
+            raise UserError(f"scenario {self.name!r}: plateau_law must be one of {PLATEAU_LAWS}, curve one of "
+                            f"{CURVES}, shared in [0, 1]; got {self.plateau_law!r}, {self.curve!r}, {self.shared}")
 
     def cell_parameters(self, cell: Cell, cells: tuple[Cell, ...]) -> tuple[float, float, float]:
         """(eta, sigma, tau factor) of a cell."""
@@ -94,7 +146,7 @@ class Scenario:
         if self.effect == "claim1" and (cell.bonus < 0):
             top = np.log1p(max(claim_tests.pressure(c) for c in cells))
             tau = float(np.exp(-self.size * np.log1p(claim_tests.pressure(cell)) / top))
-        elif self.effect == "claim2" and cell == Cell(50, -5, "NG"):
+        elif self.effect == "claim2" and cell.bonus < 0:
             eta, tau = eta + self.size, float(np.exp(-self.size / 2))
         elif self.effect == "claim3" and cell.bonus < 0:
             sigma = self.seed_sd / (1 + 2 * self.size)
@@ -102,25 +154,45 @@ class Scenario:
             eta = eta + self.size
         elif self.effect == "claim5" and cell.bonus > 0:
             eta, tau = eta - self.size, float(np.exp(self.size / 2))
+        elif self.effect == "paper" and not cell.is_reference:
+            shift = paper_shift(cell)
+            eta, tau = eta + shift, float(np.exp(-shift / 2))
         return eta, sigma, tau
 
 
 NULL_SCENARIOS = (
     Scenario("null, mid-range success"),
     Scenario("null, near the ceiling", success=0.97, seed_sd=0.8),
+    Scenario("null, Beta plateaus", plateau_law="beta"),
+    Scenario("null, heavy tails near the ceiling", success=0.9, seed_sd=0.5, plateau_law="heavy-tailed"),
+    Scenario("null, 1 run in 10 fails", fail_rate=0.1),
+    Scenario("null, 1 training seed in 10 fails in every cell", seed_fail_rate=0.1),
+    Scenario("null, late learners", curve="logistic", speed_sd=0.6),
+    Scenario("null, a shared seed effect", shared=0.7),
 )
-# Outside the model the tests assume (seeds that vary smoothly): reported, not asserted.
-STRESS_SCENARIOS = (Scenario("null, 1 run in 10 fails", fail_rate=0.1),)
-# An effect of size s shifts the logit of success by s (claims 2 and 4: 0.60 -> 0.80 at
-# s = 1, 0.92 at s = 2; claim 5: 0.35, 0.17), makes a cell learn e^(s/2) times faster
-# (claim 2) or slower (claim 5) (1.6x, 2.7x), makes the most adverse cells learn e^s times
-# faster (claim 1: 2.7x, 7.4x, less pressure less), and divides the negative-bonus cells'
-# seed spread by 1 + 2s (claim 3: 3, 5).
-EFFECT_SIZES = (1.0, 2.0)
+# An effect of size s shifts the logit of success by s (claim 2: every negative-bonus cell;
+# claim 4: each negative series but its most adverse cell; claim 5: the positive cells, down),
+# makes a cell learn e^(s/2) times faster (claim 2) or slower (claim 5), makes the most
+# adverse cells learn e^s times faster (claim 1, less pressure less), and divides the
+# negative-bonus cells' seed spread by 1 + 2s (claim 3). At s = PAPER_SIZE (0.71): 0.60 ->
+# 0.75 (or 0.43) test success, 1.4x faster or slower.
+EFFECT_SIZES = (PAPER_SIZE, 1.0, 2.0)
 
 
-def effect_scenario(claim: int, size: float) -> Scenario:
-    return Scenario(f"claim {claim} true, size {size:g}", effect=f"claim{claim}", size=size)
+def effect_scenario(claim: int, size: float, base: Scenario = NULL_SCENARIOS[0]) -> Scenario:
+    return replace(base, name=f"claim {claim} true, size {size:g}" + ("" if base == NULL_SCENARIOS[0] else
+                                                                     f" ({base.name.removeprefix('null, ')})"),
+                   effect=f"claim{claim}", size=size)
+
+
+def paper_scenario(base: Scenario = NULL_SCENARIOS[0]) -> Scenario:
+    return replace(base, name="the paper's table", effect="paper")
+
+
+def _draws(size: tuple[int, int, int], shared: float, rng: np.random.Generator) -> np.ndarray:
+    """Standard normal draws for runs (.., cells, seeds), a share of the variance common to a seed."""
+    common = rng.standard_normal((size[0], 1, size[2]))
+    return np.sqrt(shared) * common + np.sqrt(1 - shared) * rng.standard_normal(size)
 
 
 def _runs(shape: Shape, scenario: Scenario, size: tuple[int, int, int],
@@ -128,14 +200,28 @@ def _runs(shape: Shape, scenario: Scenario, size: tuple[int, int, int],
     """Each run's success plateau and learning time constant, for runs (.., cells, seeds)."""
     params = np.array([scenario.cell_parameters(cell, shape.cells) for cell in shape.cells])
     eta, sigma, tau_factor = (params[:, i][None, :, None] for i in range(3))
-    plateau = expit(eta + sigma * rng.standard_normal(size))
-    plateau = np.where(rng.random(size) < scenario.fail_rate, 0.02, plateau)
-    tau = scenario.time_constant * shape.epochs * tau_factor * np.exp(scenario.speed_sd * rng.standard_normal(size))
+    z = _draws(size, scenario.shared, rng)
+    if scenario.plateau_law == "heavy-tailed":
+        plateau = expit(eta + sigma * z / np.sqrt(rng.chisquare(TAIL_DF, size) / TAIL_DF))
+    elif scenario.plateau_law == "beta":
+        # Its median at expit(eta), its concentration shrinking the spread as sigma does.
+        concentration = BETA_CONCENTRATION * (scenario.seed_sd / sigma) ** 2
+        median = expit(eta)
+        a = 1 / 3 + median * (concentration - 2 / 3)  # a Beta(a, b) has median ~ (a - 1/3) / (a + b - 2/3)
+        plateau = scipy_stats.beta.ppf(scipy_stats.norm.cdf(z), a, concentration - a)
+    else:
+        plateau = expit(eta + sigma * z)
+    failed = (rng.random(size) < scenario.fail_rate) | (rng.random((size[0], 1, size[2])) < scenario.seed_fail_rate)
+    plateau = np.where(failed, FAILED_SUCCESS, plateau)
+    speed = np.exp(scenario.speed_sd * _draws(size, scenario.shared, rng))
+    tau = scenario.time_constant * shape.epochs * tau_factor * speed
     return plateau, tau
 
 
-def _curve(plateau: np.ndarray, tau: np.ndarray, points: np.ndarray) -> np.ndarray:
+def _curve(plateau: np.ndarray, tau: np.ndarray, points: np.ndarray, curve: str = "exponential") -> np.ndarray:
     """True success at the given evaluation points (1-based epochs): the last one is the final policy's."""
+    if curve == "logistic":
+        return plateau[..., None] * expit(4 * (points - tau[..., None]) / tau[..., None])
     return plateau[..., None] * (1 - np.exp(-points / tau[..., None]))
 
 
@@ -145,7 +231,7 @@ def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.ra
         raise UserError(f"replications must be 1 or more; got {replications}")
     size = (replications, len(shape.cells), shape.seeds)
     plateau, tau = _runs(shape, scenario, size, rng)
-    curve = _curve(plateau, tau, np.arange(1, shape.epochs + 1))
+    curve = _curve(plateau, tau, np.arange(1, shape.epochs + 1), scenario.curve)
     per_epoch = rng.binomial(shape.epoch_test_episodes, curve) / shape.epoch_test_episodes
     final = curve[..., -1]
     successes = rng.binomial(shape.test_episodes, final).astype(float)
@@ -160,24 +246,41 @@ def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.ra
     )
 
 
+@dataclass(frozen=True)
+class Coverage:
+    """How often each 95% interval over a cell's training seeds covers what it claims to."""
+
+    t_interval: float  # the t interval (with the evaluation-noise floor): the mean over all seeds
+    prediction: float  # the prediction interval: the success of one new seed
+    median: float  # the order-statistic interval: the median over all seeds (NaN below 6 seeds)
+
+
 def interval_coverage(shape: Shape, scenario: Scenario, replications: int, rng: np.random.Generator,
-                      truth_runs: int = 1_000_000) -> tuple[float, float]:
-    """How often the reference's t interval over its seeds (with the evaluation-noise floor)
-    covers the mean success of all its possible seeds, and how often its prediction interval
-    covers the success of one new seed: (t coverage, prediction coverage). Both intervals
-    are computed whatever the seed count, so that the minimums can be judged."""
+                      truth_runs: int = 1_000_000) -> Coverage:
+    """Coverage of the reference cell's intervals, each computed whatever the seed count (the
+    t and prediction intervals from 2 seeds), so that the minimums can be judged. The truths
+    (mean and median over seeds) come from `truth_runs` draws with the same evaluation."""
     single = replace(shape, cells=(Cell(100, 0, "REF"),))
     last = np.array([shape.epochs])
-    truth = float(_curve(*_runs(single, scenario, (truth_runs, 1, 1), rng), last).mean())
-    final = _curve(*_runs(single, scenario, (replications, 1, shape.seeds + 1), rng), last)[..., 0]
-    successes = rng.binomial(shape.test_episodes, final).astype(float)
+
+    def observed_success(runs: int, seeds: int) -> np.ndarray:
+        final = _curve(*_runs(single, scenario, (runs, 1, seeds), rng), last, scenario.curve)[..., 0]
+        return rng.binomial(shape.test_episodes, final).astype(float)
+
+    population = observed_success(truth_runs, 1) / shape.test_episodes
+    mean, median = float(population.mean()), float(np.median(population))
+    successes = observed_success(replications, shape.seeds + 1)
     observed, new = successes[..., :-1] / shape.test_episodes, successes[..., -1] / shape.test_episodes
     floor = stats.seed_mean(stats.evaluation_variance(successes[..., :-1], shape.test_episodes))
     low, high = stats.t_interval(observed, floor, min_seeds=2)
     predicted_low, predicted_high = stats.prediction_interval(observed, min_seeds=2)
-    covered = (low <= truth) & (truth <= high)
-    predicted = (predicted_low <= new) & (new <= predicted_high)
-    return float(np.mean(covered)), float(np.mean(predicted))
+    median_low, median_high = stats.median_interval(observed)
+    return Coverage(
+        t_interval=float(np.mean((low <= mean) & (mean <= high))),
+        prediction=float(np.mean((predicted_low <= new) & (new <= predicted_high))),
+        median=float(np.mean((median_low <= median) & (median <= median_high))) if shape.seeds >= stats.MIN_SEEDS_MEDIAN
+        else float("nan"),
+    )
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,9 @@ MIN_SEEDS_INTERVAL = 3
 # of one new seed), not just its mean: with fewer than 5 the reference's variance has under
 # 4 degrees of freedom and a normal-theory answer rests on an unverifiable assumption.
 MIN_SEEDS_SHAPE = 5
+# An interval for the median seed from order statistics needs 6 seeds at 95%: with 5, even
+# [min, max] covers the median with probability 1 - 2 / 2^5 = 0.9375 only.
+MIN_SEEDS_MEDIAN = 6
 # Learning speed: episodes until the running mean of the per-epoch test success, over this
 # many evaluation points, stays at or above a threshold for the rest of training.
 RUNNING_WINDOW = 5
@@ -135,20 +138,46 @@ def prediction_interval(values: np.ndarray, confidence: float = CONFIDENCE,
     return np.where(enough, mean - half, np.nan), np.where(enough, mean + half, np.nan)
 
 
-def welch_greater(a: np.ndarray, b: np.ndarray, floor_a: np.ndarray | float = 0.0,
-                  floor_b: np.ndarray | float = 0.0, margin: float = 0.0) -> np.ndarray:
-    """One-sided Welch p-value for mean(a) - mean(b) > margin, over the seeds (last axis) of
-    each arm, each arm's variance floored; NaN where an arm has fewer than 2 seeds."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    n_a, n_b = seed_count(a), seed_count(b)
-    share_a = np.maximum(_nanvar(a), floor_a) / n_a
-    share_b = np.maximum(_nanvar(b), floor_b) / n_b
+def median_rank(seeds: int, confidence: float = CONFIDENCE) -> int:
+    """The order statistic k (1-based) such that [y_(k), y_(n + 1 - k)] covers the median of
+    any continuous seed distribution with probability 1 - 2 P(Binomial(n, 1/2) < k) >=
+    confidence, widest-first: 0 when no k reaches it (fewer than MIN_SEEDS_MEDIAN seeds)."""
+    k = int(scipy_stats.binom.ppf((1 - confidence) / 2, seeds, 0.5))
+    # ppf gives the least k with P(B <= k) >= (1 - confidence) / 2; step back while too likely.
+    while k > 0 and 2 * scipy_stats.binom.cdf(k - 1, seeds, 0.5) > 1 - confidence:
+        k -= 1
+    return k
+
+
+def median_interval(values: np.ndarray, confidence: float = CONFIDENCE) -> tuple[np.ndarray, np.ndarray]:
+    """Distribution-free interval for the median training seed (last axis) from two order
+    statistics: its coverage holds whatever the seeds' law, skewed, heavy-tailed or with
+    failed runs (at least `confidence`; more where values tie). NaN below MIN_SEEDS_MEDIAN seeds."""
+    values = np.sort(np.asarray(values, float), axis=-1)  # NaN sort last
+    count = seed_count(values)
+    low, high = np.full(count.shape, np.nan), np.full(count.shape, np.nan)
+    for n in np.unique(count):
+        k = median_rank(int(n), confidence)
+        if k == 0:
+            continue
+        chosen = count == n
+        low[chosen] = values[chosen][..., k - 1]
+        high[chosen] = values[chosen][..., n - k]
+    return low, high
+
+
+def paired_greater(differences: np.ndarray, floor: np.ndarray | float = 0.0, margin: float = 0.0) -> np.ndarray:
+    """One-sided paired t p-value for mean(d) > margin, where d (last axis: training seeds)
+    is one contrast per training seed between cells trained with that seed; the variance of
+    d is floored at `floor`. A seed missing from any cell of the contrast is NaN and drops
+    out; NaN below 2 seeds."""
+    d = np.asarray(differences, float)
+    count = seed_count(d)
+    variance = np.maximum(_nanvar(d), floor)
     with np.errstate(invalid="ignore", divide="ignore"):
-        se = np.sqrt(share_a + share_b)
-        df = (share_a + share_b) ** 2 / (share_a**2 / (n_a - 1) + share_b**2 / (n_b - 1))
-        t = (_nanmean(a) - _nanmean(b) - margin) / se
-        p = scipy_stats.t.sf(t, df)
-    return np.where((n_a >= 2) & (n_b >= 2), p, np.nan)
+        t = (_nanmean(d) - margin) / np.sqrt(variance / count)
+        p = scipy_stats.t.sf(t, count - 1)
+    return np.where(count >= 2, p, np.nan)
 
 
 def holm(p_values: np.ndarray) -> np.ndarray:
