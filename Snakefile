@@ -28,5 +28,14 @@ rule all:
         final_outputs(),
 
 
+onstart:
+    # Checked when jobs are about to run (not in a dry run), before any of them fails on it.
+    if unwritable_results():
+        sys.exit(
+            f"bonus-her: cannot write the results: {unwritable_results()!r} is read-only; "
+            "run where it can be written, or set run: to a new name"
+        )
+
+
 onsuccess:
     print(f"bonus-her: {finished_line()}", file=sys.stderr)

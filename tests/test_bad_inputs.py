@@ -426,3 +426,18 @@ def test_stale_temp_files_are_removed_by_the_next_write(tmp_path):
     write_text_atomic(tmp_path / "result.json", json.dumps({"ok": True}))
     assert not stale.exists() and other.exists()
     assert json.loads((tmp_path / "result.json").read_text()) == {"ok": True}
+
+
+@pytest.mark.slow
+def test_a_read_only_results_folder_stops_the_pipeline_with_one_line(tmp_path):
+    """Checked when jobs are about to start: nothing runs, and the line names the folder."""
+    from pipeline_helpers import snakemake, workdir
+
+    cwd = workdir(tmp_path / "work")
+    with mounted(cwd / "results", "ro,size=1m") as results:
+        result = snakemake(cwd, "--configfile", "config/tiny.yaml", timeout=300)
+    ours = [line for line in result.stderr.splitlines() if line.startswith("bonus-her: cannot write")]
+    assert result.returncode != 0 and ours == [
+        f"bonus-her: cannot write the results: {str(results)!r} is read-only; run where it can be written, "
+        "or set run: to a new name"], result.stderr[-2000:]
+    assert "Traceback" not in result.stderr

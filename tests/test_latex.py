@@ -319,13 +319,15 @@ def test_the_report_describes_the_task_the_run_trained(tmp_path: Path, figure_pd
     """A FetchReach run's PDF speaks of FetchReach and its gripper, never of FetchSlide's puck
     except where it names the source study's task."""
     root = _build_dir(tmp_path / "build", figure_pdf)
+    agent = {"hidden_layers": 2, "hidden_units": 64, "replay_k": 4, "n_workers": 1}
     macros = report.run_macros("quick", "FetchReach-v4", 120, [0, 1], [1001], 50,
-                               [{"bonus": 0, "stage": "REF", "probabilities": [100]}], horizon=50)
+                               [{"bonus": 0, "stage": "REF", "probabilities": [100]}], horizon=50, agent=agent)
     (root / "run.tex").write_text(macros)
     pdf = report.build_pdf(REPORT_TEX, root, tmp_path / "report.pdf")
     text = " ".join(subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True, check=True).stdout.split())
     assert "FetchReach (FetchReach-v4, episodes of T = 50 steps) a robot arm must move its gripper" in text
     assert "the gripper within 5 cm of the goal" in text
+    assert "2 hidden layers of 64 units (Baselines: 3 of 256)" in text and "1 rollout worker whose" in text
     assert "puck" not in text
     assert "Vargas" in text and "Effects of sparse rewards of different magnitudes" in text
 

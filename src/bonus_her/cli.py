@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from bonus_her.common.errors import MAX_SEED, UserError
+from bonus_her.common.errors import MAX_SEED, UserError, os_error_line
 
 
 def _positive_int(text: str) -> int:
@@ -173,9 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bonus-her {args.command}: error: {error}", file=sys.stderr)
         return 2
     except OSError as error:
-        # A full disk, a read-only directory, a vanished file: the system's own words, one line.
-        where = f"cannot use {str(error.filename)!r}: " if error.filename else ""
-        print(f"bonus-her {args.command}: error: {where}{error.strerror or error}", file=sys.stderr)
+        print(f"bonus-her {args.command}: error: {os_error_line(error)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"bonus-her {args.command}: interrupted", file=sys.stderr)

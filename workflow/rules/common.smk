@@ -9,6 +9,7 @@ from bonus_her.study import layout
 from bonus_her.study.cells import REFERENCE, Cell
 from bonus_her.common.errors import UserError
 from bonus_her.report.figure_specs import figures_of
+from bonus_her.study.config import REPORTED_AGENT_SETTINGS
 from bonus_her.study.preset import load_study
 from bonus_her.study.status import (
     EPISODES_PER_CORE_SECOND,
@@ -105,6 +106,15 @@ def finished_line():
     if TEX:
         return f"finished: {result('paper.pdf')} (its tables and figures beside it)"
     return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
+
+
+def unwritable_results():
+    """The nearest existing folder on the way to this run's results if it cannot be written
+    (a read-only mount, or a folder without write permission), else None."""
+    folder = os.path.abspath(RESULTS)
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    return None if os.access(folder, os.W_OK) else folder
 
 
 def train_gpus():

@@ -31,6 +31,7 @@ rule tables:
         test_seeds=list(STUDY.test_seeds),
         test_episodes=STUDY.test_episodes,
         horizon=STUDY.training.horizon,
+        agent={name: getattr(STUDY.training, name) for name in REPORTED_AGENT_SETTINGS},
     script:
         "../scripts/tables.py"
 

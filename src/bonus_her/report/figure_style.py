@@ -15,10 +15,10 @@ from pathlib import Path
 import matplotlib
 import matplotlib.colors as mcolors
 import pandas as pd
-import seaborn as sns
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.markers import MarkerStyle
 
 from bonus_her.common.atomic import write_atomic
 from bonus_her.study.cells import Cell, signed_bonus
@@ -79,21 +79,35 @@ def save_figure(build: Callable[[], Figure], path: Path) -> Path:
     return path
 
 
-def bonus_colours(bonuses: Iterable[int]) -> dict[int, tuple[float, float, float]]:
-    """Diverging, colour-blind safe colours: the k-th bonus nearest zero on either side
-    gets the same strength, so -1 and +1 look alike apart from their hue."""
+# Markers by a bonus's rank from zero on its side: -1 and +1 share one, -5 and +5 the next.
+BONUS_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "h")
+# Cells are labelled with their P where a figure has this few, so that points can be told apart.
+LABELLED_CELLS_MAX = 20
+
+
+def _ranks(bonuses: Iterable[int]) -> dict[int, tuple[int, int]]:
+    """Each nonzero bonus's (rank from zero on its side, 1-based; how many on that side)."""
     values = sorted({int(b) for b in bonuses})
-    negatives = sorted((b for b in values if b < 0), reverse=True)
-    positives = [b for b in values if b > 0]
-    depth = max(len(negatives), len(positives), 1)
-    # Two extra shades beside the (almost white) centre are skipped to keep points visible.
-    palette = sns.color_palette(_BONUS_PALETTE, 2 * depth + 3)
-    centre = depth + 1
-    colours = {b: palette[centre - 1 - rank] for rank, b in enumerate(negatives, start=1)}
-    colours |= {b: palette[centre + 1 + rank] for rank, b in enumerate(positives, start=1)}
-    if 0 in values:
+    sides = [sorted((b for b in values if b < 0), reverse=True), [b for b in values if b > 0]]
+    return {b: (rank, len(side)) for side in sides for rank, b in enumerate(side, start=1)}
+
+
+def bonus_colours(bonuses: Iterable[int]) -> dict[int, tuple[float, float, float]]:
+    """Diverging, colour-blind safe colours spread over each side of the palette: the k-th
+    bonus nearest zero on either side gets the same strength, so -1 and +1 look alike apart
+    from their hue, and neighbours on one side stay apart (from a light shade to the darkest)."""
+    palette = matplotlib.colormaps[_BONUS_PALETTE]
+    colours = {}
+    for b, (rank, count) in _ranks(bonuses).items():
+        depth = 0.25 + 0.25 * ((rank - 1) / (count - 1) if count > 1 else 1.0)  # distance from the centre
+        colours[b] = mcolors.to_rgb(palette(0.5 + depth if b > 0 else 0.5 - depth))
+    if 0 in {int(b) for b in bonuses}:
         colours[0] = mcolors.to_rgb(REFERENCE_GREY)
     return colours
+
+
+def bonus_markers(bonuses: Iterable[int]) -> dict[int, str]:
+    return {b: BONUS_MARKERS[min(rank, len(BONUS_MARKERS)) - 1] for b, (rank, _) in _ranks(bonuses).items()}
 
 
 def cells_of(frame: pd.DataFrame) -> list[Cell]:
@@ -124,18 +138,20 @@ def series_title(series: str) -> str:
 # preparation around it (colours by bonus, series, seed bands, finite intervals) is mutated.
 # pragma: no mutate start
 def bonus_legend(axes: Axes | Figure, colours: dict[int, tuple[float, float, float]], with_reference: bool,
-                  marker: str = "o", **placement: object) -> None:
-    """Legend of the bonus colours; marker matches what is drawn ('o' points, 's' bars)."""
+                  marker: str = "", **placement: object) -> None:
+    """Legend of the bonus colours; marker matches what is drawn ('s' bars, '' each bonus's
+    own point marker)."""
+    markers = bonus_markers(colours)
     handles = [
-        Line2D([], [], linestyle="none", marker=marker, markersize=4.5, markerfacecolor=colours[b],
+        Line2D([], [], linestyle="none", marker=marker or markers[b], markersize=4.5, markerfacecolor=colours[b],
                markeredgecolor="0.25", markeredgewidth=0.4, label=signed_bonus(b))
         for b in sorted(colours) if b != 0
     ]
     if with_reference:
-        handles.append(reference_handle("*" if marker == "o" else marker))
+        handles.append(reference_handle(marker or "*"))
     options: dict[str, object] = {"loc": "best", "frameon": False, "handletextpad": 0.2,
-                                  "borderaxespad": 0.2, "labelspacing": 0.25} | placement
-    axes.legend(handles=handles, title="bonus B", **options)
+                                  "borderaxespad": 0.2, "labelspacing": 0.25, "title": "bonus B"} | placement
+    axes.legend(handles=handles, **options)
 
 
 def reference_handle(marker: str) -> Line2D:
@@ -144,14 +160,25 @@ def reference_handle(marker: str) -> Line2D:
                   markeredgecolor="black", markeredgewidth=0.5, label="HER ref.")
 
 
+def _marker_path(marker: str):
+    style = MarkerStyle(marker)
+    return style.get_path().transformed(style.get_transform())
+
+
 def scatter_by_bonus(axes: Axes, table: pd.DataFrame, x: str, y: str) -> None:
-    """One point per cell coloured by bonus; the reference is a large red star on top."""
+    """One point per cell, coloured and shaped by bonus (one collection, in the table's
+    order), labelled with its P where there are few; the reference is a large red star on top."""
     cells = table[~is_reference(table)]
-    colours = bonus_colours(cells["B"])
-    axes.scatter(cells[x], cells[y], c=[colours[int(b)] for b in cells["B"]], s=16,
-                 edgecolors="0.25", linewidths=0.4, zorder=2)
+    colours, markers = bonus_colours(cells["B"]), bonus_markers(cells["B"])
+    points = axes.scatter(cells[x], cells[y], c=[colours[int(b)] for b in cells["B"]], s=16,
+                          edgecolors="0.25", linewidths=0.4, zorder=2)
+    points.set_paths([_marker_path(markers[int(b)]) for b in cells["B"]])
+    if len(table) <= LABELLED_CELLS_MAX:
+        for p, px, py in zip(cells["P"], cells[x], cells[y]):
+            axes.annotate(str(int(p)), (px, py), xytext=(3, 2), textcoords="offset points", fontsize=5, color="0.3")
     reference = table[is_reference(table)]
     axes.scatter(reference[x], reference[y], marker="*", s=90, color=REFERENCE_COLOUR,
                  edgecolors="black", linewidths=0.5, zorder=3)
-    bonus_legend(axes, colours, with_reference=not reference.empty)
+    bonus_legend(axes, colours, with_reference=not reference.empty,
+                 title="bonus B (point labels: P)" if len(table) <= LABELLED_CELLS_MAX else "bonus B")
 # pragma: no mutate end

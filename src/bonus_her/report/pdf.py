@@ -47,9 +47,10 @@ GOAL_THRESHOLD_CM = 5
 
 
 def run_macros(run: str, env_id: str, train_episodes: int, train_seeds: Sequence[int], test_seeds: Sequence[int],
-               test_episodes: int, series: Sequence[Mapping[str, object]], horizon: int) -> str:
+               test_episodes: int, series: Sequence[Mapping[str, object]], horizon: int,
+               agent: Mapping[str, int]) -> str:
     """run.tex: what was run, as macros for the report's text (the task's name and success
-    criterion included, so the text describes this run's task)."""
+    criterion, and the agent's REPORTED_AGENT_SETTINGS, included, so the text describes this run)."""
     task, goal, target = TASK_TEXT[env_id]
     values = {
         "RunName": run,
@@ -65,6 +66,11 @@ def run_macros(run: str, env_id: str, train_episodes: int, train_seeds: Sequence
         "TestEpisodes": f"{test_episodes:,}",
         "CellCount": str(sum(len(entry["probabilities"]) for entry in series)),
         "SeriesList": "; ".join(f"{signed_bonus(int(entry['bonus']))}:{entry['stage']}" for entry in series),
+        "HiddenLayers": str(agent["hidden_layers"]),
+        "HiddenUnits": f"{agent['hidden_units']:,}",
+        "ReplayK": str(agent["replay_k"]),
+        "Workers": str(agent["n_workers"]),
+        "WorkersText": f"{agent['n_workers']} rollout worker" + ("s" if agent["n_workers"] != 1 else ""),
     }
     return "".join(f"\\newcommand{{\\{name}}}{{{tex_escape(value)}}}\n" for name, value in values.items())
 
@@ -124,11 +130,12 @@ def build_report(report_tex: Path, parts: Sequence[Path], figures: Sequence[Path
 def write_tables(inputs: Mapping[str, Path], outputs: Mapping[str, Path], settings) -> None:
     """The report's LaTeX parts from the run's table and provenance (inputs by name) and the
     study's settings (run, env_id, train_episodes, train_seeds, test_seeds, test_episodes,
-    series, horizon): table.tex, experiments.tex, run.tex and provenance.tex."""
+    series, horizon, agent): table.tex, experiments.tex, run.tex and provenance.tex."""
     table = pd.read_csv(inputs["table"])
     latex.write_tex(latex.render_results_table(table), Path(outputs["table"]))
     latex.write_tex(latex.render_experiments_table(settings.series), Path(outputs["experiments"]))
     latex.write_tex(run_macros(settings.run, settings.env_id, settings.train_episodes, settings.train_seeds,
-                               settings.test_seeds, settings.test_episodes, settings.series, settings.horizon),
+                               settings.test_seeds, settings.test_episodes, settings.series, settings.horizon,
+                               settings.agent),
                     Path(outputs["run"]))
     latex.write_tex(latex.render_provenance_table(pd.read_csv(inputs["provenance"])), Path(outputs["provenance"]))

@@ -217,6 +217,8 @@ class TrainConfig:
 
 
 FIELD_NAMES = tuple(f.name for f in fields(TrainConfig))
+# The agent's settings that the report's text describes (bonus_her.report.pdf.run_macros).
+REPORTED_AGENT_SETTINGS = ("hidden_layers", "hidden_units", "replay_k", "n_workers")
 _JSON_TYPES = {"int": "integer", "float": "number", "bool": "boolean", "str": "string"}
 
 
