@@ -269,6 +269,28 @@ def test_claim_3_needs_the_same_test_episodes_in_every_run() -> None:
     assert row["verdict"] == "inconclusive" and "the same number of test episodes" in row["note"]
 
 
+@pytest.mark.parametrize("seeds", [5, 6, 9])
+def test_claim_3_scale_test_is_the_one_sided_rank_sum_of_deviations_by_hand(seeds: int) -> None:
+    """Over leading axes (several studies at once): each run's |value - its cell's median|,
+    the median run's zero dropped when the seed count is odd, negative cells pooled against
+    the reference, scipy's asymptotic one-sided rank-sum p-values."""
+    rng = np.random.default_rng(8)
+    scale = rng.normal(0.8, [[0.02], [0.05], [0.1]], size=(4, 3, seeds))  # (study, cell, seed); cell 2: reference
+    less, greater = claim_tests.scale_test(scale, negatives=[0, 1], reference=2)
+    assert less.shape == greater.shape == (4,)
+    for study in range(4):
+        deviations = []
+        for cell in range(3):
+            values = scale[study, cell]
+            deviation = sorted(np.abs(values - np.median(values)))
+            deviations.append(deviation[1:] if seeds % 2 else deviation)
+        pooled, against = deviations[0] + deviations[1], deviations[2]
+        for side, found in (("less", less), ("greater", greater)):
+            expected = scipy_stats.mannwhitneyu(pooled, against, alternative=side, method="asymptotic").pvalue
+            assert found[study] == pytest.approx(expected, rel=1e-12)
+    assert (less < greater).all()  # the reference is the widest: the negative cells look steadier
+
+
 def test_claim_3_needs_five_training_seeds() -> None:
     row = _check({label: _spread(0.5, 4) for label in NEGATIVE}).loc[3]
     assert row["verdict"] == "inconclusive: needs 5 training seeds" and row["min_seeds"] == 5

@@ -142,11 +142,9 @@ def median_rank(seeds: int, confidence: float = CONFIDENCE) -> int:
     """The order statistic k (1-based) such that [y_(k), y_(n + 1 - k)] covers the median of
     any continuous seed distribution with probability 1 - 2 P(Binomial(n, 1/2) < k) >=
     confidence, widest-first: 0 when no k reaches it (fewer than MIN_SEEDS_MEDIAN seeds)."""
-    k = int(scipy_stats.binom.ppf((1 - confidence) / 2, seeds, 0.5))
-    # ppf gives the least k with P(B <= k) >= (1 - confidence) / 2; step back while too likely.
-    while k > 0 and 2 * scipy_stats.binom.cdf(k - 1, seeds, 0.5) > 1 - confidence:
-        k -= 1
-    return k
+    # The least k with P(B <= k) >= (1 - confidence) / 2 has P(B <= k - 1) below it: the
+    # largest k whose coverage reaches the confidence.
+    return int(scipy_stats.binom.ppf((1 - confidence) / 2, seeds, 0.5))
 
 
 def median_interval(values: np.ndarray, confidence: float = CONFIDENCE) -> tuple[np.ndarray, np.ndarray]:
