@@ -92,10 +92,11 @@ def study_arrays(seeds: pd.DataFrame, curves: pd.DataFrame) -> StudyArrays:
     trials, successes = matrix("test_episodes"), matrix("test_successes")
     if np.any(trials <= 0) or np.any(successes < 0) or np.any(successes > trials):
         raise UserError("per-seed results need 0 <= test_successes <= test_episodes and test_episodes > 0")
-    if np.any(matrix("episodes_to_50") <= 0):
+    time = matrix("episodes_to_50")
+    if np.any(time <= 0):
         raise UserError("per-seed results need episodes_to_50 > 0: a curve is first evaluated after training")
     spacing = curves.sort_values("episodes").groupby(["cell", "train_seed"])["episodes"].diff().dropna()
     return StudyArrays(
-        cells=cells, successes=successes, trials=trials, auc=matrix("auc_test_success"), time=matrix("episodes_to_50"),
+        cells=cells, successes=successes, trials=trials, auc=matrix("auc_test_success"), time=time,
         resolution=float(spacing.max()) if len(spacing) else 0.0,
     )

@@ -57,11 +57,16 @@ def _per_seed(values: np.ndarray, weights: Weights) -> np.ndarray:
     return np.tensordot(values[..., rows, :], np.array([weights[row] for row in rows]), axes=([-2], [0]))
 
 
+def _contrast_floor(run_variance: np.ndarray, weights: Weights) -> np.ndarray:
+    """The least variance of a contrast over seeds: its runs' own variances, weighted by the
+    squared weights, averaged over the seeds."""
+    return stats.seed_mean(_per_seed(run_variance, {row: weight**2 for row, weight in weights.items()}))
+
+
 def paired_success(data: StudyArrays, weights: Weights, margin: float = 0.0) -> np.ndarray:
     """One-sided paired p-value for the contrast of test success being above `margin`, over
     training seeds; its variance floored at the contrast's binomial evaluation variance."""
-    squared = {row: weight**2 for row, weight in weights.items()}
-    floor = stats.seed_mean(_per_seed(data.eval_variance, squared))
+    floor = _contrast_floor(data.eval_variance, weights)
     return stats.paired_greater(_per_seed(data.success, weights), floor, margin)
 
 
@@ -69,8 +74,7 @@ def paired_faster(data: StudyArrays, weights: Weights) -> np.ndarray:
     """One-sided paired p-value for the contrast's positive side reaching the threshold in
     fewer episodes, on the log scale: a rule acts on learning speed as a factor, and seeds
     spread in speed as factors too. The variance is floored at the epoch resolution's."""
-    squared = {row: weight**2 for row, weight in weights.items()}
-    floor = stats.seed_mean(_per_seed(_log_time_floor(data), squared))
+    floor = _contrast_floor(_log_time_floor(data), weights)
     return stats.paired_greater(-_per_seed(np.log(data.time), weights), floor)
 
 

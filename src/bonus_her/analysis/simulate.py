@@ -60,12 +60,14 @@ def paper_shifts() -> dict[Cell, float]:
     return {cell: float(logit(value)) - reference for cell, value in success.items()}
 
 
+_PAPER_SHIFTS = paper_shifts()  # read once: every synthetic study of the paper scenario asks
+
+
 def paper_shift(cell: Cell) -> float:
     """The paper's shift for a cell, or for a cell it did not report, the mean of its series'."""
-    shifts = paper_shifts()
-    if cell in shifts:
-        return shifts[cell]
-    series = [shift for other, shift in shifts.items() if other.series == cell.series]
+    if cell in _PAPER_SHIFTS:
+        return _PAPER_SHIFTS[cell]
+    series = [shift for other, shift in _PAPER_SHIFTS.items() if other.series == cell.series]
     if not series:
         raise UserError(f"the paper reports no cell of series {cell.series}; cannot give {cell.label} its effect")
     return float(np.mean(series))
@@ -73,7 +75,7 @@ def paper_shift(cell: Cell) -> float:
 
 # The paper's own effect size: the median over its negative-bonus cells of their logit shift
 # over the reference (0.71: 0.60 test success against 0.39 at the median).
-PAPER_SIZE = round(float(np.median([shift for cell, shift in paper_shifts().items() if cell.bonus < 0])), 2)
+PAPER_SIZE = round(float(np.median([shift for cell, shift in _PAPER_SHIFTS.items() if cell.bonus < 0])), 2)
 
 
 def _cells(*labels: str) -> tuple[Cell, ...]:
