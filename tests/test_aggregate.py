@@ -40,12 +40,12 @@ def _write(path: Path, content: str) -> None:
     path.write_text(content)
 
 
-def _records(results: Path, seeds=SEEDS) -> aggregate.Runs:
+def _records(results: Path, seeds=SEEDS, cells=CELLS) -> aggregate.Runs:
     return aggregate.Runs([
         run_record(cell, seed, cell_path(results, SUMMARY, cell, seed), cell_path(results, CURVE, cell, seed),
                    cell_path(results, MODEL, cell, seed),
                    {test_seed: cell_path(results, EVALUATION, cell, seed, test_seed=test_seed) for test_seed in TEST_SEEDS})
-        for cell in CELLS for seed in seeds
+        for cell in cells for seed in seeds
     ])
 
 
@@ -71,8 +71,8 @@ def results(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def _tables(results: Path, seeds=SEEDS) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    runs = _records(results, seeds)
+def _tables(results: Path, seeds=SEEDS, cells=CELLS) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    runs = _records(results, seeds, cells)
     curves = aggregate.collect_curves(runs)
     evaluations = aggregate.collect_evaluations(runs)
     per_seed = aggregate.build_seeds(runs, curves, evaluations)
@@ -123,6 +123,36 @@ def test_cell_intervals_run_over_training_seeds(results: Path) -> None:
         "FetchReach-v4", 50, 1000, 3, 60)
     assert row["episodes_to_50"] == 900 and row["reached_50"] == 1.0
     assert math.isnan(row["episodes_to_90"]) and row["reached_90"] == 0.0
+
+
+def test_one_training_seed_per_cell_gives_the_cells_own_numbers(results: Path) -> None:
+    """The paper's design: every column of a cell comes from its one run."""
+    _, _, table = _tables(results, seeds=(2,))
+    row = table.set_index("cell").loc["50:-1:B"]
+    assert (row["env"], row["horizon"], row["episodes"], row["train_seeds"], row["test_episodes"]) == (
+        "FetchReach-v4", 50, 1000, 1, 20)
+    assert row["test_success_mean"] == pytest.approx(0.95) and row["train_reward"] == pytest.approx(-12.0)
+
+
+def test_without_the_reference_cell_no_speed_is_given(results: Path) -> None:
+    """Speed is measured against plain HER's final success: a study without it has none."""
+    _, seeds, table = _tables(results, cells=CELLS[:1])
+    speed_columns = [f"{name}_{percent}" for name in ("episodes_to", "reached") for percent in (50, 90)]
+    assert seeds[speed_columns].isna().all().all() and table[speed_columns].isna().all().all()
+    assert seeds["test_success"].notna().all() and table["test_success_mean"].notna().all()
+
+
+def test_runs_list_each_cells_own_seeds_in_order() -> None:
+    runs = aggregate.Runs([{"cell": "50:-1:B", "seed": 4}, {"cell": "100:0:REF", "seed": 1},
+                           {"cell": "50:-1:B", "seed": 0}])
+    assert runs.seeds(Cell.parse("50:-1:B")) == [4, 0] and runs.seeds(Cell.parse("100:0:REF")) == [1]
+    assert runs.cell_id(Cell.parse("100:0:REF")) == 2
+
+
+def test_a_run_without_steps_has_no_realised_pressure() -> None:
+    empty = {"NG": {"steps": 0, "reward_sum": 0.0, "bonus_steps": 0}, "G": {"steps": 0, "reward_sum": 0.0,
+                                                                            "bonus_steps": 0}}
+    assert math.isnan(aggregate.realised_pressure(empty))
 
 
 def test_no_interval_below_the_minimum_of_seeds(results: Path) -> None:

@@ -433,3 +433,113 @@ def test_claim_one_does_not_depend_on_float_noise_or_the_csv_rounding():
         again = claim_tests.claim_pressure(dataclasses.replace(data, auc=auc), 999, 0)
         np.testing.assert_array_equal(again.p_support, exact.p_support)
         np.testing.assert_array_equal(again.p_contradict, exact.p_contradict)
+
+
+# ---- the table and the verdict rule, beyond one claim --------------------------------------
+
+
+def _holm_by_hand(p_values: Sequence[float]) -> list[float]:
+    """Holm's step-down: the k-th smallest of m times (m - k + 1), kept non-decreasing, at most 1."""
+    order = sorted(range(len(p_values)), key=lambda i: p_values[i])
+    adjusted, running = [0.0] * len(p_values), 0.0
+    for step, i in enumerate(order):
+        running = max(running, min(1.0, (len(p_values) - step) * p_values[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def test_claims_table_holds_every_claims_method_and_both_sides_when_all_five_run() -> None:
+    """Five seeds, negative series of 2+ cells and positive cells: every test runs, so every
+    p-value column is a number, the two-sided one from the table's own one-sided ones."""
+    success = {**{label: _spread(values[1], 5) for label, values in PEAKED.items()},
+               "0:+1:B": _spread(0.2, 5), "50:+1:NG": _spread(0.3, 5)}
+    table = claims.check_claims(*_frames(success), n_permutations=PERMUTATIONS)
+    assert table["method"].tolist() == [claim.method for claim in claims.CLAIMS]
+    assert table[["p_support", "p_contradict", "p_value", "p_adjusted"]].notna().all().all()
+    two_sided = np.minimum(1.0, 2 * np.minimum(table["p_support"], table["p_contradict"]))
+    np.testing.assert_allclose(table["p_value"], two_sided)
+    np.testing.assert_allclose(table["p_adjusted"], _holm_by_hand(table["p_value"].tolist()))
+
+
+def test_the_two_sided_p_value_is_at_most_one() -> None:
+    """Equal areas everywhere: every permutation ties with the observed trend, so both
+    one-sided p-values are 1 and twice their minimum, 2, is capped."""
+    row = _check(dict.fromkeys(NEGATIVE, [0.5])).loc[1]
+    assert row["p_support"] == row["p_contradict"] == 1.0
+    assert row["p_value"] == 1.0
+    assert claims.two_sided(np.array([0.8, 0.3]), np.array([0.9, 0.7])).tolist() == [1.0, 0.6]
+
+
+def test_an_adjusted_p_value_of_exactly_alpha_is_significant() -> None:
+    # Only one test ran, so Holm leaves 2 x 0.025 = ALPHA (exact in binary) as it is.
+    results = [claim_data.ClaimTest(np.array(0.0), np.array(0.025), np.array(0.975))]
+    results += [claim_data.not_run((), 2, short=True) for _ in range(4)]
+    _, adjusted, codes = claims.verdict_codes(results)
+    assert adjusted[0] == claim_data.ALPHA
+    assert codes.tolist() == [1, 0, 0, 0, 0]
+
+
+def test_a_batch_of_studies_gets_each_studys_own_verdicts() -> None:
+    """Three studies at once (as simulate runs them): the claims are the last axis."""
+    p_support = np.array([[0.001, 0.99, 0.012, 0.3, 0.5],
+                          [0.3, 0.3, 0.3, 0.3, 0.3],
+                          [0.999, 0.004, 0.988, 0.7, 0.0001]])
+    results = [claim_data.ClaimTest(np.zeros(3), p_support[:, claim], 1 - p_support[:, claim]) for claim in range(5)]
+    p_values, adjusted, codes = claims.verdict_codes(results)
+    assert p_values.shape == adjusted.shape == codes.shape == (3, 5)
+    for study in range(3):
+        two_sided = [min(1.0, 2 * min(p, 1 - p)) for p in p_support[study]]
+        np.testing.assert_allclose(p_values[study], two_sided)
+        np.testing.assert_allclose(adjusted[study], _holm_by_hand(two_sided))
+    # Study 0: Holm gives 5 x 0.002 = 0.01, then 4 x 0.02 = 0.08: one claim, on its support side.
+    # Study 2: 5 x 0.0002, 4 x 0.002, 3 x 0.008, 2 x 0.024 = 0.048: four, each on its smaller side.
+    assert codes.tolist() == [[1, 0, 0, 0, 0], [0, 0, 0, 0, 0], [-1, 1, -1, 0, 1]]
+
+
+def test_claims_table_draws_claim_1s_permutations_from_the_given_seed_and_0_by_default() -> None:
+    """analysis_tables calls check_claims without a seed: its claims.csv is seed 0's."""
+    auc = dict(zip(NEGATIVE, ([0.5], [0.2], [0.7], [0.4], [0.6], [0.3], [0.55], [0.45])))
+    seeds, curves = _frames(dict.fromkeys(NEGATIVE, [0.5]), auc=auc)
+    data = claim_data.study_arrays(seeds, curves)
+    expected = {seed: float(claim_tests.claim_pressure(data, PERMUTATIONS, seed).p_support) for seed in (0, 7)}
+    assert expected[0] != expected[7]  # else this data could not tell the seeds apart
+    default = claims.check_claims(seeds, curves, n_permutations=PERMUTATIONS)
+    assert default.loc[0, "p_support"] == expected[0]
+    assert claims.check_claims(seeds, curves, seed=7, n_permutations=PERMUTATIONS).loc[0, "p_support"] == expected[7]
+
+
+def test_a_single_permutation_is_allowed() -> None:
+    # With one permutation a one-sided p-value is (1 + 0) / 2 or (1 + 1) / 2.
+    auc = {label: [0.1 * index] for index, label in enumerate(NEGATIVE)}
+    seeds, curves = _frames(dict.fromkeys(NEGATIVE, [0.5]), auc=auc)
+    row = claims.check_claims(seeds, curves, n_permutations=1).set_index("claim").loc[1]
+    assert row["p_support"] in (0.5, 1.0) and row["p_contradict"] in (0.5, 1.0)
+
+
+# ---- notes ---------------------------------------------------------------------------------
+
+
+def test_claim_1_realised_note_is_over_the_claim_1_cells_only_and_three_suffice() -> None:
+    """The reference and two negative cells (three seeds: enough arrangements); a cell with a
+    bonus of 0 and a positive cell take no part, whatever their areas."""
+    three = {"100:0:REF": [0.2, 0.3, 0.1], "50:-1:B": [0.5, 0.4, 0.6], "0:-1:B": [0.3, 0.35, 0.4]}
+    realised = {"100:0:REF": 0.0, "50:-1:B": 0.3, "0:-1:B": 0.9, "50:0:B": 0.0, "0:+1:B": -1.0}
+    auc = {**three, "50:0:B": [0.9, 0.9, 0.9], "0:+1:B": [0.95, 0.95, 0.95]}
+    row = _check({label: [0.5] * 3 for label in auc}, auc=auc, realised=realised).loc[1]
+    # Realised pressure ranks 1, 2, 3; mean areas 0.2, 0.5, 0.35 rank 1, 3, 2: rho = 1 - 6 x 2 / (3 x 8).
+    assert row["note"] == "realised pressure: rho = 0.500 (descriptive)"
+
+
+def test_claim_1_realised_note_is_left_out_when_a_runs_pressure_is_unknown() -> None:
+    # aggregate.realised_pressure is NaN for a run with no training steps.
+    auc = {label: [0.1 * index] for index, label in enumerate(NEGATIVE)}
+    realised = {label: float(index) for index, label in enumerate(NEGATIVE)} | {"0:-5:NG": float("nan")}
+    row = _check(dict.fromkeys(NEGATIVE, [0.5]), auc=auc, realised=realised).loc[1]
+    assert row["verdict"] == "supported" and row["note"] == ""
+
+
+def test_claim_5_note_counts_only_the_cells_strictly_below_the_reference() -> None:
+    # One positive cell below, one tied with the reference seed for seed, one above.
+    success = {"100:0:REF": _spread(0.5, 3), "0:+1:B": _spread(0.3, 3), "50:+1:B": _spread(0.5, 3),
+               "90:+1:NG": _spread(0.7, 3)}
+    assert _check(success).loc[5, "note"] == "1 of 3 positive cells below the reference"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -11,7 +12,8 @@ import pytest
 
 from bonus_her.analysis import compare
 from bonus_her.common.errors import UserError
-from bonus_her.study.cells import Cell
+from bonus_her.common.frames import write_csv
+from bonus_her.study.cells import Cell, signed_bonus
 
 
 def _grid_cells() -> list[Cell]:
@@ -127,9 +129,27 @@ def test_the_comparison_is_the_same_twice() -> None:
 
 
 def test_a_cell_twice_in_the_run_is_refused() -> None:
+    # Two spellings of one cell are one cell twice; the message's first words say which input is at fault.
     table = _table([Cell.parse("0:+1:B")] * 2)
-    with pytest.raises(UserError, match=r"0:\+1:B"):
+    table["cell"] = ["0:+1:B", "0:1:B"]
+    with pytest.raises(UserError, match=r"^results table has more than one row for cell\(s\) 0:\+1:B$"):
         _compare(table)
+
+
+def test_a_cell_twice_in_the_paper_is_refused() -> None:
+    paper = compare.load_paper_results()
+    paper.loc[paper["cell"] == "10:+1:B", "cell"] = "0:1:B"
+    with pytest.raises(UserError, match=r"^paper results has more than one row for cell\(s\) 0:\+1:B$"):
+        _compare(_table([Cell.parse("0:+1:B")]), paper)
+
+
+def test_a_papers_labels_are_matched_in_any_spelling() -> None:
+    paper = compare.load_paper_results()
+    paper["cell"] = [f"{p}:{b}:{n}" for p, b, n in zip(paper["probability"], paper["bonus"], paper["stage"])]
+    assert "0:1:B" in set(paper["cell"])  # the unsigned spelling, so the test means something
+    comparison = _compare(_table([Cell.parse("0:+1:B")]), paper)
+    assert len(comparison) == 75
+    assert comparison.set_index("cell").loc["0:+1:B", "status"] == "reported"
 
 
 def test_a_missing_metric_column_is_named() -> None:
@@ -169,3 +189,82 @@ def test_with_five_seeds_a_prediction_interval_decides_whether_the_paper_fits() 
     far = _compare(_table(_grid_cells(), offset=0.2), count=5, spread=0.02)
     assert not far.loc[far["status"] == "reported", "test_success_paper_in_pi"].any()
     assert far.loc[far["status"] == "not reported", "test_success_paper_in_pi"].isna().all()
+
+
+@pytest.mark.parametrize(("what", "column"), [
+    ("results table", "test_reward_mean"),
+    ("results table", "horizon"),
+    ("per-seed results", "train_seed"),
+    ("paper results", "train_reward"),
+])
+def test_a_missing_column_is_named_with_the_input_that_lacks_it(what: str, column: str) -> None:
+    # Three inputs meet here; the message's first words say which file to look at.
+    table = _table([Cell.parse("0:+1:B")])
+    seeds, paper = _seeds(table), compare.load_paper_results()
+    inputs = {"results table": table, "per-seed results": seeds, "paper results": paper}
+    inputs[what] = inputs[what].drop(columns=column)
+    with pytest.raises(UserError, match=rf"^{what} lacks column\(s\) {column};"):
+        compare.build_comparison(inputs["results table"], inputs["per-seed results"], inputs["paper results"])
+
+
+def test_suspicious_rows_name_the_paper_results_when_a_key_column_is_missing() -> None:
+    paper = pd.DataFrame({"test_reward": [-30.0], "test_success_rate": [0.5]})
+    with pytest.raises(UserError, match=r"^paper results lacks column\(s\) train_success_rate;"):
+        compare.suspicious_rows(paper)
+
+
+def test_a_run_mixing_settings_lists_each_value_once() -> None:
+    table = _table([Cell.parse(label) for label in ("0:+1:B", "10:+1:B", "30:+1:B")])
+    table["horizon"] = [50, 100, 50]
+    [phrase] = compare.protocol_differences(table)
+    assert phrase.startswith("horizon ") and phrase.endswith(" (paper: 60)")
+    values = phrase.removeprefix("horizon ").removesuffix(" (paper: 60)").split(", ")
+    assert sorted(values) == ["100", "50"]
+
+
+def test_rows_on_one_side_only_have_no_basis() -> None:
+    # With five seeds every cell of the run has an interval; a row the paper lacks still gets no basis,
+    # nor does a paper row this run did not train.
+    cells = [Cell.parse(label) for label in ("0:+1:B", "90:-1:B")]
+    comparison = _compare(_table(cells), count=5, spread=0.02).set_index("cell")
+    assert comparison.loc["0:+1:B", "basis"] == "prediction interval"
+    assert comparison.loc["90:-1:B", "basis"] == ""
+    assert (comparison.loc[comparison["status"] == "not reproduced", "basis"] == "").all()
+    assert (comparison["status"] == "not reproduced").sum() == 74
+
+
+def test_each_row_carries_the_p_b_n_of_its_cell() -> None:
+    comparison = _compare(_table([Cell.parse("0:+1:B"), Cell.parse("90:-1:B")]))
+    for label, p, b, n in zip(comparison["cell"], comparison["P"], comparison["B"], comparison["N"]):
+        text_p, text_b, text_n = label.split(":")
+        assert (p, b, n) == (int(text_p), int(text_b), text_n)
+    assert set(comparison["N"]) == {"NG", "G", "B", "REF"}
+
+
+def test_the_csv_form_shows_ids_seed_counts_and_verdicts_as_such(tmp_path: Path) -> None:
+    # comparison.csv goes through write_csv, whose float format would print an id as 4.000000.
+    cells = [Cell.parse(label) for label in ("50:-15:NG", "90:-1:B")]
+    write_csv(_compare(_table(cells), count=5, spread=0.02), tmp_path / "comparison.csv")
+    with (tmp_path / "comparison.csv").open() as handle:
+        rows = {row["cell"]: row for row in csv.DictReader(handle)}
+    paper_ids = {f"{row['probability']}:{signed_bonus(int(row['bonus']))}:{row['stage']}": row["id"]
+                 for row in csv.DictReader(resources.files("bonus_her").joinpath("data/paper_results.csv")
+                                           .read_text().splitlines())}
+    assert rows["50:-15:NG"]["paper_id"] == paper_ids["50:-15:NG"] == "4"
+    assert rows["50:-15:NG"]["train_seeds"] == "5" and rows["50:-15:NG"]["test_success_paper_in_pi"] == "True"
+    assert rows["90:-1:B"]["paper_id"] == "" and rows["90:-1:B"]["test_success_paper_in_pi"] == ""
+    assert rows["0:+1:B"]["paper_id"] == paper_ids["0:+1:B"] and rows["0:+1:B"]["train_seeds"] == ""
+
+
+def test_a_paper_value_equal_to_every_seeds_lies_inside_the_zero_width_interval() -> None:
+    # Five identical seeds (all succeed, say) give an interval of one point; the paper's equal value is in
+    # it. The values are exact in binary, so mean and interval ends are exactly these numbers.
+    values = {"test_reward": -32.5, "test_success_rate": 1.0, "train_reward": -600.25, "train_success_rate": 0.75}
+    paper = pd.DataFrame([{"id": 1, "cell": "0:+1:B", **values}])
+    table = pd.DataFrame([{"cell": "0:+1:B", **compare.PAPER_PROTOCOL,
+                           **{run: values[theirs] for run, theirs, _ in compare.METRICS.values()}}])
+    [row] = _compare(table, paper, count=5).to_dict("records")
+    assert row["basis"] == "prediction interval"
+    for metric in compare.METRICS:
+        assert row[f"{metric}_pi_low"] == row[f"{metric}_pi_high"] == row[f"{metric}_paper"]
+        assert row[f"{metric}_paper_in_pi"] is True

@@ -8,13 +8,17 @@ them: the evaluation's env, horizon and episode count, the curve against the sum
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
 import math
 from pathlib import Path
 
 import pytest
 
-from bonus_her.analysis.results import ResultFileError, _record_digest, read_run_record, run_record, write_run_record
+from bonus_her.analysis.results import (
+    ResultFileError, _record_digest, _short, check_run_records, read_run_record, run_record, write_run_record,
+)
 from bonus_her.files.run_files import CURVE_COLUMNS
 from bonus_her.study.cells import Cell
 
@@ -26,17 +30,23 @@ STAGES = {"NG": {"steps": 300, "reward_sum": -400.0, "bonus_steps": 100},
           "G": {"steps": 100, "reward_sum": 0.0, "bonus_steps": 0}}
 
 
-def write_run(directory: Path, summary_change=None, evaluation_change=None) -> dict:
+CURVE = [(0, 20, 10, -9.0, 0.25, -8.0, 0.5), (1, 40, 20, -7.0, 0.75, -6.0, 0.75)]
+
+
+def curve_text(rows: list[tuple]) -> str:
+    return "\n".join([",".join(CURVE_COLUMNS), *(",".join(map(str, row)) for row in rows)]) + "\n"
+
+
+def write_run(directory: Path, summary_change=None, evaluation_change=None, curve: str | None = None) -> dict:
     """One (cell, seed)'s files, consistent unless a change is given; returns their paths."""
     directory.mkdir(parents=True, exist_ok=True)
-    curve = [(0, 20, 10, -9.0, 0.25, -8.0, 0.5), (1, 40, 20, -7.0, 0.75, -6.0, 0.75)]
     summary = {"cell": CELL.label, "seed": 0, "env": "FetchReach-v4", "config": {"horizon": HORIZON},
                "train_reward": -8.0, "train_success_rate": 0.5, "episodes": 40, "seconds": 0.5, "device": "cpu",
-               "stage_rewards": STAGES, "replay_rewards": REPLAY}
+               "stage_rewards": copy.deepcopy(STAGES), "replay_rewards": copy.deepcopy(REPLAY)}
     if summary_change:
         summary_change(summary)
     (directory / "train.json").write_text(json.dumps(summary))
-    (directory / "curve.csv").write_text("\n".join([",".join(CURVE_COLUMNS), *(",".join(map(str, row)) for row in curve)]) + "\n")
+    (directory / "curve.csv").write_text(curve_text(CURVE) if curve is None else curve)
     evaluation = {"cell": CELL.label, "train_seed": 0, "seed": 1001, "env": "FetchReach-v4", "horizon": HORIZON,
                   "episodes": TEST_EPISODES, "returns": [-10.0, -3.0, -2.0, 0.0], "successes": [0, 1, 1, 1],
                   "test_reward": -3.75, "test_success_rate": 0.75}
@@ -55,6 +65,8 @@ def record_of(paths: dict) -> dict:
 def test_consistent_files_give_a_record(tmp_path):
     record = record_of(write_run(tmp_path))
     assert record["evaluations"][0]["successes"] == 3
+    # A train.json without provenance gives an empty one: aggregate looks its fields up with .get.
+    assert record["provenance"] == {}
     write_run_record(record, tmp_path / "run.json")
     assert read_run_record(tmp_path / "run.json") == record
 
@@ -162,8 +174,6 @@ def test_a_forged_run_record_with_a_recomputed_checksum_is_refused(tmp_path, cha
 
 
 def test_two_records_of_one_run_are_refused_naming_both_files(tmp_path):
-    from bonus_her.analysis.results import check_run_records
-
     record = record_of(write_run(tmp_path / "files"))
     first, second = tmp_path / "a" / "run.json", tmp_path / "b" / "run.json"
     for path in (first, second):
@@ -175,3 +185,236 @@ def test_two_records_of_one_run_are_refused_naming_both_files(tmp_path):
     assert not (tmp_path / "checked.json").exists()
     check_run_records([first], tmp_path / "checked.json")
     assert json.loads((tmp_path / "checked.json").read_text())[0]["run"] == str(first)
+
+
+# ---- the exact line each refusal prints: what is wrong, where in the file, and the command ----
+
+RETRAIN = "retrain that cell: rerun your snakemake command with --forcerun {model}"
+REBUILD = "rebuild it: rerun your snakemake command with --forcerun {path}"
+MAX_COUNT = 2**62  # the largest count a result file may hold
+
+
+def refusal_of(paths: dict) -> str:
+    with pytest.raises(ResultFileError) as error:
+        record_of(paths)
+    return str(error.value)
+
+
+def drop(*keys: str):
+    """A change that deletes the key at the end of the path `keys`."""
+    def change(mapping):
+        for key in keys[:-1]:
+            mapping = mapping[key]
+        del mapping[keys[-1]]
+    return change
+
+
+def nested(*keys: str, value):
+    def change(mapping):
+        for key in keys[:-1]:
+            mapping = mapping[key]
+        mapping[keys[-1]] = value
+    return change
+
+
+@pytest.mark.parametrize(("summary_change", "problem"), [
+    (set_key("seed", 1), "has 'seed' = 1 where 0 belongs (it is another run's file)"),
+    (drop("env"), "has no 'env'"),
+    (set_key("env", 5), "has an env or device that is not a string"),
+    (nested("config", "horizon", value=0), "has config.'horizon' = 0, not an integer in [1, 10000]"),
+    (set_key("episodes", 0), "has 'episodes' = 0, not an integer in [1, 1000000000]"),
+    (set_key("episodes", 40.0), "has 'episodes' = 40.0, not an integer in [1, 1000000000]"),
+    (set_key("seconds", True), "has 'seconds' = True, not a finite number in [0, inf]"),
+    (drop("stage_rewards", "G"), "has no stage_rewards.'G'"),
+    (drop("stage_rewards", "NG", "steps"), "has no stage_rewards.NG.'steps'"),
+    (drop("stage_rewards", "NG", "reward_sum"), "has no stage_rewards.NG.'reward_sum'"),
+    (nested("stage_rewards", "NG", "reward_sum", value=math.nan),
+     "has stage_rewards.NG.'reward_sum' = nan, not a finite number in [-inf, inf]"),
+    (drop("stage_rewards", "NG", "bonus_steps"), "has no stage_rewards.NG.'bonus_steps'"),
+    (drop("replay_rewards", "relabelled/G"), "has no replay_rewards.'relabelled/G'"),
+    (drop("replay_rewards", "original/NG", "transitions"), "has no replay_rewards.original/NG.'transitions'"),
+    (drop("replay_rewards", "original/NG", "reward_sum"), "has no replay_rewards.original/NG.'reward_sum'"),
+    (nested("replay_rewards", "original/NG", "reward_sum", value=math.inf),
+     "has replay_rewards.original/NG.'reward_sum' = inf, not a finite number in [-inf, inf]"),
+    (drop("replay_rewards", "original/NG", "drawn_transitions"),
+     "has no replay_rewards.original/NG.'drawn_transitions'"),
+    (nested("replay_rewards", "original/NG", "drawn_transitions", value=11),
+     "has replay_rewards.original/NG.drawn_transitions above its transitions"),
+    (set_key("train_reward", -2.0), "has 'train_reward' = -2.0, but its learning curve's epochs give -8"),
+], ids=["other-seed", "no-env", "env-not-text", "horizon-0", "episodes-0", "episodes-float", "seconds-bool",
+        "no-stage", "no-steps", "no-stage-reward", "stage-reward-nan", "no-bonus-steps", "no-replay-key",
+        "no-transitions", "no-replay-reward", "replay-reward-inf", "no-drawn", "drawn-above-transitions",
+        "reward-against-curve"])
+def test_a_bad_train_json_is_refused_naming_the_key_and_the_retrain_command(tmp_path, summary_change, problem):
+    paths = write_run(tmp_path, summary_change=summary_change)
+    remedy = RETRAIN.format(model=paths["model"])
+    assert refusal_of(paths) == f"{paths['summary']} {problem}; {remedy}"
+
+
+def test_a_missing_train_json_is_refused_with_the_retrain_command(tmp_path):
+    paths = write_run(tmp_path)
+    paths["summary"].unlink()
+    assert refusal_of(paths) == f"{paths['summary']} does not exist; {RETRAIN.format(model=paths['model'])}"
+
+
+HEADER = ",".join(CURVE_COLUMNS)
+
+
+@pytest.mark.parametrize(("text", "problem"), [
+    ("", f"has the columns (none), not {', '.join(CURVE_COLUMNS)}"),
+    ("epoch,episodes\n0,40\n", f"has the columns epoch, episodes, not {', '.join(CURVE_COLUMNS)}"),
+    (HEADER + "\n", "has no epochs"),
+    (curve_text([CURVE[0], (1, 40, 20, "x", 0.75, -6.0, 0.75)]), "has a value that is not a number in epoch row 1"),
+    (curve_text([CURVE[0], (5, 40, 20, -7.0, 0.75, -6.0, 0.75)]),
+     "has a malformed epoch row 1 (epochs count from 0, values are finite)"),
+    (curve_text([(0, 20, 10, -9.0, 0.25, "nan", 0.5), CURVE[1]]),
+     "has a malformed epoch row 0 (epochs count from 0, values are finite)"),
+    (curve_text([CURVE[0], (1, 40, 20, -7.0, 1.5, -6.0, 0.75)]), "has a success rate outside [0, 1] in epoch row 1"),
+    (curve_text([CURVE[0], (1, 40, 20, -7.0, 0.75, -6.0, 1.5)]), "has a success rate outside [0, 1] in epoch row 1"),
+    (curve_text([CURVE[0], (1, 20, 20, -7.0, 0.75, -6.0, 0.75)]),
+     "has episodes or updates that do not grow at epoch row 1"),
+    (curve_text([CURVE[0], (1, 40, 5, -7.0, 0.75, -6.0, 0.75)]),
+     "has episodes or updates that do not grow at epoch row 1"),
+], ids=["empty", "other-columns", "no-rows", "not-a-number", "epoch-skipped", "nan", "train-rate-above-1",
+        "test-rate-above-1", "episodes-stand-still", "updates-fall"])
+def test_a_bad_curve_is_refused_naming_the_row_and_the_retrain_command(tmp_path, text, problem):
+    paths = write_run(tmp_path, curve=text)
+    assert refusal_of(paths) == f"{paths['curve']} {problem}; {RETRAIN.format(model=paths['model'])}"
+
+
+def test_a_missing_or_unparsable_curve_is_refused_with_the_retrain_command(tmp_path):
+    paths = write_run(tmp_path)
+    remedy = RETRAIN.format(model=paths["model"])
+    paths["curve"].unlink()
+    assert refusal_of(paths) == f"{paths['curve']} does not exist; {remedy}"
+    # A field beyond the csv module's size limit (131,072 characters) is a csv.Error, whatever the locale.
+    paths["curve"].write_text(HEADER + "\n" + "9" * 200_000 + "\n")
+    message = refusal_of(paths)
+    assert message.startswith(f"{paths['curve']} is not a readable CSV file (") and message.endswith(f"); {remedy}")
+
+
+def episodes(returns: list, successes: list):
+    """An evaluation of these episodes whose means match them (unless the lists are not numbers)."""
+    def change(evaluation):
+        evaluation.update(returns=returns, successes=successes)
+        if isinstance(returns, list) and isinstance(successes, list) and returns and len(returns) == len(successes):
+            evaluation["test_reward"] = sum(map(float, returns)) / len(returns)
+            evaluation["test_success_rate"] = sum(successes) / len(successes)
+    return change
+
+
+UNEVEN = "has no episodes, or returns and successes of different lengths"
+BAD_RETURN = "has a return that is not a finite number in [-10, 0] (an unmodified episode's range)"
+
+
+@pytest.mark.parametrize(("evaluation_change", "problem"), [
+    (episodes([-10.0, -3.0, -2.0, 0.0], [0, 1, 1]), UNEVEN),
+    (episodes([-10.0, -3.0, -2.0, 0.0], 5), UNEVEN),
+    (episodes(5, [0, 1, 1, 1]), UNEVEN),
+    (episodes([-10.0, -3.0, -2.0], [0, 1, 1]), "says 'episodes' = 4 but holds 3 episodes"),
+    (episodes([-10.0, -3.0, "0", 0.0], [0, 1, 1, 1]), BAD_RETURN),
+    (episodes([-10.0, -3.0, False, 0.0], [0, 1, 1, 1]), BAD_RETURN),
+    (episodes([-10.0, -3.0, -2.0, 0.0], [0, 1, 1, 2]), "has a success that is not 0 or 1"),
+    (episodes([-10.0, -3.0, -2.0, 0.0], [0, 1.0, 1, 1]), "has a success that is not 0 or 1"),
+    (set_key("test_reward", -3.25), "has a test_reward or test_success_rate that is not the mean of its episodes"),
+    (set_key("test_success_rate", 1.5), "has 'test_success_rate' = 1.5, not a finite number in [0, 1]"),
+], ids=["uneven-lists", "successes-not-a-list", "returns-not-a-list", "episodes-miscounted", "return-text",
+        "return-bool", "success-2", "success-float", "reward-not-the-mean", "rate-above-1"])
+def test_a_bad_evaluation_is_refused_with_the_command_that_rebuilds_it(tmp_path, evaluation_change, problem):
+    paths = write_run(tmp_path, evaluation_change=evaluation_change)
+    path = paths["evaluations"][1001]
+    assert refusal_of(paths) == f"{path} {problem}; {REBUILD.format(path=path)}"
+
+
+def test_a_missing_evaluation_is_refused_with_the_command_that_rebuilds_it(tmp_path):
+    paths = write_run(tmp_path)
+    path = paths["evaluations"][1001]
+    path.unlink()
+    assert refusal_of(paths) == f"{path} does not exist; {REBUILD.format(path=path)}"
+
+
+def test_the_smallest_run_the_config_allows_is_accepted(tmp_path):
+    """Horizon 1, one training and one test episode, every count at its total and rates at 0 and 1:
+    each bound of the checks is inclusive."""
+    def smallest(summary):
+        summary.update(config={"horizon": 1}, episodes=1, train_reward=-1.0, train_success_rate=1.0, seconds=0.0)
+        summary["stage_rewards"]["NG"].update(steps=1, reward_sum=-1.0, bonus_steps=1)
+        for totals in summary["replay_rewards"].values():
+            totals.update(bonus_transitions=10, drawn_transitions=10)
+
+    def one_failure(evaluation):
+        evaluation.update(horizon=1, episodes=1, returns=[-1.0], successes=[0], test_reward=-1.0,
+                          test_success_rate=0.0)
+
+    paths = write_run(tmp_path / "files", summary_change=smallest, evaluation_change=one_failure,
+                      curve=curve_text([(0, 1, 0, -1.0, 1.0, 0.0, 1.0)]))
+    record = run_record(CELL, 0, paths["summary"], paths["curve"], paths["model"], paths["evaluations"],
+                        test_episodes=1)
+    assert (record["horizon"], record["episodes"], record["evaluations"][0]["successes"]) == (1, 1, 0)
+    write_run_record(record, tmp_path / "run.json")
+    assert read_run_record(tmp_path / "run.json") == record
+
+
+@pytest.mark.parametrize(("change", "problem"), [
+    (lambda r: r.update(train_success_rate=1.5), "has 'train_success_rate' = 1.5, not a finite number in [0, 1]"),
+    (lambda r: r.update(horizon=0), "has 'horizon' = 0, not an integer in [1, 10000]"),
+    (lambda r: r.update(seed=True), "has 'seed' = True, not an integer in [0, 4294967295]"),
+    (lambda r: r.update(cell="not a cell"), "has a cell 'not a cell' that is not a cell label"),
+    (lambda r: r.update(stage_rewards=None), "has no stage_rewards.'NG'"),
+    (lambda r: r.update(curve=[]), "has no learning curve"),
+    (lambda r: r["curve"][0].update(epoch=-1), f"has curve[0].'epoch' = -1, not an integer in [0, {MAX_COUNT}]"),
+    (lambda r: r["curve"][0].update(episodes=40), "has curve point 1 out of order"),
+    (lambda r: r.update(curve=r["curve"][:1]), "has a curve that ends at 20 episodes, not its 40"),
+    (lambda r: r.update(evaluations=[]), "has no evaluations"),
+    (lambda r: evaluation_of(r).update(successes=5), "has evaluations[0].'successes' = 5, not an integer in [0, 4]"),
+    (lambda r: evaluation_of(r).update(test_success_rate=1.5),
+     "has evaluations[0].'test_success_rate' = 1.5, not a finite number in [0, 1]"),
+    (lambda r: r.update(provenance=5), "has a provenance 5 that is not an object of plain values"),
+    (lambda r: r["provenance"].update(cpu=["a", "list"]),
+     "has a provenance {'cpu': ['a', 'list']} that is not an object of plain values"),
+], ids=["rate-above-1", "horizon-0", "seed-bool", "cell", "stage-rewards-null", "no-curve", "curve-epoch",
+        "curve-episodes-stand-still", "curve-short", "no-evaluations", "successes-above-episodes",
+        "evaluation-rate-above-1", "provenance-number", "provenance-list"])
+def test_a_forged_run_record_is_refused_with_the_exact_line(tmp_path, change, problem):
+    path = tmp_path / "run.json"
+    write_run_record(record_of(write_run(tmp_path / "files")), path)
+    forge_record(path, change)
+    with pytest.raises(ResultFileError) as error:
+        read_run_record(path)
+    assert str(error.value) == f"{path} {problem}; {REBUILD.format(path=path)}"
+
+
+def test_a_missing_run_record_is_refused_with_the_command_that_rebuilds_it(tmp_path):
+    path = tmp_path / "run.json"
+    with pytest.raises(ResultFileError) as error:
+        read_run_record(path)
+    assert str(error.value) == f"{path} does not exist; {REBUILD.format(path=path)}"
+
+
+def test_a_run_record_carries_the_sha256_of_its_compact_sorted_json(tmp_path):
+    """The checksum is part of the run record format: a record written by one version of the
+    code must match its checksum when another reads it."""
+    record = record_of(write_run(tmp_path / "files"))
+    write_run_record(record, tmp_path / "run.json")
+    stored = json.loads((tmp_path / "run.json").read_text())
+    content = json.dumps({key: value for key, value in stored.items() if key != "sha256"}, sort_keys=True,
+                         separators=(",", ":"))
+    assert stored["sha256"] == hashlib.sha256(content.encode()).hexdigest()
+
+
+def test_the_checked_list_holds_each_record_with_its_own_checksum(tmp_path):
+    paths = []
+    for seed in (0, 1):
+        record = record_of(write_run(tmp_path / f"files{seed}"))
+        record["seed"] = seed
+        paths.append(tmp_path / f"run{seed}.json")
+        write_run_record(record, paths[-1])
+    check_run_records(paths, tmp_path / "checked.json")
+    expected = [{"run": str(path), "sha256": json.loads(path.read_text())["sha256"]} for path in paths]
+    assert json.loads((tmp_path / "checked.json").read_text()) == expected
+    assert expected[0]["sha256"] != expected[1]["sha256"]
+
+
+def test_a_value_in_a_message_is_cut_to_sixty_characters():
+    assert _short("a" * 58) == repr("a" * 58)  # 60 characters with its quotes: kept
+    assert _short("a" * 59) == "'" + "a" * 56 + "..."  # 61: cut to 57 and an ellipsis

@@ -198,8 +198,123 @@ def test_bad_input_is_refused_with_its_reason() -> None:
         reward_check.build_reward_check(stage_rewards.assign(bonus_steps=10**9))
     with pytest.raises(UserError, match="drawn_steps"):
         reward_check.build_reward_check(stage_rewards.assign(drawn_steps=np.nan))
-    with pytest.raises(UserError, match="reward_sum"):
+    replay = stage_rewards["source"] == "replay"
+    with pytest.raises(UserError, match="0 <= drawn_steps"):
+        reward_check.build_reward_check(stage_rewards.assign(drawn_steps=np.where(replay, -1.0, np.nan)))
+    with pytest.raises(UserError, match="bonus_steps <= steps"):
+        reward_check.build_reward_check(stage_rewards.assign(bonus_steps=-1))
+    with pytest.raises(UserError, match=r"stage rewards lacks column\(s\) reward_sum"):
         reward_check.build_reward_check(stage_rewards.drop(columns="reward_sum"))
+
+
+# ---- every output column against the rule, row by row ---------------------------------------
+
+
+def _totals(cell: str, seed: int, source: str, goal: str, stage: str, steps: int, bonus_steps: int,
+            drawn_steps: float = np.nan, reward_off: float = 0.0) -> dict:
+    """One input row whose reward follows from its bonus count (r_s per step plus B per bonus),
+    unless reward_off breaks that identity."""
+    parsed = Cell.parse(cell)
+    reward_sum = {"NG": -1.0, "G": 0.0}[stage] * steps + parsed.bonus * bonus_steps + reward_off
+    return {"cell": cell, "P": parsed.probability, "B": parsed.bonus, "N": parsed.stage, "train_seed": seed,
+            "source": source, "goal": goal, "stage": stage, "steps": steps, "reward_sum": reward_sum,
+            "bonus_steps": bonus_steps, "drawn_steps": drawn_steps}
+
+
+# 50:-5:B is random everywhere, 0:-1:G and 100:0:REF are exact. Rows with 0 and 1 step, two
+# spellings of one cell, counts and draws off the rule on the exact cells, a broken identity
+# and a replay rate beyond the limit.
+HAND_MADE = [
+    _totals("50:-5:B", 0, "rollout", "original", "NG", 300, 140),
+    _totals("P50_B-5_B", 1, "rollout", "original", "NG", 100, 70),
+    _totals("50:-5:B", 0, "rollout", "original", "G", 60, 20),
+    _totals("P50_B-5_B", 1, "rollout", "original", "G", 40, 25),
+    _totals("50:-5:B", 0, "replay", "original", "NG", 200, 90, 90),
+    _totals("50:-5:B", 0, "replay", "original", "G", 50, 46, 46),  # z = 0.42 / sqrt(1/4 (2/100 + 1/50)) = 4.2
+    _totals("50:-5:B", 0, "replay", "relabelled", "NG", 80, 0, 44, reward_off=5.0),
+    _totals("50:-5:B", 0, "replay", "relabelled", "G", 120, 0, 50),
+    _totals("0:-1:G", 0, "rollout", "original", "NG", 30, 2),  # a bonus where the rate is 0
+    _totals("0:-1:G", 0, "rollout", "original", "G", 20, 19),  # one missing where it is 1
+    _totals("0:-1:G", 0, "replay", "original", "NG", 1, 0, 1),
+    _totals("0:-1:G", 0, "replay", "original", "G", 10, 9, 9),  # P = 0, yet a draw not set
+    _totals("0:-1:G", 0, "replay", "relabelled", "NG", 0, 0, 0),
+    _totals("0:-1:G", 0, "replay", "relabelled", "G", 5, 0, 5),
+    _totals("100:0:REF", 0, "rollout", "original", "NG", 10, 0),
+    _totals("100:0:REF", 0, "rollout", "original", "G", 0, 0),
+    _totals("100:0:REF", 0, "replay", "original", "NG", 8, 0, 3),  # P = 100, yet draws set
+    _totals("100:0:REF", 0, "replay", "original", "G", 0, 0, 0),
+    _totals("100:0:REF", 0, "replay", "relabelled", "NG", 4, 0, 0),
+    _totals("100:0:REF", 0, "replay", "relabelled", "G", 2, 0, 0),
+]
+
+
+def _rule_row(cell: Cell, source: str, goal: str, stage: str, totals: dict, stored_draws: int) -> dict:
+    """The check of one pooled row, scalar by scalar from the module docstring."""
+    steps, bonus_steps, drawn = totals["steps"], totals["bonus_steps"], totals["drawn_steps"]
+    r_s = {"NG": -1.0, "G": 0.0}[stage]
+    draw = 1 - cell.probability / 100
+    q = draw if goal == "original" and cell.stage in (stage, "B") else 0.0
+    nan = float("nan")
+    if source == "rollout":
+        exact = 0.0 if q == 0 else float(steps) if q == 1 else nan
+        tested, observed = q, bonus_steps / steps if steps else nan
+        variance = q * (1 - q) / steps if steps else nan
+    else:
+        exact = float(drawn) if q > 0 and cell.bonus != 0 else 0.0
+        tested, observed = draw, drawn / steps if steps else nan
+        variance = draw * (1 - draw) * (2 / stored_draws + 1 / steps) if steps else nan
+    z = (observed - tested) / np.sqrt(variance) if steps and 0 < tested < 1 else nan
+    residual = (totals["reward_sum"] - r_s * steps - cell.bonus * bonus_steps) / steps if steps else nan
+    wrong = bool(steps) and (
+        (not np.isnan(exact) and bonus_steps != exact)
+        or (source == "replay" and ((draw == 0 and drawn != 0) or (draw == 1 and drawn != steps))))
+    return {
+        "cell": cell.label, "P": cell.probability, "B": cell.bonus, "N": cell.stage, "source": source,
+        "goal": goal, "stage": stage, "steps": steps, "expected_per_step": r_s + cell.bonus * q,
+        "measured_per_step": totals["reward_sum"] / steps if steps else nan, "expected_bonus_rate": q,
+        "bonus_rate": bonus_steps / steps if steps else nan, "expected_bonus_steps": exact if steps else nan,
+        "bonus_steps": bonus_steps, "drawn_rate": drawn / steps if steps and source == "replay" else nan,
+        "rate_z": z, "reward_residual": residual,
+        "flagged": abs(np.nan_to_num(z)) > 4 or wrong or abs(np.nan_to_num(residual)) > 1e-9,
+    }
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # rows without steps divide by zero silently
+def test_every_column_follows_the_rule_on_hand_made_totals() -> None:
+    pooled: dict[tuple[str, str, str, str], dict] = {}
+    for row in HAND_MADE:
+        key = (Cell.parse(row["cell"]).label, row["source"], row["goal"], row["stage"])
+        into = pooled.setdefault(key, {"steps": 0, "reward_sum": 0.0, "bonus_steps": 0, "drawn_steps": 0.0})
+        for column in into:
+            into[column] += row[column]
+    rollout_steps = {(cell, stage): totals["steps"] for (cell, source, _, stage), totals in pooled.items()
+                     if source == "rollout"}
+    # Shuffled: cells come in the order they first appear in the input, the rest in a fixed order.
+    shuffled = pd.DataFrame(HAND_MADE).sample(frac=1, random_state=5).reset_index(drop=True)
+    expected = []
+    for cell in dict.fromkeys(Cell.parse(label).label for label in shuffled["cell"]):
+        for source, goal in (("rollout", "original"), ("replay", "original"), ("replay", "relabelled")):
+            for stage in ("NG", "G"):
+                # Original goals resample their own stage's draws, relabelled ones any step's.
+                stored = rollout_steps[cell, stage] if goal == "original" else \
+                    rollout_steps[cell, "NG"] + rollout_steps[cell, "G"]
+                expected.append(_rule_row(Cell.parse(cell), source, goal, stage, pooled[cell, source, goal, stage],
+                                          stored))
+    expected = pd.DataFrame(expected)
+    assert expected["flagged"].tolist().count(True) == 6  # the six rows built to break the rule
+    check = reward_check.build_reward_check(shuffled)
+    pd.testing.assert_frame_equal(check, expected, check_exact=False, rtol=1e-12, atol=1e-12)
+
+
+def test_a_rate_z_exactly_at_the_limit_is_not_flagged() -> None:
+    # 48 of 64 steps at q = 1/2: z = (3/4 - 1/2) / sqrt(1/4 / 64) = 4 exactly; "beyond" the limit
+    # flags 49 of 64.
+    rows = [_totals("50:-1:NG", 0, "rollout", "original", "NG", 64, 48),
+            _totals("50:-1:NG", 0, "rollout", "original", "G", 64, 0)]
+    check = reward_check.build_reward_check(pd.DataFrame(rows))
+    assert check["rate_z"].iloc[0] == 4.0 and not check["flagged"].any()
+    rows[0] = _totals("50:-1:NG", 0, "rollout", "original", "NG", 64, 49)
+    assert reward_check.build_reward_check(pd.DataFrame(rows))["flagged"].tolist() == [True, False]
 
 
 # ---- a real trainer, with its replay intact or broken on purpose --------------------------

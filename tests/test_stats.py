@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -24,12 +25,29 @@ def test_evaluation_variance_stays_positive_at_zero_and_one_success() -> None:
 
 
 def test_stabilised_scale_has_the_same_binomial_variance_at_any_rate() -> None:
-    rng = np.random.default_rng(0)
-    n = 400
-    for rate in (0.5, 0.97):
-        values = stats.stabilised(rng.binomial(n, rate, 200_000), n)
-        assert values.var() == pytest.approx(float(stats.stabilised_variance(n)), rel=0.05)
+    # The exact variance over the binomial's pmf, not a sample: Anscombe's 1/(4n + 2) is
+    # right to 2e-4 here, while 1/(4n + 3) or 1/(4n - 2) would be 0.25% or 1% off.
+    n = 100
+    k = np.arange(n + 1)
+    for rate in (0.3, 0.5, 0.8):
+        weights = scipy_stats.binom.pmf(k, n, rate)
+        values = stats.stabilised(k, np.full(n + 1, n))
+        mean = np.sum(weights * values)
+        variance = np.sum(weights * (values - mean) ** 2)
+        assert variance == pytest.approx(float(stats.stabilised_variance(n)), rel=5e-4)
     assert float(stats.stabilised(0, 10)) == pytest.approx(math.asin(math.sqrt(0.375 / 10.75)))
+
+
+def test_seed_mean_and_sd_take_each_row_over_its_own_seeds() -> None:
+    # Rows of 3, 2, 1 and 0 seeds (NaN: a missing seed): one seed has a mean but no spread,
+    # and neither a lone seed nor an empty row may warn.
+    values = np.array([[0.2, 0.4, np.nan, 0.9], [0.1, np.nan, 0.5, np.nan], [0.3, np.nan, np.nan, np.nan],
+                       [np.nan] * 4])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mean, sd = stats.seed_mean(values), stats.seed_sd(values)
+    np.testing.assert_allclose(mean, [0.5, 0.3, 0.3, np.nan])
+    np.testing.assert_allclose(sd, [np.std([0.2, 0.4, 0.9], ddof=1), np.std([0.1, 0.5], ddof=1), np.nan, np.nan])
 
 
 def test_t_interval_over_seeds_with_its_floor_and_minimum() -> None:
@@ -119,3 +137,94 @@ def test_spearman_matches_scipy_with_ties() -> None:
     y = np.array([[0.3, 0.2, 0.5, 0.4, 0.9], [1.0, 1.0, 1.0, 1.0, 1.0]])
     assert float(stats.spearman(x, y)[0]) == pytest.approx(scipy_stats.spearmanr(x, y[0]).statistic)
     assert np.isnan(stats.spearman(x, y)[1])
+
+
+def test_spearman_takes_each_row_on_its_own() -> None:
+    # A row with a missing value has no rho, and the rows beside it keep theirs (the trend
+    # test ranks a block of seeds at once). Two distinct points correlate perfectly.
+    x = np.array([0.0, 1, 1, 2, 5])
+    y = np.array([[0.3, 0.2, 0.5, 0.4, 0.9], [0.3, np.nan, 0.5, 0.4, 0.9], [0.9, 0.7, 0.7, 0.2, 0.1]])
+    rho = stats.spearman(x, y)
+    np.testing.assert_allclose(rho[[0, 2]], [scipy_stats.spearmanr(x, row).statistic for row in y[[0, 2]]])
+    assert np.isnan(rho[1])
+    assert float(stats.spearman(np.array([0.0, 1]), np.array([[0.3, 0.1]]))[0]) == pytest.approx(-1.0)
+
+
+def _holm_by_definition(p: list[float]) -> list[float]:
+    """Holm from its definition: the i-th smallest of m p-values gets the running maximum of
+    min(1, (m - j + 1) p_(j)) over j <= i; NaN entries are not in the family."""
+    performed = [(value, i) for i, value in enumerate(p) if not math.isnan(value)]
+    m, adjusted, running = len(performed), [math.nan] * len(p), 0.0
+    for j, (value, i) in enumerate(sorted(performed)):
+        running = max(running, min(1.0, (m - j) * value))
+        adjusted[i] = running
+    return adjusted
+
+
+def test_holm_adjusts_each_row_over_its_own_family() -> None:
+    # Rows of different family sizes, one whose scaled p-values pass 1 and one whose step-down
+    # maximum changes an entry (0.04 becomes 0.06): what a leading axis of studies holds.
+    rows = [[0.01, 0.04, 0.03], [0.6, math.nan, 0.7]]
+    adjusted = stats.holm(np.array(rows))
+    np.testing.assert_allclose(adjusted, [_holm_by_definition(row) for row in rows])
+    np.testing.assert_allclose(adjusted, [[0.03, 0.06, 0.06], [1.0, math.nan, 1.0]])
+
+
+def test_paired_test_runs_from_two_seeds() -> None:
+    # Two seeds, d = 0.1 and 0.3: mean 0.2, s = 0.1 sqrt(2), t = 0.2 / 0.1 = 2 on 1 degree of
+    # freedom, a Cauchy law: P(T > 2) = 1/2 - atan(2) / pi.
+    p = stats.paired_greater(np.array([[0.1, np.nan, 0.3], [0.1, np.nan, np.nan]]))
+    assert float(p[0]) == pytest.approx(0.5 - math.atan(2) / math.pi)
+    assert np.isnan(p[1])
+
+
+def test_median_interval_takes_each_rows_own_seed_count_and_the_confidence_asked() -> None:
+    first = [0.9, 0.1, 0.5, 0.7, 0.3, 0.2, 0.8, 0.6, 0.4, 0.0]
+    values = np.array([[0.5, 0.6, 0.1, 0.9, 0.3] + [np.nan] * 5, first])  # 5 seeds, then 10
+    ordered = sorted(first)
+    low, high = stats.median_interval(values)
+    assert np.isnan(low[0]) and np.isnan(high[0])
+    assert (low[1], high[1]) == (ordered[1], ordered[8])  # k = 2 at 95% (see above)
+
+    def widest_first_rank(n: int, confidence: float) -> int:
+        # The largest k with 1 - 2 P(B(n, 1/2) <= k - 1) >= confidence, by a search.
+        return max(k for k in range(1, n // 2 + 1) if 1 - 2 * scipy_stats.binom.cdf(k - 1, n, 0.5) >= confidence)
+
+    k = widest_first_rank(10, 0.99)
+    assert k == 1  # [y(2), y(9)] covers with 1 - 22/1024 = 0.979 only
+    low, high = stats.median_interval(values, confidence=0.99)
+    assert (low[1], high[1]) == (ordered[k - 1], ordered[10 - k])
+
+
+def test_a_curve_exactly_at_the_threshold_reaches_it() -> None:
+    time, reached = stats.episodes_to_reach(np.array([0.0, 0.5, 0.5]), np.array([10, 20, 30]), 0.5, window=1)
+    assert float(time) == 20 and bool(reached)
+
+
+def test_kaplan_meier_by_hand_with_ties_censoring_and_flags_read_as_numbers() -> None:
+    # A run censored at an event time is still at risk then. At 10: 8 at risk, 1 event; at
+    # 20: 7 at risk, 2 events (the third run at 20 is censored there); at 40: 3 at risk (two at 40,
+    # one at 50), 1 event; at 50: 1 at risk, 1 event. The flags come as 0/1 floats, as a
+    # table column holds them.
+    times = np.array([10.0, 20, 20, 20, 30, 40, 40, 50])
+    reached = np.array([1.0, 1, 1, 0, 0, 1, 0, 1])
+    event_times, survival = stats.kaplan_meier(times, reached)
+    np.testing.assert_allclose(event_times, [10, 20, 40, 50])
+    np.testing.assert_allclose(survival, [7 / 8, 7 / 8 * 5 / 7, 7 / 8 * 5 / 7 * 2 / 3, 0.0])
+    assert stats.km_median(times, reached) == 40  # 5/8 > 1/2 >= 5/12
+
+
+def test_degenerate_inputs_give_their_limits_without_warnings() -> None:
+    # No test episodes: no interval. Identical differences and no floor: t = 0.5 / 0 = +inf
+    # gives p = 0, and t = 0 / 0 gives no test. No seed at all: no prediction interval. All
+    # runs tied (every cell's area 0): no rho. Silently: a pipeline log is no place for them.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        low, high = stats.wilson_interval(np.array([0.0, 3]), np.array([0.0, 10]))
+        p = stats.paired_greater(np.array([[0.5, 0.5, 0.5], [0.0, 0.0, 0.0]]))
+        predicted = stats.prediction_interval(np.array([[np.nan] * 5, [0.1, 0.3, 0.2, 0.5, 0.4]]))
+        rho = stats.spearman(np.array([0.0, 1, 2]), np.array([[0.0, 0.0, 0.0], [0.1, 0.3, 0.2]]))
+    assert np.isnan(low[0]) and np.isnan(high[0]) and np.isfinite(low[1])
+    assert p[0] == 0.0 and np.isnan(p[1])
+    assert np.isnan(predicted[0][0]) and np.isfinite(predicted[0][1])
+    assert np.isnan(rho[0]) and rho[1] == pytest.approx(0.5)  # d = (0, 1, 1): 1 - 6 * 2 / 24

@@ -25,7 +25,8 @@ from bonus_her.study.cells import Cell
 from bonus_her.study.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
 
 CELLS = ("0:-5:NG", "100:0:REF", "30:+1:G")
-SEEDS = (0, 1, 3, 4)
+# Six seeds: the first count with a distribution-free interval of the median.
+SEEDS = (0, 1, 3, 4, 6, 7)
 TEST_EPISODES = {1001: 8, 1002: 12}
 EPOCHS, EPISODES_PER_EPOCH, HORIZON = 12, 100, 50
 CSV_ROUNDING = 1e-6
@@ -275,6 +276,7 @@ def test_seeds_csv_column_by_column(tables):
 def test_table_csv_column_by_column(tables):
     study, found = tables
     expected = expected_table(study, expected_seeds(study))
+    assert expected[["test_success_median_low", "test_success_median_high"]].notna().all().all()
     assert_frame_matches(found["table"], expected[list(aggregate.TABLE_COLUMNS)])
 
 

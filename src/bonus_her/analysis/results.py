@@ -338,3 +338,7 @@ def check_run_record(record: dict, path: Path) -> None:
         check.number(result, "test_reward", -horizon, 0.0, where=where)
         if abs(rate - successes / count) > _TOLERANCE:
             raise check.fail(f"has {where}test_success_rate = {rate!r}, not its {successes} successes in {count}")
+    provenance = check.get(record, "provenance")
+    if not isinstance(provenance, dict) or not all(isinstance(value, (str, int, float, bool, type(None)))
+                                                   for value in provenance.values()):
+        raise check.fail(f"has a provenance {_short(provenance)} that is not an object of plain values")

@@ -77,7 +77,7 @@ def _validated(stage_rewards: pd.DataFrame) -> pd.DataFrame:
         raise UserError("stage rewards need 0 <= bonus_steps <= steps in every row")
     replay = frame["source"] == "replay"
     drawn = frame.loc[replay, "drawn_steps"]
-    if drawn.isna().any() or (drawn > frame.loc[replay, "steps"]).any():
+    if drawn.isna().any() or (drawn < 0).any() or (drawn > frame.loc[replay, "steps"]).any():
         raise UserError("stage rewards need 0 <= drawn_steps <= steps in every replay row")
     frame["cell"] = frame["cell"].astype(str).map(lambda label: Cell.parse(label).label)
     return frame
