@@ -176,3 +176,42 @@ def test_interval_figure_draws_each_cells_t_and_wilson_intervals_and_mean_by_p()
         (reference_line,) = [line for line in axes.lines if line.get_linestyle() == "--"]
         assert set(reference_line.get_xdata()) == {REFERENCE["test_success_mean"]}
     assert len(panels) == 4
+
+
+# ---- the style every figure shares ---------------------------------------------------------
+
+def test_each_bonus_is_styled_by_its_rank_from_zero_on_its_side():
+    """The k-th bonus from zero on either side gets the k-th marker and the same strength of
+    its side's hue, from a light shade (depth 0.25 from the palette's centre) to its end
+    (0.5); a side with one bonus takes the end; bonus 0 is grey."""
+    palette = matplotlib.colormaps["PuOr_r"]
+    bonuses = [-10, -5, 2, -1, 0, 1, -5]
+    assert figure_style.bonus_markers(bonuses) == {-1: "o", -5: "s", -10: "^", 1: "o", 2: "s"}
+    expected = {-1: palette(0.25), -5: palette(0.125), -10: palette(0.0), 1: palette(0.75), 2: palette(1.0),
+                0: matplotlib.colors.to_rgb("0.45")}
+    found = figure_style.bonus_colours(bonuses)
+    assert set(found) == set(expected)
+    for bonus, colour in expected.items():
+        np.testing.assert_allclose(found[bonus], colour[:3], err_msg=f"bonus {bonus}")
+    lone = figure_style.bonus_colours([-5, 0, 3])
+    np.testing.assert_allclose(lone[-5], palette(0.0)[:3])
+    np.testing.assert_allclose(lone[3], palette(1.0)[:3])
+    np.testing.assert_allclose(lone[0], matplotlib.colors.to_rgb("0.45"))
+    assert set(figure_style.bonus_colours([-1, 1])) == {-1, 1}
+
+
+def test_a_new_figure_has_the_asked_size_and_the_constrained_layout():
+    figure = figure_style.new_figure(3.5, 2.25)
+    assert tuple(figure.get_size_inches()) == (3.5, 2.25)
+    assert figure.get_layout_engine().__class__.__name__ == "ConstrainedLayoutEngine"
+
+
+def test_a_saved_figure_embeds_its_fonts_as_truetype(tmp_path):
+    """STYLE's pdf.fonttype 42: text in the PDF stays text (the default, 3, draws glyphs)."""
+    def build():
+        figure = figure_style.new_figure(2, 1)
+        figure.add_subplot().set_title("text")
+        return figure
+
+    content = figure_style.save_figure(build, tmp_path / "figure.pdf").read_bytes()
+    assert b"/FontFile2" in content and b"/Type3" not in content  # TrueType outlines, no Type 3 glyphs

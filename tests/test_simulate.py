@@ -1,0 +1,424 @@
+"""The synthetic-study generator (bonus_her.analysis.simulate), pinned law by law.
+
+tests/test_calibration.py checks what the generator is for (error rates and power of the
+claim tests over thousands of studies), which takes minutes and would not notice a wrong
+shift or a wrong spread that leaves the rates inside their Monte Carlo bounds. These tests
+pin each stated law exactly on a few draws: the per-cell parameters of every effect, each
+plateau law as the inverse transform of the documented draws, the failures, the learning
+curves, a whole study, and the counting in `calibrate` and `interval_coverage`.
+
+The exact tests re-draw the documented variables from a generator with the same seed, in
+the order the module draws them (z, the t law's chi-square, the failure uniforms, the speed
+w; then the per-epoch and the final binomials), and compute each value in the test.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats as scipy_stats
+
+from bonus_her.analysis import claim_data, claim_tests, claims, simulate, stats
+from bonus_her.common.errors import UserError
+from bonus_her.study.cells import Cell
+
+REPO = Path(__file__).resolve().parents[1]
+REFERENCE = Cell(100, 0, "REF")
+# Two negative series whose most adverse cells differ (10 and 30), so a most-adverse cell
+# taken over all negative cells instead of per series shows.
+MIXED_CELLS = tuple(Cell.parse(label) for label in ("10:-10:NG", "50:-10:NG", "30:-1:B", "70:-1:B", "100:0:REF",
+                                                        "0:+1:B", "50:+1:B"))
+
+
+def _logit(p: float) -> float:
+    return math.log(p / (1 - p))
+
+
+def _expit(x: np.ndarray) -> np.ndarray:
+    return 1 / (1 + np.exp(-x))
+
+
+def _csv_shifts() -> dict[Cell, float]:
+    """The paper's table read here: logit(test success) minus the reference's."""
+    with open(REPO / "src" / "bonus_her" / "data" / "paper_results.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    success = {Cell(int(row["probability"]), int(row["bonus"]), row["stage"]): float(row["test_success_rate"])
+               for row in rows}
+    return {cell: _logit(value) - _logit(success[REFERENCE]) for cell, value in success.items()}
+
+
+def _z(rng: np.random.Generator, size: tuple[int, int, int], shared: float) -> np.ndarray:
+    """The documented standard normal draws: one part per training seed, one per run."""
+    common = rng.standard_normal((size[0], 1, size[2]))
+    return math.sqrt(shared) * common + math.sqrt(1 - shared) * rng.standard_normal(size)
+
+
+def _columns(values: list[float]) -> np.ndarray:
+    """Per-cell values as an array broadcasting over (replications, cells, seeds)."""
+    return np.array(values)[None, :, None]
+
+
+# --- Scenario.cell_parameters: what each effect does to each cell ---------------------------------
+
+
+def test_without_an_effect_every_cell_is_drawn_like_the_reference() -> None:
+    scenario = simulate.Scenario("null", success=0.7, seed_sd=0.5)
+    for cell in MIXED_CELLS + simulate.QUICK_CELLS:
+        assert scenario.cell_parameters(cell, MIXED_CELLS) == pytest.approx((_logit(0.7), 0.5, 1.0))
+
+
+def test_claim_1_speeds_the_negative_cells_by_their_pressure_the_most_adverse_by_e_to_the_size() -> None:
+    cells = simulate.QUICK_CELLS  # pressures -B (1 - P/100): 10, 5, 5, 2.5, 1, 0.5; 0 and below elsewhere
+    scenario = simulate.effect_scenario(1, 0.8)
+    top = math.log(11)
+    expected_tau = {"0:-10:NG": math.exp(-0.8), "50:-10:NG": math.exp(-0.8 * math.log(6) / top),
+                    "0:-5:NG": math.exp(-0.8 * math.log(6) / top), "50:-5:NG": math.exp(-0.8 * math.log(3.5) / top),
+                    "0:-1:B": math.exp(-0.8 * math.log(2) / top), "50:-1:B": math.exp(-0.8 * math.log(1.5) / top),
+                    "100:0:REF": 1.0, "0:+1:B": 1.0, "50:+1:B": 1.0}
+    for cell in cells:
+        assert scenario.cell_parameters(cell, cells) == pytest.approx((_logit(0.6), 0.4, expected_tau[cell.label]))
+
+
+@pytest.mark.parametrize("cells", [simulate.QUICK_CELLS, MIXED_CELLS], ids=["quick", "mixed"])
+def test_claims_2_3_4_5_shift_the_cells_they_name_and_leave_the_others(cells: tuple[Cell, ...]) -> None:
+    """Claim 2: every negative cell +s, e^(s/2) faster; claim 3: their spread / (1 + 2s);
+    claim 4: each negative series but its most adverse cell +s; claim 5: positive cells -s,
+    e^(s/2) slower. The reference is never moved."""
+    s, eta, sd = 0.9, _logit(0.6), 0.4
+    most_adverse = {series: min(c.probability for c in cells if c.series == series)
+                    for series in {c.series for c in cells if c.bonus < 0}}
+    for cell in cells:
+        negative, positive = cell.bonus < 0, cell.bonus > 0
+        expected = {
+            2: (eta + s, sd, math.exp(-s / 2)) if negative else (eta, sd, 1.0),
+            3: (eta, sd / (1 + 2 * s), 1.0) if negative else (eta, sd, 1.0),
+            4: (eta + s, sd, 1.0) if negative and cell.probability != most_adverse[cell.series] else (eta, sd, 1.0),
+            5: (eta - s, sd, math.exp(s / 2)) if positive else (eta, sd, 1.0),
+        }
+        for claim, parameters in expected.items():
+            found = simulate.effect_scenario(claim, s).cell_parameters(cell, cells)
+            assert found == pytest.approx(parameters), (claim, cell.label)
+
+
+def test_the_paper_scenario_gives_each_cell_its_shift_from_the_papers_table() -> None:
+    shifts = _csv_shifts()
+    scenario = simulate.paper_scenario()
+    cells = simulate.SHAPES["paper"].cells
+    unreported = Cell(90, -1, "B")
+    assert unreported in cells and unreported not in shifts
+    for cell in cells:
+        shift = shifts.get(cell, np.mean([value for other, value in shifts.items() if other.series == cell.series]))
+        expected = (_logit(0.6), 0.4, 1.0) if cell.is_reference else (_logit(0.6) + shift, 0.4, math.exp(-shift / 2))
+        assert scenario.cell_parameters(cell, cells) == pytest.approx(expected), cell.label
+
+
+# --- the scenarios' names and checks --------------------------------------------------------------
+
+
+def test_effect_and_paper_scenarios_keep_their_base_and_say_so_in_their_names() -> None:
+    shared = simulate.NULL_SCENARIOS[-1]
+    assert simulate.effect_scenario(2, 0.71) == simulate.Scenario("claim 2 true, size 0.71", effect="claim2", size=0.71)
+    assert simulate.effect_scenario(4, 2.0, shared) == replace(
+        shared, name="claim 4 true, size 2 (a shared seed effect)", effect="claim4", size=2.0)
+    assert simulate.paper_scenario() == simulate.Scenario("the paper's table", effect="paper")
+    assert simulate.paper_scenario(shared) == replace(shared, name="the paper's table", effect="paper")
+
+
+@pytest.mark.parametrize("fields", [{"plateau_law": "cauchy"}, {"curve": "linear"}, {"shared": -0.1},
+                                    {"shared": 1.5}])
+def test_a_scenario_outside_the_family_is_refused(fields: dict) -> None:
+    with pytest.raises(UserError, match="plateau_law must be one of"):
+        simulate.Scenario("bad", **fields)
+
+
+def test_a_scenario_with_every_seed_effect_shared_is_allowed() -> None:
+    assert simulate.Scenario("all shared", shared=1.0).shared == 1.0
+    assert simulate.Scenario("none shared", shared=0.0).shared == 0.0
+
+
+def test_with_seeds_changes_the_seed_count_and_says_so() -> None:
+    study = simulate.SHAPES["study"]
+    assert simulate.with_seeds(study, 6) == replace(study, name="study (6 seeds)", seeds=6)
+
+
+# --- the paper's shifts -----------------------------------------------------------------------------
+
+
+def test_paper_shifts_are_the_logit_differences_of_the_papers_table() -> None:
+    expected = _csv_shifts()
+    found = simulate.paper_shifts()
+    assert found.keys() == expected.keys()
+    for cell, shift in expected.items():
+        assert found[cell] == pytest.approx(shift, abs=1e-12), cell.label
+    assert simulate.PAPER_SIZE == round(float(np.median([v for c, v in expected.items() if c.bonus < 0])), 2)
+
+
+def test_paper_shift_of_an_unreported_cell_is_its_series_mean_and_of_an_unknown_series_an_error() -> None:
+    shifts = _csv_shifts()
+    assert simulate.paper_shift(Cell(50, -5, "NG")) == pytest.approx(shifts[Cell(50, -5, "NG")])
+    series = [value for cell, value in shifts.items() if cell.series == "-1:B"]
+    assert len(series) == 8
+    assert simulate.paper_shift(Cell(90, -1, "B")) == pytest.approx(sum(series) / 8)
+    with pytest.raises(UserError, match="no cell of series -2:NG"):
+        simulate.paper_shift(Cell(0, -2, "NG"))
+
+
+# --- the runs' laws -----------------------------------------------------------------------------------
+
+
+def test_seed_draws_share_the_stated_part_of_their_variance() -> None:
+    size = (3, 4, 5)
+    found = simulate._draws(size, 0.7, np.random.default_rng(11))
+    np.testing.assert_allclose(found, _z(np.random.default_rng(11), size, 0.7), rtol=0, atol=1e-12)
+    # As a law: unit variance, correlation 0.7 between two cells of one training seed.
+    many = simulate._draws((200_000, 2, 1), 0.7, np.random.default_rng(12))
+    assert many.var() == pytest.approx(1.0, abs=0.01)
+    assert np.corrcoef(many[:, 0, 0], many[:, 1, 0])[0, 1] == pytest.approx(0.7, abs=0.01)
+
+
+def _expected_runs(scenario: simulate.Scenario, shape: simulate.Shape, size: tuple[int, int, int], seed: int,
+                   eta: list[float], sigma: list[float], tau_factor: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Plateaus and time constants by the module docstring's laws, from the same draws."""
+    rng = np.random.default_rng(seed)
+    eta_, sigma_ = _columns(eta), _columns(sigma)
+    z = _z(rng, size, scenario.shared)
+    if scenario.plateau_law == "heavy-tailed":
+        plateau = _expit(eta_ + sigma_ * z / np.sqrt(rng.chisquare(2, size) / 2))  # Student t, 2 df
+    elif scenario.plateau_law == "beta":
+        concentration = 5.0 * (scenario.seed_sd / sigma_) ** 2
+        a = 1 / 3 + _expit(eta_) * (concentration - 2 / 3)
+        plateau = scipy_stats.beta.ppf(scipy_stats.norm.cdf(z), a, concentration - a)
+    else:
+        plateau = _expit(eta_ + sigma_ * z)
+    failed = (rng.random(size) < scenario.fail_rate) | (rng.random((size[0], 1, size[2])) < scenario.seed_fail_rate)
+    plateau = np.where(failed, 0.02, plateau)
+    w = _z(rng, size, scenario.shared)
+    tau = scenario.time_constant * shape.epochs * _columns(tau_factor) * np.exp(scenario.speed_sd * w)
+    return plateau, tau
+
+
+def _claim_2_columns(cells: tuple[Cell, ...], success: float, sd: float, s: float) -> tuple[list, list, list]:
+    eta = [_logit(success) + (s if cell.bonus < 0 else 0.0) for cell in cells]
+    return eta, [sd] * len(cells), [math.exp(-s / 2) if cell.bonus < 0 else 1.0 for cell in cells]
+
+
+@pytest.mark.parametrize("law", simulate.PLATEAU_LAWS)
+def test_each_plateau_law_is_the_inverse_transform_of_its_draws(law: str) -> None:
+    shape = simulate.SHAPES["quick"]
+    scenario = replace(simulate.effect_scenario(2, 1.0), success=0.7, seed_sd=0.5, speed_sd=0.3, time_constant=0.2,
+                       shared=0.4, plateau_law=law, fail_rate=0.2, seed_fail_rate=0.3)
+    size = (4, len(shape.cells), 3)
+    plateau, tau = simulate._runs(shape, scenario, size, np.random.default_rng(7))
+    expected_plateau, expected_tau = _expected_runs(scenario, shape, size, 7,
+                                                    *_claim_2_columns(shape.cells, 0.7, 0.5, 1.0))
+    np.testing.assert_allclose(plateau, expected_plateau, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tau, expected_tau, rtol=1e-12)
+    assert (plateau == 0.02).any() and (plateau != 0.02).any()
+
+
+def test_the_beta_law_narrows_with_the_cells_spread_and_keeps_its_median() -> None:
+    """Claim 3 divides the negative cells' sigma by 1 + 2s: the Beta concentration grows by
+    its square (5 -> 45 at s = 1), the median staying near expit(eta)."""
+    shape = simulate.SHAPES["quick"]
+    scenario = replace(simulate.effect_scenario(3, 1.0), plateau_law="beta")
+    size = (3, len(shape.cells), 4)
+    plateau, tau = simulate._runs(shape, scenario, size, np.random.default_rng(8))
+    sigma = [0.4 / 3 if cell.bonus < 0 else 0.4 for cell in shape.cells]
+    expected_plateau, expected_tau = _expected_runs(scenario, shape, size, 8, [_logit(0.6)] * len(shape.cells), sigma,
+                                                    [1.0] * len(shape.cells))
+    np.testing.assert_allclose(plateau, expected_plateau, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tau, expected_tau, rtol=1e-12)
+    for concentration in (5.0, 45.0):
+        a = 1 / 3 + 0.6 * (concentration - 2 / 3)
+        assert scipy_stats.beta.median(a, concentration - a) == pytest.approx(0.6, abs=0.005)
+
+
+def test_runs_fail_alone_and_training_seeds_fail_in_every_cell_at_their_rates() -> None:
+    shape = simulate.SHAPES["quick"]
+    alone, plateau_seed = (simulate._runs(shape, simulate.Scenario("f", **rates), (4000, len(shape.cells), 2),
+                                          np.random.default_rng(9))[0] == 0.02
+                           for rates in ({"fail_rate": 0.1}, {"seed_fail_rate": 0.1}))
+    assert alone.mean() == pytest.approx(0.1, abs=0.006)
+    assert not (alone.all(axis=1) == alone.any(axis=1)).all()  # a run fails on its own
+    assert (plateau_seed.all(axis=1) == plateau_seed.any(axis=1)).all()  # a failed seed fails in every cell
+    assert plateau_seed[:, 0, :].mean() == pytest.approx(0.1, abs=0.01)
+    never = simulate._runs(shape, simulate.Scenario("f"), (400, len(shape.cells), 2), np.random.default_rng(9))[0]
+    assert (never != 0.02).all()
+
+
+# --- learning curves and whole studies ---------------------------------------------------------------
+
+
+def test_learning_curves_rise_to_the_plateau_as_stated() -> None:
+    plateau, tau, points = np.array([0.8, 0.5]), np.array([2.0, 4.0]), np.array([1, 2, 4, 8])
+    exponential = simulate._curve(plateau, tau, points)
+    np.testing.assert_allclose(exponential, [[0.8 * (1 - math.exp(-e / 2)) for e in (1, 2, 4, 8)],
+                                             [0.5 * (1 - math.exp(-e / 4)) for e in (1, 2, 4, 8)]])
+    logistic = simulate._curve(plateau, tau, points, "logistic")
+    expit = lambda x: 1 / (1 + math.exp(-x))  # noqa: E731
+    np.testing.assert_allclose(logistic, [[0.8 * expit(4 * (e - 2) / 2) for e in (1, 2, 4, 8)],
+                                          [0.5 * expit(4 * (e - 4) / 4) for e in (1, 2, 4, 8)]])
+    assert logistic[0, 1] == pytest.approx(0.4) and logistic[1, 2] == pytest.approx(0.25)  # half-way at tau
+
+
+SMALL = simulate.Shape("small", simulate.QUICK_CELLS, seeds=3, test_episodes=50, epochs=8, epoch_episodes=40,
+                       epoch_test_episodes=20)
+
+
+@pytest.mark.parametrize("curve", simulate.CURVES)
+def test_a_drawn_study_is_its_runs_evaluated_as_the_pipeline_does(curve: str) -> None:
+    scenario = replace(simulate.effect_scenario(2, 1.0), curve=curve, speed_sd=0.5)
+    data = simulate.draw_studies(SMALL, scenario, 3, np.random.default_rng(4))
+    rng = np.random.default_rng(4)
+    plateau, tau = simulate._runs(SMALL, scenario, (3, len(SMALL.cells), 3), rng)
+    e = np.arange(1, 9)
+    rise = (_expit(4 * (e - tau[..., None]) / tau[..., None]) if curve == "logistic"
+            else 1 - np.exp(-e / tau[..., None]))
+    truth = plateau[..., None] * rise
+    per_epoch = rng.binomial(20, truth) / 20
+    successes = rng.binomial(50, truth[..., -1])
+    reference = SMALL.cells.index(REFERENCE)
+    threshold = 0.5 * (successes[:, reference, :] / 50).mean(axis=-1)
+    time, _ = stats.episodes_to_reach(per_epoch, 40 * e, threshold[:, None, None], 5)
+
+    assert data.cells == SMALL.cells and data.resolution == 40.0
+    assert data.successes.shape == data.trials.shape == data.auc.shape == data.time.shape == (3, 9, 3)
+    np.testing.assert_array_equal(data.successes, successes)
+    assert data.successes.dtype == float and (data.trials == 50.0).all()
+    np.testing.assert_allclose(data.auc, per_epoch.mean(axis=-1))
+    np.testing.assert_array_equal(data.time, time)
+    assert ((data.auc >= 0) & (data.auc <= 1)).all() and np.isin(data.time, 40 * e).all()
+    assert (data.time < 320).any()  # some run reaches half the reference's success before the budget
+
+
+def test_one_study_may_be_drawn_but_not_none() -> None:
+    one = simulate.draw_studies(SMALL, simulate.NULL_SCENARIOS[0], 1, np.random.default_rng(0))
+    assert one.successes.shape == (1, 9, 3)
+    with pytest.raises(UserError, match="replications must be 1 or more"):
+        simulate.draw_studies(SMALL, simulate.NULL_SCENARIOS[0], 0, np.random.default_rng(0))
+
+
+# --- calibrate and Rates ---------------------------------------------------------------------------
+
+
+def _counts_by_hand(shape: simulate.Shape, scenario: simulate.Scenario, blocks: list[int], seed: int,
+                    permutations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The verdicts of the same studies, drawn block by block from one generator, each block's
+    permutations seeded by the seed plus the studies before it."""
+    rng = np.random.default_rng(seed)
+    codes, not_run, done = [], np.zeros(5, int), 0
+    for count in blocks:
+        results = claim_tests.run_tests(simulate.draw_studies(shape, scenario, count, rng), permutations, seed + done)
+        codes.append(claims.verdict_codes(results)[2])
+        not_run += [count if result.needs_seeds or result.missing else 0 for result in results]
+        done += count
+    every = np.concatenate(codes)
+    return (every == 1).sum(axis=0), (every == -1).sum(axis=0), not_run, int((every != 0).any(axis=1).sum())
+
+
+@pytest.mark.parametrize("claim, size", [(2, -1.0), (5, 1.0)], ids=["contradicted", "supported"])
+def test_calibrate_counts_the_verdicts_of_its_studies_block_by_block(claim: int, size: float) -> None:
+    """Four seeds: claim 3 (5 seeds) is not run, the others give a verdict in some studies only."""
+    shape = simulate.with_seeds(simulate.SHAPES["study"], 4)
+    scenario = simulate.effect_scenario(claim, size)
+    supported, contradicted, not_run, any_verdict = _counts_by_hand(shape, scenario, [3, 3, 2], 5, 19)
+    assert 0 < any_verdict < 8 and (supported.any() or contradicted.any())
+    rates = simulate.calibrate(shape, scenario, 8, 5, 19, block=3)
+    assert (rates.shape, rates.scenario, rates.replications) == ("study (4 seeds)", scenario.name, 8)
+    np.testing.assert_array_equal(rates.supported, supported)
+    np.testing.assert_array_equal(rates.contradicted, contradicted)
+    np.testing.assert_array_equal(rates.not_run, [0, 0, 8, 0, 0])
+    np.testing.assert_array_equal(not_run, rates.not_run)
+    assert rates.any_false == any_verdict
+
+
+def test_each_block_of_studies_gets_its_own_reproducible_permutation_seed(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Claim 1's permutation test is the only random test: seeded by the calibration seed plus
+    the studies before the block, a calibration is reproducible and no two blocks share
+    their permutations."""
+    calls: list[tuple[int, int, int]] = []
+    run_tests = claim_tests.run_tests
+
+    def spy(data: claim_data.StudyArrays, n_permutations: int = claim_tests.N_PERMUTATIONS,
+            seed: int | None = 0) -> list[claim_data.ClaimTest]:
+        calls.append((data.successes.shape[0], n_permutations, seed))
+        return run_tests(data, n_permutations, seed)
+
+    monkeypatch.setattr(claim_tests, "run_tests", spy)
+    simulate.calibrate(simulate.SHAPES["quick"], simulate.NULL_SCENARIOS[0], 8, 5, 19, block=3)
+    assert calls == [(3, 19, 5), (3, 19, 8), (2, 19, 11)]
+
+
+def test_calibrate_with_the_default_block_runs_each_study_once() -> None:
+    shape = simulate.SHAPES["quick"]
+    rates = simulate.calibrate(shape, simulate.NULL_SCENARIOS[0], 3, 1, 19)
+    np.testing.assert_array_equal(rates.not_run, [0, 0, 3, 0, 0])  # two seeds: no variance test
+    assert rates.supported.dtype.kind == rates.contradicted.dtype.kind == rates.not_run.dtype.kind == "i"
+
+
+def test_rates_as_dict_names_every_count_as_the_bench_reads_it() -> None:
+    rates = simulate.Rates("quick", "null", 10, np.array([1, 0, 0, 2, 0]), np.array([0, 1, 0, 0, 0]),
+                           np.array([0, 0, 10, 0, 0]), 3)
+    assert rates.as_dict() == {"shape": "quick", "scenario": "null", "replications": 10,
+                               "supported": [1, 0, 0, 2, 0], "contradicted": [0, 1, 0, 0, 0],
+                               "not_run": [0, 0, 10, 0, 0], "any_verdict": 3}
+
+
+# --- interval_coverage --------------------------------------------------------------------------------
+
+
+def _coverage_by_hand(shape: simulate.Shape, scenario: simulate.Scenario, replications: int, truth_runs: int,
+                      seed: int) -> tuple[float, float, float]:
+    """The reference cell's intervals on the same draws, written out: the t interval of the
+    mean (variance floored at the mean binomial variance, from 2 seeds), the prediction
+    interval for one more seed (from 2 seeds), the order statistics for the median."""
+    rng = np.random.default_rng(seed)
+    single = replace(shape, cells=(REFERENCE,))
+    n_test = shape.test_episodes
+
+    def observed(runs: int, seeds: int) -> np.ndarray:
+        plateau, tau = simulate._runs(single, scenario, (runs, 1, seeds), rng)
+        final = plateau * _expit(4 * (shape.epochs - tau) / tau)  # the logistic curve at the last epoch
+        return rng.binomial(n_test, final)[:, 0, :] / n_test
+
+    population = observed(truth_runs, 1)
+    mean, median = population.mean(), np.median(population)
+    y = observed(replications, shape.seeds + 1)
+    seen, new, n = y[:, :-1], y[:, -1], shape.seeds
+    centre, variance = seen.mean(axis=-1), seen.var(axis=-1, ddof=1)
+    shrunk = (seen * n_test + 0.5) / (n_test + 1)
+    floor = (shrunk * (1 - shrunk) / n_test).mean(axis=-1)
+    t = scipy_stats.t.ppf(0.975, n - 1)
+    half = t * np.sqrt(np.maximum(variance, floor) / n)
+    t_cover = np.mean((centre - half <= mean) & (mean <= centre + half))
+    spread = t * np.sqrt(variance * (1 + 1 / n))
+    prediction = np.mean((centre - spread <= new) & (new <= centre + spread))
+    if n < 6:
+        return float(t_cover), float(prediction), float("nan")
+    k = int(scipy_stats.binom.ppf(0.025, n, 0.5))
+    ordered = np.sort(seen, axis=-1)
+    covered = (ordered[:, k - 1] <= median) & (median <= ordered[:, n - k])
+    return float(t_cover), float(prediction), float(np.mean(covered))
+
+
+@pytest.mark.parametrize("seeds", [2, 3, 6])
+def test_interval_coverage_counts_the_reference_intervals_on_its_own_draws(seeds: int) -> None:
+    """Ten test episodes: success rates tie often, with the median and with one another, so an
+    interval's closed ends matter; with a small seed spread the binomial floor often sets the
+    t interval. Late learners: the final success is the logistic curve's, well below its plateau."""
+    shape = replace(simulate.with_seeds(simulate.SHAPES["study"], seeds), test_episodes=10)
+    # Claim 2 leaves the reference as it is: no other cell may enter its intervals.
+    scenario = replace(simulate.effect_scenario(2, 1.0), seed_sd=0.05, curve="logistic", time_constant=0.9)
+    found = simulate.interval_coverage(shape, scenario, 300, np.random.default_rng(3), truth_runs=2001)
+    t_cover, prediction, median = _coverage_by_hand(shape, scenario, 300, 2001, 3)
+    assert (found.t_interval, found.prediction) == (t_cover, prediction)
+    assert 0.5 < t_cover <= 1 and 0.5 < prediction < 1  # two seeds' t interval over-covers
+    if seeds < stats.MIN_SEEDS_MEDIAN:
+        assert math.isnan(found.median) and math.isnan(median)
+    else:
+        assert found.median == median and 0.5 < median < 1
