@@ -21,6 +21,8 @@ from bonus_her.analysis.results import (
 )
 from bonus_her.files.run_files import CURVE_COLUMNS
 from bonus_her.study.cells import Cell
+from bonus_her.training.outputs import first_code_version
+from bonus_her.training.provenance import code_version, provenance
 
 CELL = Cell.parse("50:-1:B")
 HORIZON, TEST_EPISODES = 10, 4
@@ -333,6 +335,19 @@ def test_a_missing_evaluation_is_refused_with_the_command_that_rebuilds_it(tmp_p
     assert refusal_of(paths) == f"{path} does not exist; {REBUILD.format(path=path)}"
 
 
+def test_a_resumed_trainings_own_provenance_passes_every_check(tmp_path):
+    """The provenance training writes, with the code version of each part of a resumed run
+    (a list of objects), is kept whole through run_record and its re-check."""
+    code_parts = [{"from_episode": 0, **code_version()}, {"from_episode": 20, **code_version()}]
+    written = {**provenance("cpu", code=first_code_version(code_parts)), "code_parts": code_parts}
+    record = record_of(write_run(tmp_path / "files", summary_change=lambda summary: summary.update(
+        provenance=copy.deepcopy(written))))
+    write_run_record(record, tmp_path / "run.json")
+    assert read_run_record(tmp_path / "run.json")["provenance"] == written
+    check_run_records([tmp_path / "run.json"], tmp_path / "runs.checked.json")
+    assert (tmp_path / "runs.checked.json").exists()
+
+
 def test_the_smallest_run_the_config_allows_is_accepted(tmp_path):
     """Horizon 1, one training and one test episode, every count at its total and rates at 0 and 1:
     each bound of the checks is inclusive."""
@@ -369,9 +384,9 @@ def test_the_smallest_run_the_config_allows_is_accepted(tmp_path):
     (lambda r: evaluation_of(r).update(successes=5), "has evaluations[0].'successes' = 5, not an integer in [0, 4]"),
     (lambda r: evaluation_of(r).update(test_success_rate=1.5),
      "has evaluations[0].'test_success_rate' = 1.5, not a finite number in [0, 1]"),
-    (lambda r: r.update(provenance=5), "has a provenance 5 that is not an object of plain values"),
+    (lambda r: r.update(provenance=5), "has a provenance 5 that is not an object"),
     (lambda r: r["provenance"].update(cpu=["a", "list"]),
-     "has a provenance {'cpu': ['a', 'list']} that is not an object of plain values"),
+     "has provenance.cpu = ['a', 'list'], not a string, number, boolean or null"),
 ], ids=["rate-above-1", "horizon-0", "seed-bool", "cell", "stage-rewards-null", "no-curve", "curve-epoch",
         "curve-episodes-stand-still", "curve-short", "no-evaluations", "successes-above-episodes",
         "evaluation-rate-above-1", "provenance-number", "provenance-list"])

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from bonus_her.analysis import stats
-from bonus_her.analysis.results import read_run_record
+from bonus_her.analysis.results import PROVENANCE_FIELDS, read_run_record
 from bonus_her.analysis.reward_check import STAGE_REWARD
 from bonus_her.common.errors import UserError
 from bonus_her.common.frames import write_csv
@@ -214,14 +214,13 @@ def collect_timing(runs: Runs) -> pd.DataFrame:
                           "seconds": run["seconds"], "device": run["device"]} for (cell, seed), run in runs.items()])
 
 
-PROVENANCE_COLUMNS = ("cell", "train_seed", "git_commit", "git_dirty", "hostname", "cpu", "torch_threads",
-                      "device_name", "platform")
+PROVENANCE_COLUMNS = ("cell", "train_seed", *PROVENANCE_FIELDS)
 
 
 def collect_provenance(runs: Runs) -> pd.DataFrame:
     """Where each training ran: kept apart from table.csv, which must be deterministic."""
     return pd.DataFrame([{"cell": cell.label, "train_seed": seed,
-                          **{name: run["provenance"].get(name) for name in PROVENANCE_COLUMNS[2:]}}
+                          **{name: run["provenance"].get(name) for name in PROVENANCE_FIELDS}}
                          for (cell, seed), run in runs.items()], columns=list(PROVENANCE_COLUMNS))
 
 

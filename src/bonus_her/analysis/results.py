@@ -29,6 +29,10 @@ _TOLERANCE = 1e-9
 _MAX_HORIZON = 10_000
 _MAX_EPISODES = 1_000_000_000
 _MAX_COUNT = 2**62
+# The fields of a run's provenance that provenance.csv shows: each is a plain value or absent.
+# The rest, the code version of each resumed part (`code_parts`), is kept as training wrote it.
+PROVENANCE_FIELDS = ("git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "device_name", "platform")
+_PLAIN_VALUE = (str, int, float, bool, type(None))
 
 
 def _short(value: Any) -> str:
@@ -339,6 +343,9 @@ def check_run_record(record: dict, path: Path) -> None:
         if abs(rate - successes / count) > _TOLERANCE:
             raise check.fail(f"has {where}test_success_rate = {rate!r}, not its {successes} successes in {count}")
     provenance = check.get(record, "provenance")
-    if not isinstance(provenance, dict) or not all(isinstance(value, (str, int, float, bool, type(None)))
-                                                   for value in provenance.values()):
-        raise check.fail(f"has a provenance {_short(provenance)} that is not an object of plain values")
+    if not isinstance(provenance, dict):
+        raise check.fail(f"has a provenance {_short(provenance)} that is not an object")
+    for name in PROVENANCE_FIELDS:
+        if not isinstance(provenance.get(name), _PLAIN_VALUE):
+            raise check.fail(f"has provenance.{name} = {_short(provenance[name])}, not a string, number, "
+                             "boolean or null")
