@@ -1,6 +1,7 @@
 """The training loop spends exactly the configured budget, one learning-curve point per
 epoch (the last one partial), and reports each epoch to the log it is given; a run resumed
-after a crash keeps one TensorBoard event per step."""
+after a crash keeps one TensorBoard event per step; the files of a resumed run make a run
+record that the results check accepts."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import re
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from bonus_her.analysis.results import check_run_records, read_run_record, run_record, write_run_record
 from bonus_her.files.run_files import TrainOutputs
 from bonus_her.study.cells import Cell
 from bonus_her.study.config import TrainConfig
@@ -19,6 +21,7 @@ from bonus_her.training import outputs as outputs_module
 from bonus_her.training import progress as progress_module
 from bonus_her.training import provenance as provenance_module
 from bonus_her.training import train
+from bonus_her.training.evaluate import evaluate_to_file
 from bonus_her.training.train import Trainer, train_cell
 
 CELL = Cell.parse("50:-1:B")
@@ -143,6 +146,21 @@ def test_a_resumed_run_records_the_code_of_each_part(tmp_path, monkeypatch):
     assert record["git_commit"] == "a" * 40
     assert [(part["from_episode"], part["git_commit"], part["git_dirty"]) for part in record["code_parts"]] == [
         (0, "a" * 40, False), (8, "c" * 40, True)]
+
+
+def test_a_resumed_trainings_files_make_a_run_record_that_passes_every_check(tmp_path, monkeypatch):
+    """What training and evaluation write is what the results check accepts: the record of a
+    resumed run (two code parts) is written, read back and checked like the pipeline's."""
+    checkpoint, out = tmp_path / "run.ckpt", tmp_path / "cell"
+    crash_at_the_second_checkpoint(monkeypatch, out, checkpoint)
+    train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(out), checkpoint=checkpoint, log=io.StringIO())
+    evaluate_to_file(out / "model.safetensors", seed=1001, episodes=2, out=out / "eval.json")
+    record = run_record(CELL, 0, out / "train.json", out / "curve.csv", out / "model.safetensors",
+                        {1001: out / "eval.json"}, test_episodes=2)
+    assert [part["from_episode"] for part in record["provenance"]["code_parts"]] == [0, 8]
+    write_run_record(record, tmp_path / "run.json")
+    check_run_records([tmp_path / "run.json"], tmp_path / "runs.checked.json")
+    assert read_run_record(tmp_path / "run.json") == json.loads(json.dumps(record))
 
 
 def test_train_json_is_the_returned_summary_with_every_field(run):
