@@ -1,8 +1,10 @@
 """The claim tests keep their error rates: synthetic studies with no true claim give a
 false supported or contradicted verdict at most at the nominal rate, under every scenario of
 the generator family (smooth, skewed, heavy-tailed, failed runs, failed seeds, late learners,
-a shared seed effect), at the shapes of the quick preset, of the study preset and of the
-paper's grid; and the study preset finds claims 2, 4 and 5 at the paper's own effect size.
+a shared seed effect, negative cells moving together, a reference of its own spread,
+overdispersed test seeds, heavily censored times), at the study preset's shape; the quick
+preset and the paper's grid have too few seeds for any claim; and 13 seeds find claims 2, 4
+and 5 at the paper's own effect size.
 The synthetic studies and the tests are the package's own (bonus_her.analysis.simulate,
 bonus_her.analysis.claims); bench/calibration.py runs more replications.
 
@@ -26,9 +28,9 @@ from bonus_her.study.cells import Cell
 from bonus_her.study.preset import read_study
 
 REPO = Path(__file__).resolve().parents[1]
-REPLICATIONS = {"quick": 2000, "study": 2000, "paper": 1000}
-# The fewest that let a one-sided p-value reach ALPHA / (2 x 5), the first Holm step.
-PERMUTATIONS = 199
+REPLICATIONS = 2000
+# Random sign patterns: 1 / (1 + 999) reaches ALPHA / (2 x 5), the first Holm step.
+PERMUTATIONS = 999
 SEED = 20261213
 
 
@@ -36,51 +38,56 @@ def _bound(replications: int) -> float:
     return scipy_stats.binom.ppf(0.999, replications, claim_data.ALPHA) / replications
 
 
+THIRTEEN = simulate.with_seeds(simulate.SHAPES["study"], 13)
+
+
 @pytest.fixture(scope="module")
-def null_rates() -> dict[tuple[str, str], simulate.Rates]:
-    return {
-        (shape, scenario.name): simulate.calibrate(simulate.SHAPES[shape], scenario, REPLICATIONS[shape], SEED,
-                                                   PERMUTATIONS)
-        for shape in simulate.SHAPES for scenario in simulate.NULL_SCENARIOS
-    }
+def null_rates() -> dict[str, simulate.Rates]:
+    return {scenario.name: simulate.calibrate(THIRTEEN, scenario, REPLICATIONS, SEED, PERMUTATIONS)
+            for scenario in simulate.NULL_SCENARIOS}
 
 
-@pytest.mark.parametrize("shape", sorted(simulate.SHAPES))
 @pytest.mark.parametrize("scenario", [scenario.name for scenario in simulate.NULL_SCENARIOS])
-def test_no_claim_is_falsely_supported_or_contradicted_above_the_nominal_rate(null_rates, shape, scenario) -> None:
-    rates = null_rates[shape, scenario]
-    false = (rates.supported + rates.contradicted) / rates.replications
+def test_no_claim_is_falsely_supported_or_contradicted_above_the_nominal_rate(null_rates, scenario) -> None:
+    rates = null_rates[scenario]
+    false = rates.false / rates.replications
     assert (false <= _bound(rates.replications)).all(), dict(zip(range(1, 6), false))
     # Holm over the five claims: any false verdict at all, also at most at the nominal rate.
     assert rates.any_false / rates.replications <= _bound(rates.replications)
+    assert (rates.not_run == 0).all()
 
 
-def test_each_shape_runs_only_the_tests_its_seeds_allow(null_rates) -> None:
-    quick = null_rates["quick", simulate.NULL_SCENARIOS[0].name]
-    paper = null_rates["paper", simulate.NULL_SCENARIOS[0].name]
-    study = null_rates["study", simulate.NULL_SCENARIOS[0].name]
-    assert (quick.not_run == [0, 0, quick.replications, 0, 0]).all()  # 2 seeds: no variance test
-    assert (paper.not_run == [0] + [paper.replications] * 4).all()  # 1 seed: the permutation test only
-    assert (study.not_run == 0).all()
+def test_a_verdict_the_scenario_makes_right_is_not_counted_false(null_rates) -> None:
+    """The wide reference makes the negative cells steadier: claim 3 supported is right there."""
+    rates = null_rates["null, the reference with twice the seed spread"]
+    assert rates.supported[2] > rates.false[2] == rates.contradicted[2]
+
+
+@pytest.mark.parametrize("shape", ["quick", "paper"])
+def test_the_quick_preset_and_the_papers_single_seed_cannot_test_a_claim(shape) -> None:
+    """A sign-flip p-value over n seeds is at least 2^-n: 8 seeds reach the first Holm step."""
+    rates = simulate.calibrate(simulate.SHAPES[shape], simulate.NULL_SCENARIOS[0], 50, SEED, PERMUTATIONS)
+    assert (rates.not_run == rates.replications).all() and rates.any_false == 0
 
 
 POWER_REPLICATIONS = 400
+EXACT = 9999  # 2^13 sign patterns, all of them
 
 
 @pytest.mark.parametrize("claim", [2, 4, 5])
-def test_the_study_preset_finds_claims_2_4_and_5_at_the_papers_effect_size(claim) -> None:
-    """Power 0.8 or more (bench/calibration.py: 0.85-0.95): with R = 400 the observed rate has
-    a standard error of 0.02 there, so 0.74 leaves three of them."""
+def test_thirteen_seeds_find_claims_2_4_and_5_at_the_papers_effect_size_and_spread_04(claim) -> None:
+    """Power 0.8 or more at a seed spread of 0.4 (bench/calibration.py: 0.83-0.97): with R =
+    400 the observed rate has a standard error of 0.02 there, so 0.74 leaves three of them."""
     scenario = simulate.effect_scenario(claim, simulate.PAPER_SIZE)
-    rates = simulate.calibrate(simulate.SHAPES["study"], scenario, POWER_REPLICATIONS, SEED + claim, PERMUTATIONS)
+    rates = simulate.calibrate(THIRTEEN, scenario, POWER_REPLICATIONS, SEED + claim, EXACT)
     assert rates.supported[claim - 1] / rates.replications >= 0.74
     assert rates.contradicted[claim - 1] == 0
 
 
 @pytest.mark.parametrize("claim", [1, 3])
-def test_claims_1_and_3_are_found_in_the_study_preset_at_a_large_effect(claim) -> None:
+def test_claims_1_and_3_are_found_at_thirteen_seeds_at_a_large_effect(claim) -> None:
     scenario = simulate.effect_scenario(claim, simulate.EFFECT_SIZES[-1])
-    rates = simulate.calibrate(simulate.SHAPES["study"], scenario, POWER_REPLICATIONS, SEED + claim, PERMUTATIONS)
+    rates = simulate.calibrate(THIRTEEN, scenario, POWER_REPLICATIONS, SEED + claim, EXACT)
     assert rates.supported[claim - 1] / rates.replications >= 0.15
     assert rates.contradicted[claim - 1] == 0
 
@@ -88,10 +95,9 @@ def test_claims_1_and_3_are_found_in_the_study_preset_at_a_large_effect(claim) -
 def test_the_papers_table_as_truth_is_found_and_gives_no_false_claim_3() -> None:
     """Every cell as far from the reference as in the paper's table: claims 2, 4 and 5 hold
     there and are found; the seed spread is the same in every cell, so claim 3 is false."""
-    rates = simulate.calibrate(simulate.SHAPES["study"], simulate.paper_scenario(), POWER_REPLICATIONS, SEED,
-                               PERMUTATIONS)
+    rates = simulate.calibrate(THIRTEEN, simulate.paper_scenario(), POWER_REPLICATIONS, SEED, EXACT)
     assert (rates.supported[[1, 3, 4]] / rates.replications >= 0.74).all(), rates.supported
-    assert (rates.supported[2] + rates.contradicted[2]) / rates.replications <= _bound(rates.replications)
+    assert rates.false[2] / rates.replications <= _bound(rates.replications)
 
 
 def test_the_papers_effect_size_is_its_median_negative_cell() -> None:
@@ -100,12 +106,6 @@ def test_the_papers_effect_size_is_its_median_negative_cell() -> None:
     assert simulate.PAPER_SIZE == pytest.approx(0.71)
     assert simulate.paper_shift(Cell(90, -1, "B")) == pytest.approx(
         np.mean([shift for cell, shift in shifts.items() if cell.series == "-1:B"]))
-
-
-def test_claim_1_is_found_on_the_paper_grid_with_its_one_seed() -> None:
-    scenario = simulate.effect_scenario(1, 1.0)
-    rates = simulate.calibrate(simulate.SHAPES["paper"], scenario, 200, SEED, PERMUTATIONS)
-    assert rates.supported[0] / rates.replications >= 0.25
 
 
 def test_the_t_interval_covers_at_mid_range_and_two_seeds_over_cover() -> None:

@@ -240,10 +240,19 @@ def _claims() -> pd.DataFrame:
     return pd.DataFrame({
         "claim": [1, 2], "statement": ["Pressure & speed rise 50% together", "Best_cell wins"],
         "test": ["rho > 0 over #cells", "max - ref ~ 0"], "estimate": [0.5, np.nan],
-        "p_value": [0.0004, np.nan], "p_adjusted": [0.0123, np.nan], "n": [40, 0],
+        "p_value": [0.0004, np.nan], "p_adjusted": [0.0123, np.nan], "look": [1, 1], "alpha": [0.05, 0.05], "n": [40, 0],
         "n_unit": ["training runs", "training runs"],
         "verdict": ["supported", "inconclusive: needs 2 training seeds"], "note": ["", "needs the reference_cell"],
     })
+
+
+def test_the_claims_caption_explains_looks_only_for_a_sequential_design() -> None:
+    assert "Sequential design" not in latex.render_claims_table(_claims())
+    text = latex.render_claims_table(_claims().assign(look=[1, 2], alpha=[0.01, 0.015]))
+    assert ("tested after each block (a look) at that look's own level (0.01, 0.015 here), a claim decided at one "
+            "look keeping its verdict; this run is at look 2") in " ".join(text.split())
+    # Look 1 of a design, at its own level, says so too.
+    assert "this run is at look 1" in " ".join(latex.render_claims_table(_claims().assign(alpha=0.01)).split())
 
 
 def test_claims_table_has_one_row_per_claim_and_escapes_text() -> None:

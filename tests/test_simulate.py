@@ -8,8 +8,10 @@ plateau law as the inverse transform of the documented draws, the failures, the 
 curves, a whole study, and the counting in `calibrate` and `interval_coverage`.
 
 The exact tests re-draw the documented variables from a generator with the same seed, in
-the order the module draws them (z, the t law's chi-square, the failure uniforms, the speed
-w; then the per-epoch and the final binomials), and compute each value in the test.
+the order the module draws them (z: its training seed's part, its seed's negative-cell part,
+its own; the t law's chi-square, the failure uniforms, the speed w drawn like z; then the
+per-epoch binomials and the final evaluation's, with its test seeds' normals first), and
+compute each value in the test.
 """
 
 from __future__ import annotations
@@ -52,10 +54,16 @@ def _csv_shifts() -> dict[Cell, float]:
     return {cell: _logit(value) - _logit(success[REFERENCE]) for cell, value in success.items()}
 
 
-def _z(rng: np.random.Generator, size: tuple[int, int, int], shared: float) -> np.ndarray:
-    """The documented standard normal draws: one part per training seed, one per run."""
+def _z(rng: np.random.Generator, size: tuple[int, int, int], shared: float, negative: np.ndarray | None = None,
+       negative_shared: float = 0.0) -> np.ndarray:
+    """The documented standard normal draws: one part per training seed, one per training
+    seed for its negative-bonus cells only (`negative`: a mask over the cells), one per run."""
     common = rng.standard_normal((size[0], 1, size[2]))
-    return math.sqrt(shared) * common + math.sqrt(1 - shared) * rng.standard_normal(size)
+    common_negative = rng.standard_normal((size[0], 1, size[2]))
+    among = np.zeros(size[1]) if negative is None else np.where(negative, negative_shared, 0.0)
+    among = among[None, :, None]
+    return (math.sqrt(shared) * common + np.sqrt(among) * common_negative
+            + np.sqrt(1 - shared - among) * rng.standard_normal(size))
 
 
 def _columns(values: list[float]) -> np.ndarray:
@@ -70,6 +78,41 @@ def test_without_an_effect_every_cell_is_drawn_like_the_reference() -> None:
     scenario = simulate.Scenario("null", success=0.7, seed_sd=0.5)
     for cell in MIXED_CELLS + simulate.QUICK_CELLS:
         assert scenario.cell_parameters(cell, MIXED_CELLS) == pytest.approx((_logit(0.7), 0.5, 1.0))
+
+
+def test_a_reference_with_its_own_spread_differs_from_the_other_cells_in_sigma_only() -> None:
+    scenario = simulate.Scenario("wide reference", success=0.5, seed_sd=0.5, reference_sd=1.0)
+    for cell in MIXED_CELLS:
+        expected = (0.0, 1.0 if cell.is_reference else 0.5, 1.0)
+        assert scenario.cell_parameters(cell, MIXED_CELLS) == pytest.approx(expected), cell.label
+    # With an effect the other cells move as always; the reference keeps its own sigma.
+    claim_3 = replace(scenario, effect="claim3", size=1.0)
+    assert claim_3.cell_parameters(REFERENCE, MIXED_CELLS) == pytest.approx((0.0, 1.0, 1.0))
+    assert claim_3.cell_parameters(Cell(50, -10, "NG"), MIXED_CELLS) == pytest.approx((0.0, 0.5 / 3, 1.0))
+
+
+def _named(name: str) -> simulate.Scenario:
+    return next(scenario for scenario in simulate.NULL_SCENARIOS if scenario.name == name)
+
+
+def test_the_null_scenarios_include_the_hard_nulls_each_as_its_name_says() -> None:
+    """The laws the tests replaced could not hold their level under: negative cells moving
+    together within a seed, a reference with its own spread, runs that fail often,
+    overdispersed test seeds, a time to level that is mostly censored."""
+    assert _named("null, negative cells 95% correlated within a seed") == simulate.Scenario(
+        "null, negative cells 95% correlated within a seed", negative_shared=0.95)
+    wide = _named("null, the reference with twice the seed spread")
+    assert (wide.success, wide.seed_sd, wide.reference_sd, wide.effect) == (0.5, 0.5, 1.0, "")
+    # A wider reference is steadier-looking elsewhere (claim 3 right) and slower than the
+    # positive cell (claim 5 contradicted, right): verdicts listed as right, not false.
+    assert wide.right_verdicts == ((3, 1), (5, -1))
+    assert _named("null, 1 run in 4 fails").fail_rate == 0.25
+    assert _named("null, overdispersed test seeds").test_seed_sd == 0.5
+    censored = _named("null, heavily censored time to level")
+    assert (censored.seed_sd, censored.curve, censored.speed_sd, censored.time_constant) == (1.5, "logistic", 0.6,
+                                                                                             0.5)
+    assert len({scenario.name for scenario in simulate.NULL_SCENARIOS}) == len(simulate.NULL_SCENARIOS)
+    assert all(scenario.effect == "" for scenario in simulate.NULL_SCENARIOS)
 
 
 def test_claim_1_speeds_the_negative_cells_by_their_pressure_the_most_adverse_by_e_to_the_size() -> None:
@@ -121,16 +164,19 @@ def test_the_paper_scenario_gives_each_cell_its_shift_from_the_papers_table() ->
 
 
 def test_effect_and_paper_scenarios_keep_their_base_and_say_so_in_their_names() -> None:
-    shared = simulate.NULL_SCENARIOS[-1]
+    shared = _named("null, a shared seed effect")
     assert simulate.effect_scenario(2, 0.71) == simulate.Scenario("claim 2 true, size 0.71", effect="claim2", size=0.71)
     assert simulate.effect_scenario(4, 2.0, shared) == replace(
         shared, name="claim 4 true, size 2 (a shared seed effect)", effect="claim4", size=2.0)
-    assert simulate.paper_scenario() == simulate.Scenario("the paper's table", effect="paper")
-    assert simulate.paper_scenario(shared) == replace(shared, name="the paper's table", effect="paper")
+    right = ((1, 1), (2, 1), (4, 1), (5, 1))  # the paper's table makes claims 1, 2, 4 and 5 true
+    assert simulate.paper_scenario() == simulate.Scenario("the paper's table", effect="paper", right_verdicts=right)
+    assert simulate.paper_scenario(shared) == replace(shared, name="the paper's table", effect="paper",
+                                                      right_verdicts=right)
 
 
 @pytest.mark.parametrize("fields", [{"plateau_law": "cauchy"}, {"curve": "linear"}, {"shared": -0.1},
-                                    {"shared": 1.5}])
+                                    {"shared": 1.5}, {"negative_shared": -0.1}, {"negative_shared": 1.2},
+                                    {"shared": 0.6, "negative_shared": 0.5}])
 def test_a_scenario_outside_the_family_is_refused(fields: dict) -> None:
     with pytest.raises(UserError, match="plateau_law must be one of"):
         simulate.Scenario("bad", **fields)
@@ -139,6 +185,7 @@ def test_a_scenario_outside_the_family_is_refused(fields: dict) -> None:
 def test_a_scenario_with_every_seed_effect_shared_is_allowed() -> None:
     assert simulate.Scenario("all shared", shared=1.0).shared == 1.0
     assert simulate.Scenario("none shared", shared=0.0).shared == 0.0
+    assert simulate.Scenario("split", shared=0.4, negative_shared=0.6).negative_shared == 0.6
 
 
 def test_with_seeds_changes_the_seed_count_and_says_so() -> None:
@@ -173,12 +220,25 @@ def test_paper_shift_of_an_unreported_cell_is_its_series_mean_and_of_an_unknown_
 
 def test_seed_draws_share_the_stated_part_of_their_variance() -> None:
     size = (3, 4, 5)
-    found = simulate._draws(size, 0.7, np.random.default_rng(11))
+    negative = np.array([True, False, True, False])
+    found = simulate._draws(size, 0.7, np.random.default_rng(11), negative)
     np.testing.assert_allclose(found, _z(np.random.default_rng(11), size, 0.7), rtol=0, atol=1e-12)
+    found = simulate._draws(size, 0.3, np.random.default_rng(11), negative, 0.5)
+    np.testing.assert_allclose(found, _z(np.random.default_rng(11), size, 0.3, negative, 0.5), rtol=0, atol=1e-12)
     # As a law: unit variance, correlation 0.7 between two cells of one training seed.
-    many = simulate._draws((200_000, 2, 1), 0.7, np.random.default_rng(12))
+    many = simulate._draws((200_000, 2, 1), 0.7, np.random.default_rng(12), np.array([False, False]))
     assert many.var() == pytest.approx(1.0, abs=0.01)
     assert np.corrcoef(many[:, 0, 0], many[:, 1, 0])[0, 1] == pytest.approx(0.7, abs=0.01)
+
+
+def test_negative_cells_share_a_further_part_of_their_variance_with_each_other_only() -> None:
+    """shared 0.2 and negative_shared 0.7: two negative cells of a seed correlate 0.9, a
+    negative cell and the reference 0.2; every draw keeps unit variance."""
+    many = simulate._draws((200_000, 3, 1), 0.2, np.random.default_rng(13), np.array([True, True, False]), 0.7)
+    assert many.var(axis=(0, 2)) == pytest.approx([1.0, 1.0, 1.0], abs=0.01)
+    correlation = np.corrcoef(many[:, :, 0].T)
+    assert correlation[0, 1] == pytest.approx(0.9, abs=0.01)
+    assert correlation[0, 2] == pytest.approx(0.2, abs=0.01) and correlation[1, 2] == pytest.approx(0.2, abs=0.01)
 
 
 def _expected_runs(scenario: simulate.Scenario, shape: simulate.Shape, size: tuple[int, int, int], seed: int,
@@ -186,7 +246,8 @@ def _expected_runs(scenario: simulate.Scenario, shape: simulate.Shape, size: tup
     """Plateaus and time constants by the module docstring's laws, from the same draws."""
     rng = np.random.default_rng(seed)
     eta_, sigma_ = _columns(eta), _columns(sigma)
-    z = _z(rng, size, scenario.shared)
+    negative = np.array([cell.bonus < 0 for cell in shape.cells])
+    z = _z(rng, size, scenario.shared, negative, scenario.negative_shared)
     if scenario.plateau_law == "heavy-tailed":
         plateau = _expit(eta_ + sigma_ * z / np.sqrt(rng.chisquare(2, size) / 2))  # Student t, 2 df
     elif scenario.plateau_law == "beta":
@@ -197,7 +258,7 @@ def _expected_runs(scenario: simulate.Scenario, shape: simulate.Shape, size: tup
         plateau = _expit(eta_ + sigma_ * z)
     failed = (rng.random(size) < scenario.fail_rate) | (rng.random((size[0], 1, size[2])) < scenario.seed_fail_rate)
     plateau = np.where(failed, 0.02, plateau)
-    w = _z(rng, size, scenario.shared)
+    w = _z(rng, size, scenario.shared, negative, scenario.negative_shared)
     tau = scenario.time_constant * shape.epochs * _columns(tau_factor) * np.exp(scenario.speed_sd * w)
     return plateau, tau
 
@@ -211,7 +272,7 @@ def _claim_2_columns(cells: tuple[Cell, ...], success: float, sd: float, s: floa
 def test_each_plateau_law_is_the_inverse_transform_of_its_draws(law: str) -> None:
     shape = simulate.SHAPES["quick"]
     scenario = replace(simulate.effect_scenario(2, 1.0), success=0.7, seed_sd=0.5, speed_sd=0.3, time_constant=0.2,
-                       shared=0.4, plateau_law=law, fail_rate=0.2, seed_fail_rate=0.3)
+                       shared=0.4, negative_shared=0.3, plateau_law=law, fail_rate=0.2, seed_fail_rate=0.3)
     size = (4, len(shape.cells), 3)
     plateau, tau = simulate._runs(shape, scenario, size, np.random.default_rng(7))
     expected_plateau, expected_tau = _expected_runs(scenario, shape, size, 7,
@@ -286,7 +347,7 @@ def test_a_drawn_study_is_its_runs_evaluated_as_the_pipeline_does(curve: str) ->
     threshold = 0.5 * (successes[:, reference, :] / 50).mean(axis=-1)
     time, _ = stats.episodes_to_reach(per_epoch, 40 * e, threshold[:, None, None], 5)
 
-    assert data.cells == SMALL.cells and data.resolution == 40.0
+    assert data.cells == SMALL.cells
     assert data.successes.shape == data.trials.shape == data.auc.shape == data.time.shape == (3, 9, 3)
     np.testing.assert_array_equal(data.successes, successes)
     assert data.successes.dtype == float and (data.trials == 50.0).all()
@@ -303,49 +364,88 @@ def test_one_study_may_be_drawn_but_not_none() -> None:
         simulate.draw_studies(SMALL, simulate.NULL_SCENARIOS[0], 0, np.random.default_rng(0))
 
 
+def test_the_final_evaluation_is_one_binomial_or_one_per_overdispersed_test_seed() -> None:
+    """Without test-seed spread: Binomial(n, p) over all test episodes. With it: each of the
+    five test seeds has its own rate, expit(logit p + 0.5 v) with v standard normal, and
+    n / 5 episodes; the run's successes are their sum."""
+    final = np.array([[0.3, 0.6], [0.9, 0.5]])
+    plain = simulate.Scenario("plain")
+    found = simulate._final_successes(SMALL, plain, final, np.random.default_rng(21))
+    np.testing.assert_array_equal(found, np.random.default_rng(21).binomial(50, final))
+    spread = simulate.Scenario("spread", test_seed_sd=0.5)
+    found = simulate._final_successes(SMALL, spread, final, np.random.default_rng(21))
+    rng = np.random.default_rng(21)
+    v = rng.standard_normal((2, 2, 5))
+    rates = _expit(np.log(final / (1 - final))[..., None] + 0.5 * v)
+    np.testing.assert_array_equal(found, rng.binomial(10, rates).sum(axis=-1))
+    assert found.dtype == float
+
+
+def test_overdispersed_test_seeds_spread_a_runs_success_beyond_the_binomial() -> None:
+    """At p = 0.5 a test seed's rate q = expit(0.5 v) has mean 0.5, and the success rate over
+    5 test seeds of m = 100 episodes has variance (0.25 m + m (m - 1) Var q) / (5 m^2) =
+    0.25 / 500 + 99 Var(q) / 500: 6.5 times the binomial's 0.25 / 500."""
+    study = simulate.SHAPES["study"]
+    assert (study.test_episodes, study.test_seeds) == (500, 5)
+    rate = simulate._final_successes(study, simulate.Scenario("spread", test_seed_sd=0.5), np.full(100_000, 0.5),
+                                     np.random.default_rng(22)) / 500
+    seed_rate_variance = float(np.var(_expit(0.5 * np.random.default_rng(23).standard_normal(1_000_000))))
+    assert rate.mean() == pytest.approx(0.5, abs=0.001)
+    assert rate.var() == pytest.approx(0.25 / 500 + 99 * seed_rate_variance / 500, rel=0.02)
+    assert rate.var() > 6 * 0.25 / 500
+
+
 # --- calibrate and Rates ---------------------------------------------------------------------------
 
 
-def _counts_by_hand(shape: simulate.Shape, scenario: simulate.Scenario, blocks: list[int], seed: int,
-                    permutations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """The verdicts of the same studies, drawn block by block from one generator, each block's
-    permutations seeded by the seed plus the studies before it."""
-    rng = np.random.default_rng(seed)
-    codes, not_run, done = [], np.zeros(5, int), 0
-    for count in blocks:
-        results = claim_tests.run_tests(simulate.draw_studies(shape, scenario, count, rng), permutations, seed + done)
-        codes.append(claims.verdict_codes(results)[2])
-        not_run += [count if result.needs_seeds or result.missing else 0 for result in results]
-        done += count
-    every = np.concatenate(codes)
-    return (every == 1).sum(axis=0), (every == -1).sum(axis=0), not_run, int((every != 0).any(axis=1).sum())
+def test_false_verdicts_are_every_verdict_but_the_true_claims_support_and_those_listed_as_right() -> None:
+    codes = np.array([[1, -1, 0, 1, -1], [0, 1, -1, -1, 1]])
+    null = simulate.Scenario("null")
+    np.testing.assert_array_equal(simulate.false_verdicts(codes, null), codes != 0)
+    # Claim 2 true: its support is right, its contradiction false.
+    claim_2 = simulate.effect_scenario(2, 1.0)
+    np.testing.assert_array_equal(simulate.false_verdicts(codes, claim_2),
+                                  [[True, True, False, True, True], [False, False, True, True, True]])
+    # Listed as right: claim 3 supported and claim 5 contradicted.
+    listed = simulate.Scenario("listed", right_verdicts=((3, 1), (5, -1)))
+    np.testing.assert_array_equal(simulate.false_verdicts(np.array([[0, 0, 1, 0, -1], [0, 0, -1, 0, 1]]), listed),
+                                  [[False, False, False, False, False], [False, False, True, False, True]])
+    # The paper's table: claims 1, 2, 4 and 5 supported are right, every other verdict false.
+    np.testing.assert_array_equal(simulate.false_verdicts(codes, simulate.paper_scenario()),
+                                  [[False, True, False, False, True], [False, False, True, True, False]])
 
 
-@pytest.mark.parametrize("claim, size", [(2, -1.0), (5, 1.0)], ids=["contradicted", "supported"])
-def test_calibrate_counts_the_verdicts_of_its_studies_block_by_block(claim: int, size: float) -> None:
-    """Four seeds: claim 3 (5 seeds) is not run, the others give a verdict in some studies only."""
-    shape = simulate.with_seeds(simulate.SHAPES["study"], 4)
-    scenario = simulate.effect_scenario(claim, size)
-    supported, contradicted, not_run, any_verdict = _counts_by_hand(shape, scenario, [3, 3, 2], 5, 19)
-    assert 0 < any_verdict < 8 and (supported.any() or contradicted.any())
-    rates = simulate.calibrate(shape, scenario, 8, 5, 19, block=3)
-    assert (rates.shape, rates.scenario, rates.replications) == ("study (4 seeds)", scenario.name, 8)
-    np.testing.assert_array_equal(rates.supported, supported)
-    np.testing.assert_array_equal(rates.contradicted, contradicted)
-    np.testing.assert_array_equal(rates.not_run, [0, 0, 8, 0, 0])
-    np.testing.assert_array_equal(not_run, rates.not_run)
-    assert rates.any_false == any_verdict
+def test_calibrate_counts_each_blocks_verdicts(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The counting alone, on verdicts set here: two blocks (3 studies, then 2) whose codes
+    are given and whose claim 3 is short of seeds and claim 4 lacks its cells, in a scenario
+    that makes claim 5 true. The counts below are summed by hand from the codes."""
+    blocks = iter([
+        np.array([[1, 0, 0, 0, 1], [-1, 0, 0, 0, -1], [0, 0, 0, 0, 1]]),
+        np.array([[0, 1, 0, 0, 1], [0, 0, 0, 0, 0]]),
+    ])
+    tested = claim_data.ClaimTest(np.zeros(1), np.zeros(1), np.zeros(1))
+    results = [tested, tested, claim_data.not_run((1,), 8, short=True),
+               claim_data.not_run((1,), 8, missing="a series"), tested]
+    monkeypatch.setattr(claim_tests, "run_tests", lambda data, n_permutations, seed: results)
+    monkeypatch.setattr(claims, "verdict_codes", lambda found: (None, None, next(blocks)))
+    rates = simulate.calibrate(simulate.SHAPES["quick"], simulate.effect_scenario(5, 1.0), 5, 0, 19, block=3)
+    np.testing.assert_array_equal(rates.supported, [1, 1, 0, 0, 3])
+    np.testing.assert_array_equal(rates.contradicted, [1, 0, 0, 0, 1])
+    # False: claims 1 and 2 either way, claim 5 contradicted; claim 5 supported is right.
+    np.testing.assert_array_equal(rates.false, [2, 1, 0, 0, 1])
+    np.testing.assert_array_equal(rates.not_run, [0, 0, 5, 5, 0])
+    assert rates.any_false == 3  # studies 1, 2 (block 1) and 1 (block 2)
+    assert (rates.shape, rates.scenario, rates.replications) == ("quick", "claim 5 true, size 1", 5)
 
 
-def test_each_block_of_studies_gets_its_own_reproducible_permutation_seed(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Claim 1's permutation test is the only random test: seeded by the calibration seed plus
-    the studies before the block, a calibration is reproducible and no two blocks share
-    their permutations."""
+def test_each_block_of_studies_gets_its_own_reproducible_sign_flip_seed(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Seeded by the calibration seed plus the studies before the block, a calibration's
+    random sign patterns are reproducible and no two blocks share them."""
     calls: list[tuple[int, int, int]] = []
     run_tests = claim_tests.run_tests
 
     def spy(data: claim_data.StudyArrays, n_permutations: int = claim_tests.N_PERMUTATIONS,
-            seed: int | None = 0) -> list[claim_data.ClaimTest]:
+            seed: int = 0) -> list[claim_data.ClaimTest]:
         calls.append((data.successes.shape[0], n_permutations, seed))
         return run_tests(data, n_permutations, seed)
 
@@ -354,19 +454,35 @@ def test_each_block_of_studies_gets_its_own_reproducible_permutation_seed(monkey
     assert calls == [(3, 19, 5), (3, 19, 8), (2, 19, 11)]
 
 
+def test_calibrate_draws_its_studies_from_its_seed_and_tests_them() -> None:
+    """One block of four 9-seed studies with claim 5 true at a large size: the verdicts are
+    those of the claim tests on draw_studies from the same generator, with the sign patterns
+    all enumerated (511 + 1 = 2^9)."""
+    shape = simulate.with_seeds(simulate.SHAPES["study"], 9)
+    scenario = simulate.effect_scenario(5, 2.0)
+    rates = simulate.calibrate(shape, scenario, 4, 3, 511)
+    data = simulate.draw_studies(shape, scenario, 4, np.random.default_rng(3))
+    codes = claims.verdict_codes(claim_tests.run_tests(data, 511, 3))[2]
+    np.testing.assert_array_equal(rates.supported, (codes == 1).sum(axis=0))
+    np.testing.assert_array_equal(rates.contradicted, (codes == -1).sum(axis=0))
+    assert rates.supported[4] > 0  # the true claim is found in some study
+    np.testing.assert_array_equal(rates.not_run, [0, 0, 0, 0, 0])  # the study's cells serve every claim
+
+
 def test_calibrate_with_the_default_block_runs_each_study_once() -> None:
     shape = simulate.SHAPES["quick"]
     rates = simulate.calibrate(shape, simulate.NULL_SCENARIOS[0], 3, 1, 19)
-    np.testing.assert_array_equal(rates.not_run, [0, 0, 3, 0, 0])  # two seeds: no variance test
+    np.testing.assert_array_equal(rates.not_run, [3, 3, 3, 3, 3])  # two seeds: every test needs 8
     assert rates.supported.dtype.kind == rates.contradicted.dtype.kind == rates.not_run.dtype.kind == "i"
+    assert rates.false.dtype.kind == "i"
 
 
 def test_rates_as_dict_names_every_count_as_the_bench_reads_it() -> None:
     rates = simulate.Rates("quick", "null", 10, np.array([1, 0, 0, 2, 0]), np.array([0, 1, 0, 0, 0]),
-                           np.array([0, 0, 10, 0, 0]), 3)
+                           np.array([1, 1, 0, 2, 0]), np.array([0, 0, 10, 0, 0]), 3)
     assert rates.as_dict() == {"shape": "quick", "scenario": "null", "replications": 10,
                                "supported": [1, 0, 0, 2, 0], "contradicted": [0, 1, 0, 0, 0],
-                               "not_run": [0, 0, 10, 0, 0], "any_verdict": 3}
+                               "false": [1, 1, 0, 2, 0], "not_run": [0, 0, 10, 0, 0], "any_false": 3}
 
 
 # --- interval_coverage --------------------------------------------------------------------------------

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -83,17 +85,84 @@ def test_median_interval_uses_the_order_statistics_that_reach_95_percent() -> No
     assert stats.MIN_SEEDS_MEDIAN == min(n for n in range(1, 20) if stats.median_rank(n))
 
 
-def test_paired_test_matches_scipy_drops_missing_seeds_and_respects_floor_and_margin() -> None:
-    d = np.array([0.12, 0.05, 0.2, 0.08, np.nan])
-    present = d[:4]
-    assert float(stats.paired_greater(d)) == pytest.approx(
-        scipy_stats.ttest_1samp(present, 0.0, alternative="greater").pvalue)
-    assert float(stats.paired_greater(d, margin=-0.05)) == pytest.approx(
-        scipy_stats.ttest_1samp(present + 0.05, 0.0, alternative="greater").pvalue)
-    assert float(stats.paired_greater(d, floor=1.0)) > float(stats.paired_greater(d))
-    assert np.isnan(stats.paired_greater(np.array([0.1, np.nan])))
-    together = stats.paired_greater(np.random.default_rng(2).normal(size=(6, 4, 5)))
+def _brute_force_p(d: list[str], margin: str = "0") -> Fraction:
+    """The one-sided sign-flip p-value from its definition, in exact rational arithmetic: the
+    share of the 2^n sign patterns of the present seeds' d - margin whose sum reaches the
+    observed sum (a tie counts). A seed given as "nan" is missing and not in the patterns."""
+    centred = [Fraction(value) - Fraction(margin) for value in d if value != "nan"]
+    observed = sum(centred)
+    patterns = list(itertools.product((1, -1), repeat=len(centred)))
+    reached = sum(1 for signs in patterns if sum(s * c for s, c in zip(signs, centred)) >= observed)
+    return Fraction(reached, len(patterns))
+
+
+@pytest.mark.parametrize(("d", "margin"), [
+    (["0.12", "0.05", "-0.2", "0.08", "0.31", "-0.04"], "0"),
+    (["0.12", "0.05", "-0.2", "0.08", "0.31", "-0.04"], "0.05"),
+    (["0.12", "0.05", "-0.2", "0.08", "0.31", "-0.04"], "-0.05"),
+    # Exact ties among the pattern sums that floats only nearly reproduce: 0.1 + 0.2 - 0.3 is
+    # 5.6e-17 in binary, and the pattern that flips every sign must count as reaching it.
+    (["0.1", "0.2", "-0.3", "0.4", "-0.4"], "0"),
+    (["0.3", "0.3", "0.3", "-0.1"], "0.1"),
+    # A missing seed drops out: the p-value is that of the other seeds alone.
+    (["0.12", "nan", "0.2", "-0.08", "0.15"], "0"),
+], ids=["plain", "margin above", "margin below", "float ties", "ties at the margin", "missing seed"])
+def test_sign_flip_p_value_is_the_exact_enumeration_over_all_sign_patterns(d: list[str], margin: str) -> None:
+    found = stats.sign_flip_greater(np.array([float(v) for v in d]), margin=float(margin))
+    assert float(found) == pytest.approx(float(_brute_force_p(d, margin)), abs=1e-15)
+
+
+def test_sign_flip_enumerates_while_the_patterns_fit_and_samples_beyond() -> None:
+    """2^n patterns are enumerated while 2^n <= n_flips + 1: a p-value with denominator 2^n.
+    Beyond, n_flips random patterns: (1 + #reaching) / (1 + n_flips), never 0."""
+    d = np.array([0.3, -0.1, 0.25, 0.05, -0.2, 0.15, 0.4, -0.05, 0.1, 0.2])  # 10 seeds, 1024 patterns
+    exact = float(_brute_force_p([repr(float(v)) for v in d]))
+    assert float(stats.sign_flip_greater(d, n_flips=1023)) == pytest.approx(exact, abs=1e-15)
+    sampled = float(stats.sign_flip_greater(d, n_flips=1022, seed=5))
+    count = sampled * 1023 - 1
+    assert count == pytest.approx(round(count), abs=1e-9) and 0 <= round(count) <= 1022
+    # Monte Carlo error of 1022 patterns at p near 0.1: sd 0.01.
+    assert sampled == pytest.approx(exact, abs=0.04)
+    # 20 seeds all above 0: only the all-plus pattern reaches the sum, and 500 random ones
+    # almost surely miss it (chance 500 / 2^20): 1 / 501. All below 0: every pattern
+    # reaches it, (1 + 500) / 501.
+    assert float(stats.sign_flip_greater(np.full(20, 0.1), n_flips=500, seed=3)) == pytest.approx(1 / 501)
+    assert float(stats.sign_flip_greater(np.full(20, -0.1), n_flips=500, seed=3)) == 1.0
+
+
+def test_sign_flip_random_patterns_follow_the_seed_and_serve_every_study_alike() -> None:
+    d = np.random.default_rng(2).normal(0.1, 0.3, size=(3, 16))
+    first = stats.sign_flip_greater(d, n_flips=300, seed=1)
+    assert first.shape == (3,)
+    np.testing.assert_array_equal(first, stats.sign_flip_greater(d, n_flips=300, seed=1))
+    assert not np.array_equal(first, stats.sign_flip_greater(d, n_flips=300, seed=2))
+    for row in range(3):
+        assert float(stats.sign_flip_greater(d[row], n_flips=300, seed=1)) == first[row]
+
+
+def test_sign_flip_over_leading_axes_is_each_rows_own_p_value() -> None:
+    d = np.random.default_rng(2).normal(size=(6, 4, 5))
+    together = stats.sign_flip_greater(d, margin=0.1)
     assert together.shape == (6, 4)
+    for index in np.ndindex(6, 4):
+        assert float(together[index]) == pytest.approx(float(_brute_force_p([repr(float(v)) for v in d[index]], "0.1")),
+                                                       abs=1e-15)
+
+
+def test_sign_flip_smallest_p_value_is_two_to_the_minus_seed_count() -> None:
+    """One seed reaches 1/2; 8 seeds, 1/256 = 0.0039: the least that reaches 0.005."""
+    for seeds in (1, 3, 8):
+        assert float(stats.sign_flip_greater(np.full(seeds, 0.2))) == 2.0**-seeds
+    assert [stats.sign_flip_min_seeds(level) for level in (0.5, 0.4, 0.25, 0.005, 1 / 256, 0.0039)] == [
+        1, 2, 2, 8, 8, 9]
+    for level in (0.3, 0.05, 0.005, 0.001, 1e-4):
+        n = stats.sign_flip_min_seeds(level)
+        assert 2.0**-n <= level < 2.0 ** -(n - 1)
+
+
+def test_sign_flip_without_any_seed_gives_no_p_value() -> None:
+    p = stats.sign_flip_greater(np.array([[np.nan, np.nan, np.nan], [np.nan, 0.3, np.nan]]))
+    assert np.isnan(p[0]) and p[1] == 0.5
 
 
 def test_holm_by_hand_with_tests_not_performed() -> None:
@@ -140,8 +209,8 @@ def test_spearman_matches_scipy_with_ties() -> None:
 
 
 def test_spearman_takes_each_row_on_its_own() -> None:
-    # A row with a missing value has no rho, and the rows beside it keep theirs (the trend
-    # test ranks a block of seeds at once). Two distinct points correlate perfectly.
+    # A row with a missing value has no rho, and the rows beside it keep theirs (claim 1
+    # ranks every seed's cells at once). Two distinct points correlate perfectly.
     x = np.array([0.0, 1, 1, 2, 5])
     y = np.array([[0.3, 0.2, 0.5, 0.4, 0.9], [0.3, np.nan, 0.5, 0.4, 0.9], [0.9, 0.7, 0.7, 0.2, 0.1]])
     rho = stats.spearman(x, y)
@@ -168,14 +237,6 @@ def test_holm_adjusts_each_row_over_its_own_family() -> None:
     adjusted = stats.holm(np.array(rows))
     np.testing.assert_allclose(adjusted, [_holm_by_definition(row) for row in rows])
     np.testing.assert_allclose(adjusted, [[0.03, 0.06, 0.06], [1.0, math.nan, 1.0]])
-
-
-def test_paired_test_runs_from_two_seeds() -> None:
-    # Two seeds, d = 0.1 and 0.3: mean 0.2, s = 0.1 sqrt(2), t = 0.2 / 0.1 = 2 on 1 degree of
-    # freedom, a Cauchy law: P(T > 2) = 1/2 - atan(2) / pi.
-    p = stats.paired_greater(np.array([[0.1, np.nan, 0.3], [0.1, np.nan, np.nan]]))
-    assert float(p[0]) == pytest.approx(0.5 - math.atan(2) / math.pi)
-    assert np.isnan(p[1])
 
 
 def test_median_interval_takes_each_rows_own_seed_count_and_the_confidence_asked() -> None:
@@ -215,16 +276,17 @@ def test_kaplan_meier_by_hand_with_ties_censoring_and_flags_read_as_numbers() ->
 
 
 def test_degenerate_inputs_give_their_limits_without_warnings() -> None:
-    # No test episodes: no interval. Identical differences and no floor: t = 0.5 / 0 = +inf
-    # gives p = 0, and t = 0 / 0 gives no test. No seed at all: no prediction interval. All
-    # runs tied (every cell's area 0): no rho. Silently: a pipeline log is no place for them.
+    # No test episodes: no interval. Identical differences: the all-plus pattern alone reaches
+    # their sum (p = 1/8), and differences of 0 are reached by every pattern (p = 1). No seed
+    # at all: no prediction interval. All runs tied (every cell's area 0): no rho. Silently: a
+    # pipeline log is no place for them.
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         low, high = stats.wilson_interval(np.array([0.0, 3]), np.array([0.0, 10]))
-        p = stats.paired_greater(np.array([[0.5, 0.5, 0.5], [0.0, 0.0, 0.0]]))
+        p = stats.sign_flip_greater(np.array([[0.5, 0.5, 0.5], [0.0, 0.0, 0.0]]))
         predicted = stats.prediction_interval(np.array([[np.nan] * 5, [0.1, 0.3, 0.2, 0.5, 0.4]]))
         rho = stats.spearman(np.array([0.0, 1, 2]), np.array([[0.0, 0.0, 0.0], [0.1, 0.3, 0.2]]))
     assert np.isnan(low[0]) and np.isnan(high[0]) and np.isfinite(low[1])
-    assert p[0] == 0.0 and np.isnan(p[1])
+    assert p[0] == 0.125 and p[1] == 1.0
     assert np.isnan(predicted[0][0]) and np.isfinite(predicted[0][1])
     assert np.isnan(rho[0]) and rho[1] == pytest.approx(0.5)  # d = (0, 1, 1): 1 - 6 * 2 / 24

@@ -1,4 +1,5 @@
-"""The `bonus-her` command: train one cell, evaluate a model, report a run's progress."""
+"""The `bonus-her` command: train one cell, evaluate a model, report a run's progress, and
+archive or restore a run's finished trainings."""
 
 from __future__ import annotations
 
@@ -80,6 +81,11 @@ def build_parser() -> argparse.ArgumentParser:
     status.add_argument("--root", type=Path, default=Path("."), help="the pipeline's working directory")
     status.add_argument("--cores", type=_positive_int, default=1, help="cores for the time-left estimate")
     status.add_argument("--summary", action="store_true", help="only the counts and the time left, no line per training")
+    for name, what in (("archive", "copy a run's finished trainings from results/RUN into validation/study/RUN"),
+                       ("restore", "put the archived trainings of validation/study/RUN back into results/RUN")):
+        command = commands.add_parser(name, help=what)
+        command.add_argument("run", help="the run name (results/RUN)")
+        command.add_argument("--root", type=Path, default=Path("."), help="the pipeline's working directory")
     return parser
 
 
@@ -161,12 +167,28 @@ def _status(args: argparse.Namespace) -> None:
     print_status(args.root, args.run, args.configfile, args.cores, summary=args.summary)
 
 
+def _archive(args: argparse.Namespace) -> None:
+    from bonus_her.study.archive import ARCHIVE, archive
+
+    count = archive(args.root, args.run)
+    print(f"archived {count} finished training{'s' if count != 1 else ''} of results/{args.run} into "
+          f"{ARCHIVE / args.run} (commit it to keep them)", file=sys.stderr)
+
+
+def _restore(args: argparse.Namespace) -> None:
+    from bonus_her.study.archive import ARCHIVE, restore
+
+    count = restore(args.root, args.run)
+    print(f"restored {count} file{'s' if count != 1 else ''} of {ARCHIVE / args.run} into results/{args.run}; "
+          "a dry run of its snakemake command now plans none of those trainings", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as stop:  # --help, or a usage error already printed in one line
         return int(stop.code or 0)
-    handlers = {"train": _train, "evaluate": _evaluate, "status": _status}
+    handlers = {"train": _train, "evaluate": _evaluate, "status": _status, "archive": _archive, "restore": _restore}
     try:
         handlers[args.command](args)
     except UserError as error:

@@ -2,7 +2,6 @@ rule analysis:
     input:
         table=result("table.csv"),
         seeds=result("seeds.csv"),
-        curves=result("curves.csv"),
         stage_rewards=result("stage_rewards.csv"),
         code=module_files(
             "report.analysis_tables",
@@ -10,6 +9,7 @@ rule analysis:
             "analysis.claims",
             "analysis.claim_tests",
             "analysis.claim_data",
+            "analysis.sequential",
             "analysis.reward_check",
             "analysis.stats",
             "report.latex",
@@ -33,6 +33,9 @@ rule analysis:
             category="Analysis",
         ),
         reward_check_tex=result("reward_check.tex"),
+    params:
+        # The sequential design decides at which level each look's claims are tested.
+        design=analysis_design(),
     log:
         result("logs/analysis.log"),
     benchmark:

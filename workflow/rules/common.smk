@@ -117,6 +117,18 @@ def unwritable_results():
     return None if os.access(folder, os.W_OK) else folder
 
 
+def analysis_design():
+    """The study's design as plain values (None without one), for the analysis rule's params."""
+    design = STUDY.design
+    if design is None:
+        return None
+    return {
+        "block_seeds": design.block_seeds,
+        "spending": list(design.spending),
+        "stop_when_decided": list(design.stop_claims),
+    }
+
+
 def train_gpus():
     return 1 if STUDY.training.device == "cuda" else 0
 

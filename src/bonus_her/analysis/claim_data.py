@@ -9,39 +9,30 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from bonus_her.analysis import stats
 from bonus_her.common.errors import UserError
 from bonus_her.common.frames import require_columns
 from bonus_her.study.cells import Cell
+from bonus_her.study.design import ALPHA, CLAIM_COUNT  # noqa: F401 - the claim tests' family, defined with the design
 
-ALPHA = 0.05
-CLAIM_COUNT = 5
 SEED_COLUMNS = ("cell", "train_seed", "test_episodes", "test_successes", "auc_test_success",
                 "episodes_to_50", "realised_pressure")
-NEEDED_CURVE_COLUMNS = ("cell", "train_seed", "episodes")
 
 
 @dataclass(frozen=True)
 class StudyArrays:
     """Per-(cell, training seed) values of one or many studies: arrays (..., cells, seeds),
     NaN for a seed a cell lacks. time: episodes to reach half the reference's final success
-    (stats.SPEED_FRACTION), censored at the budget; resolution: the most episodes between two
-    evaluation points of a learning curve."""
+    (bonus_her.analysis.stats.SPEED_FRACTION), censored at the budget."""
 
     cells: tuple[Cell, ...]
     successes: np.ndarray  # test episodes that succeeded, over all test seeds
     trials: np.ndarray  # test episodes
     auc: np.ndarray
     time: np.ndarray
-    resolution: float
 
     @property
     def success(self) -> np.ndarray:
         return self.successes / self.trials
-
-    @property
-    def eval_variance(self) -> np.ndarray:
-        return stats.evaluation_variance(self.successes, self.trials)
 
     def index(self, predicate: Callable[[Cell], bool]) -> list[int]:
         return [i for i, cell in enumerate(self.cells) if predicate(cell)]
@@ -73,10 +64,9 @@ def not_run(shape: tuple[int, ...], min_seeds: int, short: bool = False, missing
     return ClaimTest(nan, nan, nan, min_seeds=min_seeds, needs_seeds=min_seeds if short else 0, missing=missing)
 
 
-def study_arrays(seeds: pd.DataFrame, curves: pd.DataFrame) -> StudyArrays:
-    """One study's arrays from the per-(cell, training seed) table and the learning curves."""
+def study_arrays(seeds: pd.DataFrame) -> StudyArrays:
+    """One study's arrays from the per-(cell, training seed) table."""
     require_columns(seeds, SEED_COLUMNS, "per-seed results")
-    require_columns(curves, NEEDED_CURVE_COLUMNS, "learning curves")
     if seeds.empty:
         raise UserError("per-seed results have no rows; there is nothing to test")
     frame = seeds.assign(cell=[Cell.parse(str(label)) for label in seeds["cell"]])
@@ -95,8 +85,4 @@ def study_arrays(seeds: pd.DataFrame, curves: pd.DataFrame) -> StudyArrays:
     time = matrix("episodes_to_50")
     if np.any(time <= 0):
         raise UserError("per-seed results need episodes_to_50 > 0: a curve is first evaluated after training")
-    spacing = curves.sort_values("episodes").groupby(["cell", "train_seed"])["episodes"].diff().dropna()
-    return StudyArrays(
-        cells=cells, successes=successes, trials=trials, auc=matrix("auc_test_success"), time=time,
-        resolution=float(spacing.max()) if len(spacing) else 0.0,
-    )
+    return StudyArrays(cells=cells, successes=successes, trials=trials, auc=matrix("auc_test_success"), time=time)

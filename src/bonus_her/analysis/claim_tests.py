@@ -1,10 +1,17 @@
 """The five claim tests. Each takes StudyArrays with any leading axes and gives, per study,
 an estimate and two one-sided p-values: one whose rejection supports the claim and one whose
-rejection contradicts it (bonus_her.analysis.claims turns them into verdicts)."""
+rejection contradicts it (bonus_her.analysis.claims turns them into verdicts).
+
+Every test has the training seed as its unit: it reduces each training seed to one number
+(a contrast between cells, a trend across cells, a difference of spread ranks) and tests
+those numbers by flipping their signs (stats.sign_flip_greater), which is exact whenever a
+seed's number is symmetric about the null value, whatever the cells' spreads, their
+correlation within a seed, or the tails of their laws (docs/STATISTICS.md measures it
+against the paired t test it replaced)."""
 
 from __future__ import annotations
 
-import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats as scipy_stats
@@ -13,25 +20,17 @@ from bonus_her.analysis import stats
 from bonus_her.analysis.claim_data import ALPHA, CLAIM_COUNT, ClaimTest, StudyArrays, not_run
 from bonus_her.study.cells import Cell
 
+# Random sign patterns drawn when a seed count has more than this many (+1) in all.
 N_PERMUTATIONS = 9999
 # The smallest gain in test success counted as "better results" (claim 4): past the peak,
 # more pressure must not add this much. A declared margin, as a non-superiority test needs.
 PLATEAU_MARGIN = 0.05
-# A paired t test over training seeds needs a variance of the per-seed contrasts.
-MIN_SEEDS_PAIRED = 2
 
 Weights = dict[int, float]  # a contrast: weight per cell index, summing to 0
 
 
 def _lead(data: StudyArrays) -> tuple[int, ...]:
     return data.success.shape[:-2]
-
-
-def _log_time_floor(data: StudyArrays) -> np.ndarray:
-    """An epoch-resolution time t is known to +-1 evaluation interval h: on the log scale
-    the variance of that rounding error, (h / t)^2 / 12, is the least seed-to-seed variance
-    a log time can show."""
-    return (data.resolution / data.time) ** 2 / 12
 
 
 def difference(high: list[int], low: list[int]) -> Weights:
@@ -57,25 +56,34 @@ def _per_seed(values: np.ndarray, weights: Weights) -> np.ndarray:
     return np.tensordot(values[..., rows, :], np.array([weights[row] for row in rows]), axes=([-2], [0]))
 
 
-def _contrast_floor(run_variance: np.ndarray, weights: Weights) -> np.ndarray:
-    """The least variance of a contrast over seeds: its runs' own variances, weighted by the
-    squared weights, averaged over the seeds."""
-    return stats.seed_mean(_per_seed(run_variance, {row: weight**2 for row, weight in weights.items()}))
+def min_seeds(alpha: float = ALPHA) -> int:
+    """Fewest training seeds for which a claim's one-sided p-value can reach alpha / (2
+    CLAIM_COUNT), the first Holm step of a two-sided test (8 at alpha 0.05)."""
+    return stats.sign_flip_min_seeds(alpha / (2 * CLAIM_COUNT))
 
 
-def paired_success(data: StudyArrays, weights: Weights, margin: float = 0.0) -> np.ndarray:
-    """One-sided paired p-value for the contrast of test success being above `margin`, over
-    training seeds; its variance floored at the contrast's binomial evaluation variance."""
-    floor = _contrast_floor(data.eval_variance, weights)
-    return stats.paired_greater(_per_seed(data.success, weights), floor, margin)
+@dataclass(frozen=True)
+class Flips:
+    """How sign-flip p-values are computed: random patterns when there are more than
+    n_flips + 1, drawn from `seed`, so that a claims table is a function of its data."""
+
+    n_flips: int = N_PERMUTATIONS
+    seed: int = 0
+
+    def greater(self, differences: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        return stats.sign_flip_greater(differences, margin, self.n_flips, self.seed)
 
 
-def paired_faster(data: StudyArrays, weights: Weights) -> np.ndarray:
-    """One-sided paired p-value for the contrast's positive side reaching the threshold in
-    fewer episodes, on the log scale: a rule acts on learning speed as a factor, and seeds
-    spread in speed as factors too. The variance is floored at the epoch resolution's."""
-    floor = _contrast_floor(_log_time_floor(data), weights)
-    return stats.paired_greater(-_per_seed(np.log(data.time), weights), floor)
+def paired_success(data: StudyArrays, weights: Weights, flips: Flips, margin: float = 0.0) -> np.ndarray:
+    """One-sided p-value for the contrast of test success being above `margin`, over training seeds."""
+    return flips.greater(_per_seed(data.success, weights), margin)
+
+
+def paired_faster(data: StudyArrays, weights: Weights, flips: Flips) -> np.ndarray:
+    """One-sided p-value for the contrast's positive side reaching the threshold in fewer
+    episodes, on the log scale: a rule acts on learning speed as a factor, and seeds spread
+    in speed as factors too."""
+    return flips.greater(-_per_seed(np.log(data.time), weights))
 
 
 def _estimate(values: np.ndarray, weights: Weights) -> np.ndarray:
@@ -87,12 +95,9 @@ def pressure(cell: Cell) -> float:
     return 0.0 if cell.is_reference else -cell.bonus * (1 - cell.probability / 100)
 
 
-def permutation_min_seeds(cells: int) -> int:
-    """Fewest seeds per cell for which the runs of each training seed can be dealt to the
-    cells in enough distinct ways, (cells!)^seeds, that a one-sided p-value can reach
-    ALPHA / (2 CLAIM_COUNT), the first Holm step."""
-    needed = math.ceil(2 * CLAIM_COUNT / ALPHA)
-    return next(s for s in range(1, needed + 1) if math.factorial(cells) ** s >= needed)
+def complete_seeds(data: StudyArrays, rows: list[int]) -> np.ndarray:
+    """The training seeds (a mask over the last axis) that every one of these cells has."""
+    return np.all(np.isfinite(data.success[(0,) * (data.success.ndim - 2)][rows]), axis=0)
 
 
 # Areas in [0, 1] are ranked at this many decimals: two runs closer than 1e-5 tie. Coarse
@@ -102,75 +107,57 @@ def permutation_min_seeds(cells: int) -> int:
 MEAN_DECIMALS = 5
 
 
-def trend(x: np.ndarray, values: np.ndarray) -> np.ndarray:
+def seed_trends(x: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Spearman's rho of x (per cell) with the cells' values (..., cells, seeds) within each
-    training seed, averaged over the seeds (Page's trend statistic for blocks); a seed whose
-    cells all tie counts 0."""
+    training seed: (..., seeds); a seed whose cells all tie counts 0."""
     ranked = np.round(np.swapaxes(values, -1, -2), MEAN_DECIMALS)
-    return np.mean(np.nan_to_num(stats.spearman(x, ranked), nan=0.0), axis=-1)
+    return np.nan_to_num(stats.spearman(x, ranked), nan=0.0)
 
 
-def permutation_spearman(x: np.ndarray, values: np.ndarray, n_permutations: int,
-                         seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The trend of values (..., cells, seeds) with x and its two one-sided permutation
-    p-values: (rho, p_greater, p_less).
-
-    Each permutation deals the runs of each training seed to the cells anew, independently
-    per seed: cells trained with one seed share its initialisation and test goals, so each
-    seed is a block and only the order of the cells within it counts. The same permutations
-    (from `seed`) serve every leading index; each p-value is (1 + #{rho* >= rho}) /
-    (1 + n_permutations), exact when the runs of a seed are exchangeable among the cells."""
-    cells, seeds = values.shape[-2:]
-    rho = trend(x, values)
-    draws = np.random.default_rng(seed).random((n_permutations, seeds, cells))
-    dealt = np.argsort(draws, axis=-1).swapaxes(-1, -2)  # (permutation, cell, seed): the run's row
-    greater = np.zeros(rho.shape)
-    less = np.zeros(rho.shape)
-    for chunk in np.array_split(dealt, max(1, n_permutations // 200)):
-        shuffled = trend(x, values[..., chunk, np.arange(seeds)])
-        greater += np.sum(shuffled >= rho[..., None] - 1e-12, axis=-1)
-        less += np.sum(shuffled <= rho[..., None] + 1e-12, axis=-1)
-    scale = 1 + n_permutations
-    return rho, (1 + greater) / scale, (1 + less) / scale
-
-
-def claim_pressure(data: StudyArrays, n_permutations: int = N_PERMUTATIONS, seed: int = 0) -> ClaimTest:
+def claim_pressure(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -> ClaimTest:
     rows = data.index(lambda cell: cell.is_reference or cell.bonus < 0)
     x = np.array([pressure(data.cells[row]) for row in rows])
-    needed = permutation_min_seeds(max(len(rows), 2))
+    needed = min_seeds(alpha)
     if len(np.unique(x)) < 3:
         return not_run(_lead(data), needed,
-                        missing="3 or more distinct pressures among the negative-bonus cells and the reference")
-    seeds = data.seeds_of(rows)
-    if seeds < needed:
+                       missing="3 or more distinct pressures among the negative-bonus cells and the reference")
+    complete = complete_seeds(data, rows)
+    if complete.sum() < needed:
         return not_run(_lead(data), needed, short=True)
-    rho, greater, less = permutation_spearman(x, data.auc[..., rows, :seeds], n_permutations, seed)
-    return ClaimTest(rho, greater, less, runs=len(rows) * seeds, min_seeds=needed)
+    # Each seed's trend is symmetric about 0 when its cells' areas are exchangeable, or share
+    # a centre of symmetry whatever their spreads: flipping the trends' signs tests that.
+    rho = seed_trends(x, data.auc[..., rows, :][..., complete])
+    return ClaimTest(rho.mean(axis=-1), flips.greater(rho), flips.greater(-rho),
+                     runs=len(rows) * int(complete.sum()), min_seeds=needed)
 
 
-def _better_and_faster(data: StudyArrays, weights: Weights) -> tuple[np.ndarray, np.ndarray]:
+def _better_and_faster(data: StudyArrays, weights: Weights, flips: Flips) -> tuple[np.ndarray, np.ndarray]:
     """(p that the contrast's positive side is better *and* faster: intersection-union, the
     larger p-value; p that it is worse *or* slower: Bonferroni over the two)."""
     against = {row: -weight for row, weight in weights.items()}
-    both = np.maximum(paired_success(data, weights), paired_faster(data, weights))
-    either = np.minimum(1.0, 2 * np.minimum(paired_success(data, against), paired_faster(data, against)))
+    both = np.maximum(paired_success(data, weights, flips), paired_faster(data, weights, flips))
+    either = np.minimum(1.0, 2 * np.minimum(paired_success(data, against, flips),
+                                            paired_faster(data, against, flips)))
     return both, either
 
 
-def claim_negative_bonus(data: StudyArrays) -> ClaimTest:
+def claim_negative_bonus(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -> ClaimTest:
     reference = data.reference()
     negatives = data.index(lambda cell: cell.bonus < 0)
+    needed = min_seeds(alpha)
     if reference is None or not negatives:
-        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a negative-bonus cell")
-    if data.seeds_of([reference, *negatives]) < MIN_SEEDS_PAIRED:
-        return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+        return not_run(_lead(data), needed, missing="the reference and a negative-bonus cell")
+    complete = int(complete_seeds(data, [reference, *negatives]).sum())
+    if complete < needed:
+        return not_run(_lead(data), needed, short=True)
     contrast = difference(negatives, [reference])
-    support, contradict = _better_and_faster(data, contrast)
+    support, contradict = _better_and_faster(data, contrast, flips)
     # Descriptive: each negative cell on its own against the reference, unadjusted.
-    per_cell = np.stack([_better_and_faster(data, difference([c], [reference]))[0] for c in negatives], axis=-1)
+    per_cell = np.stack([_better_and_faster(data, difference([c], [reference]), flips)[0] for c in negatives],
+                        axis=-1)
     return ClaimTest(
         estimate=_estimate(data.success, contrast), p_support=support, p_contradict=contradict,
-        runs=data.seeds_of([reference, *negatives]) * (1 + len(negatives)), min_seeds=MIN_SEEDS_PAIRED,
+        runs=complete * (1 + len(negatives)), min_seeds=needed,
         details={"cells": [data.cells[c] for c in negatives], "per_cell": per_cell,
                  "speed_ratio": np.exp(_estimate(-np.log(data.time), contrast))},
     )
@@ -190,46 +177,44 @@ def _seed_sd(scale: np.ndarray, noise: np.ndarray, rows: list[int]) -> np.ndarra
     return np.sqrt(np.maximum(0.0, variance - np.nanmean(noise[..., rows, :], axis=(-2, -1))))
 
 
-def scale_test(scale: np.ndarray, negatives: list[int], reference: int) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided p-values (negative cells steadier, reference steadier) from the rank-sum test
-    of each run's absolute deviation from its cell's median (scale: (..., cells, seeds), every
-    seed present): a Brown-Forsythe comparison of spread on ranks, so that a failed run is one
-    large rank however far it fell. Normal approximation with the tie correction."""
-    deviation = np.sort(np.abs(scale - np.median(scale, axis=-1, keepdims=True)), axis=-1)
-    if scale.shape[-1] % 2:
-        # With an odd seed count the median run's own deviation is 0 by construction, not
-        # a measurement of spread: it is dropped (Hines and Hines 2000).
-        deviation = deviation[..., 1:]
-    pooled = deviation[..., negatives, :].reshape(*deviation.shape[:-2], -1)
-    against = deviation[..., reference, :]
-    less = scipy_stats.mannwhitneyu(pooled, against, alternative="less", axis=-1, method="asymptotic").pvalue
-    greater = scipy_stats.mannwhitneyu(pooled, against, alternative="greater", axis=-1, method="asymptotic").pvalue
-    return np.asarray(less, float), np.asarray(greater, float)
+def spread_contrasts(scale: np.ndarray, negatives: list[int], reference: int) -> np.ndarray:
+    """Per training seed, how much further the reference's run lies from its cell's median
+    than the negative cells' runs do, in ranks: each run's absolute deviation from its cell's
+    median (scale: (..., cells, seeds), every seed present) ranked among all the compared
+    runs, then the reference's rank minus the mean rank of the seed's negative-cell runs
+    (..., seeds). Ranks, so that a failed run is one large rank however far it fell; one
+    number per seed, so that the negative cells' runs of a seed, which share its
+    initialisation, count once (Brown-Forsythe on ranks, paired by seed)."""
+    rows = [reference, *negatives]
+    deviation = np.abs(scale - np.median(scale, axis=-1, keepdims=True))[..., rows, :]
+    flat = deviation.reshape(*deviation.shape[:-2], -1)
+    ranks = scipy_stats.rankdata(flat, axis=-1).reshape(deviation.shape)
+    return ranks[..., 0, :] - ranks[..., 1:, :].mean(axis=-2)
 
 
-def claim_seed_variance(data: StudyArrays) -> ClaimTest:
+def claim_seed_variance(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -> ClaimTest:
     reference = data.reference()
     negatives = data.index(lambda cell: cell.bonus < 0)
+    needed = max(stats.MIN_SEEDS_SHAPE, min_seeds(alpha))
     if reference is None or not negatives:
-        return not_run(_lead(data), stats.MIN_SEEDS_SHAPE, missing="the reference and a negative-bonus cell")
+        return not_run(_lead(data), needed, missing="the reference and a negative-bonus cell")
     rows = [reference, *negatives]
-    if data.seeds_of(rows) < stats.MIN_SEEDS_SHAPE:
-        return not_run(_lead(data), stats.MIN_SEEDS_SHAPE, short=True)
+    common = complete_seeds(data, rows)
+    if common.sum() < needed:
+        return not_run(_lead(data), needed, short=True)
     # On the arcsine scale the binomial noise of a run is 1/(4n + 2) at any success rate, so
     # with the same test episodes everywhere it adds the same spread to every cell.
     first = (0,) * (data.trials.ndim - 2)
-    common = np.all(np.isfinite(data.trials[first][rows]), axis=0)
-    trials = data.trials[first][rows][:, common]
-    if np.ptp(trials) > 0:
-        return not_run(_lead(data), stats.MIN_SEEDS_SHAPE,
+    if np.ptp(data.trials[first][rows][:, common]) > 0:
+        return not_run(_lead(data), needed,
                        missing="the same number of test episodes in every run of the compared cells")
     scale = stats.stabilised(data.successes, data.trials)[..., common]
     noise = stats.stabilised_variance(data.trials)[..., common]
-    p_less, p_greater = scale_test(scale, negatives, reference)
+    steadier = spread_contrasts(scale, negatives, reference)
     sd_negative, sd_reference = _seed_sd(scale, noise, negatives), _seed_sd(scale, noise, [reference])
     return ClaimTest(
-        estimate=sd_negative - sd_reference, p_support=p_less, p_contradict=p_greater,
-        runs=int(common.sum()) * len(rows), min_seeds=stats.MIN_SEEDS_SHAPE,
+        estimate=sd_negative - sd_reference, p_support=flips.greater(steadier), p_contradict=flips.greater(-steadier),
+        runs=int(common.sum()) * len(rows), min_seeds=needed,
         details={"sd_negative": sd_negative, "sd_reference": sd_reference},
     )
 
@@ -244,59 +229,65 @@ def negative_series(cells: tuple[Cell, ...]) -> dict[str, list[int]]:
             for name, members in series.items() if len(members) >= 2}
 
 
-def claim_saturation(data: StudyArrays) -> ClaimTest:
+def claim_saturation(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -> ClaimTest:
     reference = data.reference()
     series = negative_series(data.cells)
+    needed = min_seeds(alpha)
     if reference is None or not series:
-        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a negative-bonus series of 2+ cells")
+        return not_run(_lead(data), needed, missing="the reference and a negative-bonus series of 2+ cells")
     involved = [reference, *(i for members in series.values() for i in members)]
-    if data.seeds_of(involved) < MIN_SEEDS_PAIRED:
-        return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+    complete = int(complete_seeds(data, involved).sum())
+    if complete < needed:
+        return not_run(_lead(data), needed, short=True)
     # Per series, the last step of pressure: from its second most adverse cell k to its most
     # adverse one. Averaged over the series with equal weight.
     step = {name: [members[-2]] for name, members in series.items()}
     adverse = {name: [members[-1]] for name, members in series.items()}
     rise = _average([difference(step[name], [reference]) for name in series])
     level = _average([difference(step[name], adverse[name]) for name in series])
-    # H0 of the level test: the most adverse cells beat k by PLATEAU_MARGIN or more.
-    support = np.maximum(paired_success(data, rise), paired_success(data, level, margin=-PLATEAU_MARGIN))
-    still_rising = _average([difference(adverse[name], step[name]) for name in series])
-    above_reference = _average([difference(adverse[name], [reference]) for name in series])
-    contradict = np.maximum(paired_success(data, still_rising), paired_success(data, above_reference))
+    # Supported: k beats the reference and the most adverse cells do not beat k by
+    # PLATEAU_MARGIN or more. Contradicted is its complement: k does not beat the reference,
+    # or the most adverse cells beat k by the margin or more (Bonferroni over the two).
+    support = np.maximum(paired_success(data, rise, flips), paired_success(data, level, flips, margin=-PLATEAU_MARGIN))
+    still_rising = {row: -weight for row, weight in level.items()}
+    below_reference = {row: -weight for row, weight in rise.items()}
+    contradict = np.minimum(1.0, 2 * np.minimum(paired_success(data, still_rising, flips, margin=PLATEAU_MARGIN),
+                                                paired_success(data, below_reference, flips)))
     per_series = np.stack([
-        np.maximum(paired_success(data, difference(step[name], [reference])),
-                   paired_success(data, difference(step[name], adverse[name]), margin=-PLATEAU_MARGIN))
+        np.maximum(paired_success(data, difference(step[name], [reference]), flips),
+                   paired_success(data, difference(step[name], adverse[name]), flips, margin=-PLATEAU_MARGIN))
         for name in series], axis=-1)
     return ClaimTest(
         estimate=_estimate(data.success, level), p_support=support, p_contradict=contradict,
-        runs=data.seeds_of(involved) * len(involved), min_seeds=MIN_SEEDS_PAIRED,
+        runs=complete * len(involved), min_seeds=needed,
         details={"series": list(series), "per_series": per_series},
     )
 
 
-def claim_positive_bonus(data: StudyArrays) -> ClaimTest:
+def claim_positive_bonus(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -> ClaimTest:
     reference = data.reference()
     positives = data.index(lambda cell: cell.bonus > 0)
+    needed = min_seeds(alpha)
     if reference is None or not positives:
-        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a positive-bonus cell")
-    if data.seeds_of([reference, *positives]) < MIN_SEEDS_PAIRED:
-        return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+        return not_run(_lead(data), needed, missing="the reference and a positive-bonus cell")
+    complete = int(complete_seeds(data, [reference, *positives]).sum())
+    if complete < needed:
+        return not_run(_lead(data), needed, short=True)
     # The reference better and faster than the positive cells' mean is the claim.
-    support, contradict = _better_and_faster(data, difference([reference], positives))
+    support, contradict = _better_and_faster(data, difference([reference], positives), flips)
     losses = np.stack([_estimate(data.success, difference([c], [reference])) for c in positives], axis=-1)
     return ClaimTest(
         estimate=_estimate(data.success, difference(positives, [reference])), p_support=support,
         p_contradict=contradict,
-        runs=data.seeds_of([reference, *positives]) * (1 + len(positives)), min_seeds=MIN_SEEDS_PAIRED,
+        runs=complete * (1 + len(positives)), min_seeds=needed,
         details={"cells": [data.cells[c] for c in positives], "losses": losses},
     )
 
 
-def run_tests(data: StudyArrays, n_permutations: int = N_PERMUTATIONS, seed: int = 0) -> list[ClaimTest]:
-    return [
-        claim_pressure(data, n_permutations, seed),
-        claim_negative_bonus(data),
-        claim_seed_variance(data),
-        claim_saturation(data),
-        claim_positive_bonus(data),
-    ]
+def run_tests(data: StudyArrays, n_permutations: int = N_PERMUTATIONS, seed: int = 0,
+              alpha: float = ALPHA) -> list[ClaimTest]:
+    """The five claims' tests, with `n_permutations` random sign patterns where a seed count
+    has more, and each test's seed minimum set for a family tested at `alpha`."""
+    flips = Flips(n_permutations, seed)
+    return [test(data, flips, alpha) for test in
+            (claim_pressure, claim_negative_bonus, claim_seed_variance, claim_saturation, claim_positive_bonus)]

@@ -3,7 +3,9 @@
 The unit of replication is the training seed: each (cell, training seed) run contributes
 one test success rate pooled over all its test episodes, one normalised area under its
 learning curve and one time to reach the reference's success (bonus_her.analysis.stats). Test
-seeds only measure one fixed policy, so they never count as replicates.
+seeds only measure one fixed policy, so they never count as replicates. Each test reduces a
+training seed to one number and flips the signs of those numbers
+(bonus_her.analysis.claim_tests).
 
 Each claim has two one-sided tests, each giving a p-value: one whose rejection supports
 the claim (p_support) and one whose rejection contradicts it (p_contradict). The claim's
@@ -13,8 +15,9 @@ one family (claims whose test could not run do not count), and the verdict is
 * **supported** / **contradicted**: adjusted p-value <= ALPHA, on the side of the smaller
   one-sided p-value;
 * **inconclusive**: adjusted p-value > ALPHA;
-* **inconclusive: needs N training seeds**: the test cannot run (or cannot reach ALPHA
-  whatever the data) with this many training seeds per cell.
+* **inconclusive: needs N training seeds**: the test cannot reach ALPHA whatever the data
+  with this many training seeds per cell;
+* **not tested**: the run did not train the cells the claim compares (the note says which).
 
 So in a study where no claim is true, the chance of any false supported or contradicted
 verdict is at most ALPHA; bonus_her.analysis.simulate checks this on synthetic studies. The tests
@@ -32,15 +35,18 @@ import pandas as pd
 from bonus_her.analysis import stats
 from bonus_her.analysis.claim_data import ALPHA, ClaimTest, StudyArrays, study_arrays
 from bonus_her.analysis.claim_tests import N_PERMUTATIONS, PLATEAU_MARGIN, run_tests
+from bonus_her.analysis.sequential import decide, run_looks, two_sided
 from bonus_her.common.errors import UserError
 from bonus_her.study.cells import Cell
+from bonus_her.study.design import Design
 
 SUPPORTED = "supported"
 CONTRADICTED = "contradicted"
 INCONCLUSIVE = "inconclusive"
+NOT_TESTED = "not tested"
 CLAIM_COLUMNS = (
     "claim", "statement", "test", "method", "estimate", "p_support", "p_contradict", "p_value", "p_adjusted",
-    "n", "n_unit", "min_seeds", "verdict", "note",
+    "look", "alpha", "n", "n_unit", "min_seeds", "verdict", "note",
 )
 
 
@@ -58,10 +64,10 @@ CLAIMS = (
         "Sample efficiency grows with the adversity (negative bonus pressure) met in training.",
         "Spearman rank correlation between the nominal pressure -B(1-P/100) (0 for the reference) and "
         "the area under the test-success curve, over the negative-bonus cells and the reference, within "
-        "each training seed and averaged over the seeds (Page's trend statistic, seeds as blocks). H0: "
-        "within each training seed, the areas of its runs are exchangeable among the cells; p-value from "
-        "dealing each seed's runs to the cells anew (pressure fixed by design). Supported: rho > 0.",
-        "permutation test of Spearman's rho within training seeds",
+        "each training seed; the seeds' correlations averaged. H0: each seed's correlation is symmetric "
+        "about 0 (true when its cells' areas are exchangeable, or share a centre whatever their spreads); "
+        "p-value from flipping the signs of the seeds' correlations. Supported: rho > 0.",
+        "sign-flip test of the per-seed Spearman rho",
     ),
     Claim(
         2,
@@ -69,10 +75,10 @@ CLAIMS = (
         "plain HER, on average over the negative-bonus cells.",
         "Per training seed, the mean over the negative-bonus cells minus the reference, in final test "
         "success and in the log of the training episodes to reach half the reference's final success (a "
-        "running mean that stays above it; censored runs count at the budget); two one-sided paired t "
-        "tests over training seeds, both required (intersection-union). Contradicted: worse or slower on average "
-        "(Bonferroni over the two). Each cell alone is reported, unadjusted, as description.",
-        "paired t tests over training seeds, intersection-union",
+        "running mean that stays above it; censored runs count at the budget); two one-sided sign-flip "
+        "tests over training seeds, both required (intersection-union). Contradicted: worse or slower on "
+        "average (Bonferroni over the two). Each cell alone is reported, unadjusted, as description.",
+        "paired sign-flip tests over training seeds, intersection-union",
     ),
     Claim(
         3,
@@ -80,11 +86,11 @@ CLAIMS = (
         "Spread of test success over training seeds on the arcsine scale asin(sqrt(p)), where binomial "
         "noise is 1/(4n + 2) at any success rate (so the ceiling does not shrink it, and with the same "
         "test episodes it adds the same spread to every cell): each run's absolute deviation from its "
-        "cell's median, the negative-bonus cells' pooled against the reference's, compared by a one-sided "
-        "rank-sum test (Brown-Forsythe on ranks), so that a failed run counts as one large rank however "
-        "far it fell. Estimate: the difference of the seed standard deviations, evaluation variance "
-        "taken out. Supported: < 0. Needs 5 seeds.",
-        "rank-sum test of absolute deviations from the cell median",
+        "cell's median, ranked among the compared runs (so that a failed run counts as one large rank "
+        "however far it fell); per training seed, the reference's rank minus the mean rank of the "
+        "negative-bonus cells' runs; a one-sided sign-flip test over training seeds. Estimate: the "
+        "difference of the seed standard deviations, evaluation variance taken out. Supported: < 0.",
+        "sign-flip test of per-seed rank differences of absolute deviations",
     ),
     Claim(
         4,
@@ -92,40 +98,34 @@ CLAIMS = (
         "Per training seed, averaged over the negative-bonus series with 2+ cells, the last step of "
         "pressure: the series' second most adverse cell k (next-lowest P) minus the reference, and k minus "
         "the most adverse cell (lowest P). Supported when k beats the reference and the most adverse cell "
-        f"does not beat k by {PLATEAU_MARGIN:g} or more (non-superiority): two one-sided paired t tests "
-        "over training seeds, both required. Contradicted: the most adverse cells beat both k and the "
-        "reference.",
-        "paired t tests over training seeds, intersection-union",
+        f"does not beat k by {PLATEAU_MARGIN:g} or more (non-superiority): two one-sided sign-flip tests "
+        "over training seeds, both required. Contradicted, the complement: k does not beat the reference, "
+        f"or the most adverse cell beats k by {PLATEAU_MARGIN:g} or more (Bonferroni over the two).",
+        "paired sign-flip tests over training seeds, intersection-union",
     ),
     Claim(
         5,
         "Random positive bonuses make learning worse and slower.",
         "Per training seed, the reference minus the mean over the positive-bonus cells, in final test "
         "success and in the log of the training episodes to reach half the reference's final success; two "
-        "one-sided paired t tests over training seeds, both required (intersection-union). Contradicted: the "
-        "positive cells better or faster on average (Bonferroni over the two).",
-        "paired t tests over training seeds, intersection-union",
+        "one-sided sign-flip tests over training seeds, both required (intersection-union). Contradicted: "
+        "the positive cells better or faster on average (Bonferroni over the two).",
+        "paired sign-flip tests over training seeds, intersection-union",
     ),
 )
 
 
-def two_sided(p_support: np.ndarray, p_contradict: np.ndarray) -> np.ndarray:
-    return np.minimum(1.0, 2 * np.minimum(p_support, p_contradict))
-
-
 def verdict_codes(results: list[ClaimTest], alpha: float = ALPHA) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(p-values, Holm-adjusted p-values, codes) with a last axis of one entry per claim;
-    code +1 supported, -1 contradicted, 0 inconclusive (NaN p-value: the test did not run)."""
+    """(p-values, Holm-adjusted p-values, codes) of the five tests (see decide)."""
     p_support = np.stack([result.p_support for result in results], axis=-1)
     p_contradict = np.stack([result.p_contradict for result in results], axis=-1)
-    p_values = two_sided(p_support, p_contradict)
-    adjusted = stats.holm(p_values)
-    significant = np.isfinite(adjusted) & (adjusted <= alpha)
-    codes = np.where(significant, np.where(p_support <= p_contradict, 1, -1), 0)
-    return p_values, adjusted, codes
+    adjusted, codes = decide(p_support, p_contradict, alpha)
+    return two_sided(p_support, p_contradict), adjusted, codes
 
 
 def verdict_text(code: int, result: ClaimTest) -> str:
+    if result.missing:
+        return NOT_TESTED
     if result.needs_seeds:
         return f"{INCONCLUSIVE}: needs {result.needs_seeds} training seeds"
     return {1: SUPPORTED, -1: CONTRADICTED, 0: INCONCLUSIVE}[int(code)]
@@ -173,30 +173,48 @@ def _note(number: int, result: ClaimTest, seeds: pd.DataFrame, data: StudyArrays
     if result.needs_seeds:
         return f"needs {result.needs_seeds} training seeds per cell; this run has {data.seeds_of(list(range(len(data.cells))))}"
     if result.missing:
-        return f"needs {result.missing}"
+        return f"not tested: needs {result.missing}"
     if number == 1:
         return _realised_note(seeds, data)
     return {2: _strongest_cell_note, 3: _spread_note, 4: _series_note, 5: _positive_cells_note}[number](result)
 
 
-def check_claims(seeds: pd.DataFrame, curves: pd.DataFrame, seed: int = 0,
-                 n_permutations: int = N_PERMUTATIONS) -> pd.DataFrame:
+def _look_note(design: Design, look: int, decided: bool) -> str:
+    if design.max_blocks == 1:
+        return ""
+    return (f"decided at look {look} of {design.max_blocks}" if decided
+            else f"open after look {look} of {design.max_blocks}")
+
+
+def check_claims(seeds: pd.DataFrame, seed: int = 0, n_permutations: int = N_PERMUTATIONS,
+                 design: Design | None = None) -> pd.DataFrame:
     """One row per claim (1..5): its test, estimate, one-sided and two-sided p-values, the
-    Holm-adjusted p-value, the data used and the verdict (see the module docstring). `seed`
-    fixes claim 1's permutations, so the table is a function of the data and the seed."""
+    Holm-adjusted p-value, the data used and the verdict (see the module docstring), from
+    the look that decided it or, while it is open, from the study's last look (a study
+    without a design is one look: bonus_her.analysis.sequential). `seed` fixes the random
+    sign patterns, so the table is a function of the data, the design and the seed."""
     if n_permutations < 1:
         raise UserError(f"n_permutations must be a positive number of permutations; got {n_permutations}")
-    data = study_arrays(seeds, curves)
-    results = run_tests(data, n_permutations, seed)
-    p_values, adjusted, codes = verdict_codes(results)
+    data = study_arrays(seeds)
+    design = design or Design(block_seeds=data.success.shape[-1])
+    looks = run_looks(data, design, n_permutations, seed)
+    last = len(looks.results)
     rows = []
-    for index, (claim, result) in enumerate(zip(CLAIMS, results)):
+    for index, claim in enumerate(CLAIMS):
+        decided = bool(looks.decided_at[index])
+        look = int(looks.decided_at[index]) if decided else last
+        result = looks.results[look - 1][index]
+        look_data = looks.data[look - 1]
+        note = "; ".join(part for part in (_note(claim.number, result, seeds, look_data),
+                                           _look_note(design, look, decided)) if part)
         rows.append({
             "claim": claim.number, "statement": claim.statement, "test": claim.test, "method": claim.method,
             "estimate": float(result.estimate), "p_support": float(result.p_support),
-            "p_contradict": float(result.p_contradict), "p_value": float(p_values[index]),
-            "p_adjusted": float(adjusted[index]), "n": int(result.runs), "n_unit": "training runs",
-            "min_seeds": int(result.min_seeds), "verdict": verdict_text(codes[index], result),
-            "note": _note(claim.number, result, seeds, data),
+            "p_contradict": float(result.p_contradict),
+            "p_value": float(two_sided(result.p_support, result.p_contradict)),
+            "p_adjusted": float(looks.adjusted[look - 1, index]), "look": look,
+            "alpha": design.spending[look - 1], "n": int(result.runs), "n_unit": "training runs",
+            "min_seeds": int(result.min_seeds), "verdict": verdict_text(looks.codes[index], result),
+            "note": note,
         })
     return pd.DataFrame(rows, columns=list(CLAIM_COLUMNS))

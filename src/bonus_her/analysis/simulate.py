@@ -94,6 +94,7 @@ class Shape:
     epochs: int  # evaluation points of a learning curve
     epoch_episodes: int  # training episodes per evaluation point
     epoch_test_episodes: int  # test episodes per evaluation point
+    test_seeds: int = 5  # the final evaluation's test seeds, test_episodes / test_seeds episodes each
 
 
 # config/quick.yaml (2 seeds, 5 x 50 test episodes, 3 epochs of 40 episodes), config/study.yaml
@@ -132,17 +133,27 @@ class Scenario:
     fail_rate: float = 0.0  # chance that a run fails outright, alone
     seed_fail_rate: float = 0.0  # chance that a training seed fails in every cell
     shared: float = 0.0  # share of the variance of z and w common to all cells of one training seed
+    negative_shared: float = 0.0  # a further share common to the negative-bonus cells of a seed only
+    reference_sd: float | None = None  # the reference's own sigma (None: seed_sd)
+    test_seed_sd: float = 0.0  # logit sd of a test seed's success around its run's: beyond binomial
     effect: str = ""  # which claim the scenario makes true: "" (none), "claim1".."claim5", or "paper"
     size: float = 1.0  # effect size: logit shift of success, or log factor of speed
+    # Verdicts (claim, +1 supported / -1 contradicted) that are right in this scenario although
+    # it makes no claim true by design (a reference with its own spread makes claim 3 true).
+    right_verdicts: tuple[tuple[int, int], ...] = ()
 
     def __post_init__(self) -> None:
-        if self.plateau_law not in PLATEAU_LAWS or self.curve not in CURVES or not 0 <= self.shared <= 1:
+        shares = (self.shared, self.negative_shared, self.shared + self.negative_shared)
+        if self.plateau_law not in PLATEAU_LAWS or self.curve not in CURVES or not all(0 <= v <= 1 for v in shares):
             raise UserError(f"scenario {self.name!r}: plateau_law must be one of {PLATEAU_LAWS}, curve one of "
-                            f"{CURVES}, shared in [0, 1]; got {self.plateau_law!r}, {self.curve!r}, {self.shared}")
+                            f"{CURVES}, shared and negative_shared in [0, 1] with a sum of at most 1; got "
+                            f"{self.plateau_law!r}, {self.curve!r}, {self.shared}, {self.negative_shared}")
 
     def cell_parameters(self, cell: Cell, cells: tuple[Cell, ...]) -> tuple[float, float, float]:
         """(eta, sigma, tau factor) of a cell."""
         eta, sigma, tau = float(logit(self.success)), self.seed_sd, 1.0
+        if cell.is_reference and self.reference_sd is not None:
+            sigma = self.reference_sd
         most_adverse = {series: min(c.probability for c in cells if c.series == series and c.bonus < 0)
                         for series in {c.series for c in cells if c.bonus < 0}}
         if self.effect == "claim1" and (cell.bonus < 0):
@@ -171,6 +182,17 @@ NULL_SCENARIOS = (
     Scenario("null, 1 training seed in 10 fails in every cell", seed_fail_rate=0.1),
     Scenario("null, late learners", curve="logistic", speed_sd=0.6),
     Scenario("null, a shared seed effect", shared=0.7),
+    Scenario("null, negative cells 95% correlated within a seed", negative_shared=0.95),
+    # At 0.5 a logit-normal plateau has mean and median 0.5 whatever its sigma: the reference
+    # differs in spread only. Claim 3 is then true; and a wide reference has more runs that
+    # never reach half its mean success, so it is slower, and the positive cell faster (claim
+    # 5 contradicted).
+    Scenario("null, the reference with twice the seed spread", success=0.5, seed_sd=0.5, reference_sd=1.0,
+             right_verdicts=((3, 1), (5, -1))),
+    Scenario("null, 1 run in 4 fails", fail_rate=0.25),
+    Scenario("null, overdispersed test seeds", test_seed_sd=0.5),
+    Scenario("null, heavily censored time to level", seed_sd=1.5, curve="logistic", speed_sd=0.6,
+             time_constant=0.5),
 )
 # An effect of size s shifts the logit of success by s (claim 2: every negative-bonus cell;
 # claim 4: each negative series but its most adverse cell; claim 5: the positive cells, down),
@@ -188,13 +210,20 @@ def effect_scenario(claim: int, size: float, base: Scenario = NULL_SCENARIOS[0])
 
 
 def paper_scenario(base: Scenario = NULL_SCENARIOS[0]) -> Scenario:
-    return replace(base, name="the paper's table", effect="paper")
+    """Every cell as far from the reference as in the paper's table: claims 1, 2, 4 and 5 are
+    true there for the study's cells (its -10:NG series peaks at P = 50), claim 3 is false."""
+    return replace(base, name="the paper's table", effect="paper", right_verdicts=((1, 1), (2, 1), (4, 1), (5, 1)))
 
 
-def _draws(size: tuple[int, int, int], shared: float, rng: np.random.Generator) -> np.ndarray:
-    """Standard normal draws for runs (.., cells, seeds), a share of the variance common to a seed."""
+def _draws(size: tuple[int, int, int], shared: float, rng: np.random.Generator, negative: np.ndarray,
+           negative_shared: float = 0.0) -> np.ndarray:
+    """Standard normal draws for runs (.., cells, seeds): a share of the variance common to a
+    seed, and a further share common to a seed's negative-bonus cells (`negative`: a mask)."""
     common = rng.standard_normal((size[0], 1, size[2]))
-    return np.sqrt(shared) * common + np.sqrt(1 - shared) * rng.standard_normal(size)
+    common_negative = rng.standard_normal((size[0], 1, size[2]))
+    among = np.where(negative[None, :, None], negative_shared, 0.0)
+    return (np.sqrt(shared) * common + np.sqrt(among) * common_negative
+            + np.sqrt(1 - shared - among) * rng.standard_normal(size))
 
 
 def _runs(shape: Shape, scenario: Scenario, size: tuple[int, int, int],
@@ -202,7 +231,8 @@ def _runs(shape: Shape, scenario: Scenario, size: tuple[int, int, int],
     """Each run's success plateau and learning time constant, for runs (.., cells, seeds)."""
     params = np.array([scenario.cell_parameters(cell, shape.cells) for cell in shape.cells])
     eta, sigma, tau_factor = (params[:, i][None, :, None] for i in range(3))
-    z = _draws(size, scenario.shared, rng)
+    negative = np.array([cell.bonus < 0 for cell in shape.cells])
+    z = _draws(size, scenario.shared, rng, negative, scenario.negative_shared)
     if scenario.plateau_law == "heavy-tailed":
         plateau = expit(eta + sigma * z / np.sqrt(rng.chisquare(TAIL_DF, size) / TAIL_DF))
     elif scenario.plateau_law == "beta":
@@ -215,7 +245,7 @@ def _runs(shape: Shape, scenario: Scenario, size: tuple[int, int, int],
         plateau = expit(eta + sigma * z)
     failed = (rng.random(size) < scenario.fail_rate) | (rng.random((size[0], 1, size[2])) < scenario.seed_fail_rate)
     plateau = np.where(failed, FAILED_SUCCESS, plateau)
-    speed = np.exp(scenario.speed_sd * _draws(size, scenario.shared, rng))
+    speed = np.exp(scenario.speed_sd * _draws(size, scenario.shared, rng, negative, scenario.negative_shared))
     tau = scenario.time_constant * shape.epochs * tau_factor * speed
     return plateau, tau
 
@@ -227,6 +257,16 @@ def _curve(plateau: np.ndarray, tau: np.ndarray, points: np.ndarray, curve: str 
     return plateau[..., None] * (1 - np.exp(-points / tau[..., None]))
 
 
+def _final_successes(shape: Shape, scenario: Scenario, final: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A run's test successes over its test seeds: binomial per test seed, each test seed's
+    rate off the run's by a logit-normal amount (test_seed_sd; 0 is one binomial draw)."""
+    if scenario.test_seed_sd == 0:
+        return rng.binomial(shape.test_episodes, final).astype(float)
+    per_seed = shape.test_episodes // shape.test_seeds
+    shifted = expit(logit(final)[..., None] + scenario.test_seed_sd * rng.standard_normal((*final.shape, shape.test_seeds)))
+    return rng.binomial(per_seed, shifted).sum(axis=-1).astype(float)
+
+
 def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.random.Generator) -> claim_data.StudyArrays:
     """`replications` synthetic studies of this shape: arrays (replications, cells, seeds)."""
     if replications < 1:
@@ -235,17 +275,14 @@ def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.ra
     plateau, tau = _runs(shape, scenario, size, rng)
     curve = _curve(plateau, tau, np.arange(1, shape.epochs + 1), scenario.curve)
     per_epoch = rng.binomial(shape.epoch_test_episodes, curve) / shape.epoch_test_episodes
-    final = curve[..., -1]
-    successes = rng.binomial(shape.test_episodes, final).astype(float)
+    successes = _final_successes(shape, scenario, curve[..., -1], rng)
     trials = np.full(size, float(shape.test_episodes))
     reference = shape.cells.index(Cell(100, 0, "REF"))
     threshold = stats.SPEED_FRACTION * (successes / trials)[:, reference, :].mean(axis=-1)
     episodes = np.arange(1, shape.epochs + 1) * shape.epoch_episodes
     time, _ = stats.episodes_to_reach(per_epoch, episodes, threshold[:, None, None], stats.RUNNING_WINDOW)
-    return claim_data.StudyArrays(
-        cells=shape.cells, successes=successes, trials=trials, auc=per_epoch.mean(axis=-1), time=time,
-        resolution=float(shape.epoch_episodes),
-    )
+    return claim_data.StudyArrays(cells=shape.cells, successes=successes, trials=trials, auc=per_epoch.mean(axis=-1),
+                                  time=time)
 
 
 @dataclass(frozen=True)
@@ -294,25 +331,34 @@ class Rates:
     replications: int
     supported: np.ndarray  # (claims,)
     contradicted: np.ndarray
+    false: np.ndarray  # supported or contradicted where the scenario makes that verdict wrong
     not_run: np.ndarray  # the test could not run at this shape (needs more seeds or cells)
-    any_false: int  # studies with at least one supported or contradicted verdict
+    any_false: int  # studies with at least one false verdict
 
     def as_dict(self) -> dict:
         return {
             "shape": self.shape, "scenario": self.scenario, "replications": self.replications,
             "supported": self.supported.tolist(), "contradicted": self.contradicted.tolist(),
-            "not_run": self.not_run.tolist(), "any_verdict": self.any_false,
+            "false": self.false.tolist(), "not_run": self.not_run.tolist(), "any_false": self.any_false,
         }
+
+
+def false_verdicts(codes: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """Which verdict codes (..., claims) are false in a scenario: every verdict of a claim it
+    does not make true, but those it lists as right."""
+    wrong = codes != 0
+    truth = {f"claim{claim}": claim for claim in range(1, claim_data.CLAIM_COUNT + 1)}.get(scenario.effect)
+    for claim, code in (*scenario.right_verdicts, *([(truth, 1)] if truth else [])):
+        wrong[..., claim - 1] &= codes[..., claim - 1] != code
+    return wrong
 
 
 def calibrate(shape: Shape, scenario: Scenario, replications: int, seed: int, n_permutations: int,
               block: int = 250) -> Rates:
     """Run the claim tests on `replications` synthetic studies, `block` at a time."""
     rng = np.random.default_rng(seed)
-    supported = np.zeros(claim_data.CLAIM_COUNT, int)
-    contradicted = np.zeros(claim_data.CLAIM_COUNT, int)
-    not_run = np.zeros(claim_data.CLAIM_COUNT, int)
-    any_verdict = 0
+    supported, contradicted, false, not_run = (np.zeros(claim_data.CLAIM_COUNT, int) for _ in range(4))
+    any_false = 0
     done = 0
     while done < replications:
         count = min(block, replications - done)
@@ -320,10 +366,12 @@ def calibrate(shape: Shape, scenario: Scenario, replications: int, seed: int, n_
         _, _, codes = claims.verdict_codes(results)
         supported += np.sum(codes == 1, axis=0)
         contradicted += np.sum(codes == -1, axis=0)
+        wrong = false_verdicts(codes, scenario)
+        false += np.sum(wrong, axis=0)
         not_run += np.array([count if result.needs_seeds or result.missing else 0 for result in results])
-        any_verdict += int(np.sum(np.any(codes != 0, axis=-1)))
+        any_false += int(np.sum(np.any(wrong, axis=-1)))
         done += count
-    return Rates(shape.name, scenario.name, replications, supported, contradicted, not_run, any_verdict)
+    return Rates(shape.name, scenario.name, replications, supported, contradicted, false, not_run, any_false)
 
 
 def with_seeds(shape: Shape, seeds: int) -> Shape:

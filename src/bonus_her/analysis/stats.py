@@ -164,18 +164,44 @@ def median_interval(values: np.ndarray, confidence: float = CONFIDENCE) -> tuple
     return low, high
 
 
-def paired_greater(differences: np.ndarray, floor: np.ndarray | float = 0.0, margin: float = 0.0) -> np.ndarray:
-    """One-sided paired t p-value for mean(d) > margin, where d (last axis: training seeds)
-    is one contrast per training seed between cells trained with that seed; the variance of
-    d is floored at `floor`. A seed missing from any cell of the contrast is NaN and drops
-    out; NaN below 2 seeds."""
+def sign_patterns(seeds: int, n_flips: int, seed: int) -> tuple[np.ndarray, bool]:
+    """Signs (patterns, seeds) for a sign-flip test: all 2^seeds patterns when they are no
+    more than n_flips + 1, else n_flips random ones drawn from `seed`; and whether exact."""
+    if 2**seeds <= n_flips + 1:
+        every = (np.arange(2**seeds)[:, None] >> np.arange(seeds)[None, :]) & 1
+        return 1.0 - 2.0 * every, True
+    return np.random.default_rng(seed).choice((1.0, -1.0), size=(n_flips, seeds)), False
+
+
+def sign_flip_greater(differences: np.ndarray, margin: float = 0.0, n_flips: int = 9999,
+                      seed: int = 0) -> np.ndarray:
+    """One-sided sign-flip p-value for mean(d) > margin, where d (last axis: training seeds) is
+    one contrast per training seed between cells trained with that seed.
+
+    Under H0 each seed's d - margin is symmetric about 0 (and seeds are independent): true
+    when the compared cells' runs are exchangeable within a seed, and when their laws share
+    a centre of symmetry whatever their spreads or their correlation within a seed. Then
+    every pattern of signs is as likely as the observed one, and the p-value, the share of
+    patterns whose sum reaches the observed sum, is exact: over all 2^n patterns, or
+    (1 + #) / (1 + n_flips) over random ones (valid too). A seed missing from any cell of
+    the contrast (NaN) adds 0 to every sum; NaN with no seed at all. The smallest p-value
+    is 2^-n: see sign_flip_min_seeds."""
     d = np.asarray(differences, float)
-    count = seed_count(d)
-    variance = np.maximum(_nanvar(d), floor)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = (_nanmean(d) - margin) / np.sqrt(variance / count)
-        p = scipy_stats.t.sf(t, count - 1)
-    return np.where(count >= 2, p, np.nan)
+    centred = np.nan_to_num(d - margin, nan=0.0)
+    signs, exact = sign_patterns(d.shape[-1], n_flips, seed)
+    observed = centred.sum(axis=-1)
+    # Sums equal to the observed one up to float rounding count as reaching it.
+    tolerance = 1e-9 * np.maximum(1.0, np.abs(centred).sum(axis=-1))
+    reached = np.zeros(observed.shape)
+    for chunk in np.array_split(signs, max(1, len(signs) // 1024)):
+        reached += np.sum(centred @ chunk.T >= (observed - tolerance)[..., None], axis=-1)
+    p = reached / len(signs) if exact else (1 + reached) / (1 + len(signs))
+    return np.where(seed_count(d) >= 1, p, np.nan)
+
+
+def sign_flip_min_seeds(level: float) -> int:
+    """Fewest seeds for which a one-sided sign-flip p-value can reach `level`: 2^-n <= level."""
+    return int(np.ceil(np.log2(1 / level) - 1e-12))
 
 
 def holm(p_values: np.ndarray) -> np.ndarray:

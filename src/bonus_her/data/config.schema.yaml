@@ -38,6 +38,32 @@ properties:
     minItems: 1
     uniqueItems: true
     items: {type: integer, minimum: 0}
+  design:
+    description: >-
+      a sequential design (bonus_her.analysis.sequential): train_seeds come in blocks of
+      block_seeds, in increasing order, and the claims are tested after each block (a look)
+      at that look's level in spending; list the next block's seeds to run the next look
+    type: object
+    additionalProperties: false
+    required: [block_seeds, spending, stop_when_decided]
+    properties:
+      block_seeds:
+        description: training seeds per block
+        type: integer
+        minimum: 1
+        maximum: 100000
+      spending:
+        description: the significance level of each look, one per block (their number caps the blocks); they sum to 0.05 at most
+        type: array
+        minItems: 1
+        maxItems: 100
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+      stop_when_decided:
+        description: the claims (1-5) whose decision ends the study before its last block
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: integer, minimum: 1, maximum: 5}
   test_seeds:
     description: test seeds (initial states and goals), none of them a training seed
     type: array

@@ -16,6 +16,7 @@ from pathlib import Path
 import jinja2
 import pandas as pd
 
+from bonus_her.analysis.claim_data import ALPHA
 from bonus_her.analysis.stats import MIN_SEEDS_SHAPE
 from bonus_her.common.atomic import write_text_atomic
 from bonus_her.common.errors import UserError
@@ -169,7 +170,8 @@ STATUS_MARKS = {
 }
 # The mark on a difference whose paper value lies outside this run's prediction interval.
 OUTSIDE_MARK = r"\circ"
-CLAIM_TABLE_COLUMNS = ("claim", "statement", "test", "estimate", "p_value", "p_adjusted", "n", "n_unit", "verdict")
+CLAIM_TABLE_COLUMNS = ("claim", "statement", "test", "estimate", "p_value", "p_adjusted", "look", "alpha", "n", "n_unit",
+                       "verdict")
 REWARD_CHECK_COLUMNS = (
     "cell", "source", "goal", "stage", "steps", "expected_per_step", "measured_per_step", "expected_bonus_rate",
     "bonus_rate", "expected_bonus_steps", "bonus_steps", "rate_z", "flagged",
@@ -277,7 +279,19 @@ def render_claims_table(claims: pd.DataFrame) -> str:
             rf"{_p_value(row['p_value'])}\newline {_p_value(row['p_adjusted'])}",
             rf"{int(row['n'])}\newline {tex_escape(row['n_unit'])}", verdict,
         ])
-    return _render("claims_table.tex.j2", rows=rows)
+    return _render("claims_table.tex.j2", rows=rows, looks=_looks_sentence(claims))
+
+
+def _looks_sentence(claims: pd.DataFrame) -> str:
+    """What a sequential design's looks mean for the table; empty for a study of one look."""
+    if claims["look"].max() == 1 and (claims["alpha"] == ALPHA).all():
+        return ""
+    level = ", ".join(f"{alpha:g}" for alpha in sorted(set(claims["alpha"])))
+    return (rf" Sequential design: training seeds come in blocks and the claims are tested after each block "
+            rf"(a look) at that look's own level ({tex_escape(level)} here), a claim decided at one look keeping "
+            rf"its verdict; this run is at look {int(claims['look'].max())}, and each verdict's look is in its "
+            rf"note. The looks' levels sum to 0.05 at most, so with no claim true the chance of any false verdict "
+            rf"over all looks is at most 0.05.")
 
 
 def render_reward_check_table(check: pd.DataFrame) -> str:

@@ -22,6 +22,7 @@ from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.common.yamlfile import read_mapping
 from bonus_her.study.cells import Cell
 from bonus_her.study.config import TrainConfig, config_from_mapping, numbers_read, training_schema
+from bonus_her.study.design import Design, design_from_config
 from bonus_her.study.tasks import check_env_id
 
 
@@ -49,6 +50,12 @@ class Study:
     resources: Resources = field(default_factory=Resources)
     tensorboard: bool = True  # TensorBoard events per training (bonus_her.training.tensorboard_log)
     published_curve: str | None = None  # a learning benchmark's published curve (bonus_her.analysis.benchmark)
+    design: Design | None = None  # a sequential design (bonus_her.study.design); None: one look at all seeds
+
+    @property
+    def look(self) -> int:
+        """The look the study's training seeds complete (1 without a design)."""
+        return 1 if self.design is None else self.design.look_of(len(self.train_seeds))
 
 
 def _location(path) -> str:
@@ -144,6 +151,23 @@ def _published_curve_name(config: dict[str, Any]) -> str | None:
     return published
 
 
+def _design(config: dict[str, Any], train_seeds: tuple[int, ...]) -> Design | None:
+    if "design" not in config:
+        return None
+    try:
+        design = design_from_config(config["design"], len(train_seeds))
+    except UserError as error:
+        raise UserError(f"config.{error}") from None
+    if list(train_seeds) != sorted(train_seeds):
+        raise UserError(f"config.train_seeds = {list(train_seeds)} is not allowed with a design: its blocks are "
+                        "taken in increasing seed order, so list the seeds in increasing order")
+    try:
+        design.look_of(len(train_seeds))
+    except UserError as error:
+        raise UserError(f"config.train_seeds: {error}") from None
+    return design
+
+
 def load_study(config: dict[str, Any]) -> Study:
     if "training" in config:
         config = {**config, "training": numbers_read(config["training"])}
@@ -166,6 +190,7 @@ def load_study(config: dict[str, Any]) -> Study:
         resources=Resources(**config.get("resources", {})),
         tensorboard=config.get("tensorboard", True),
         published_curve=published,
+        design=_design(config, train_seeds),
     )
 
 

@@ -10,6 +10,7 @@ finished trainings' seconds per episode.
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -123,6 +124,39 @@ def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
     return remaining * per_episode
 
 
+def _decided_claims(claims_csv: Path, look: int) -> dict[int, str] | None:
+    """Claim -> verdict of the claims decided in a claims.csv written at this look; None if
+    there is none (or it is from an earlier look, or unreadable)."""
+    try:
+        with claims_csv.open(newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        if not rows or max(int(row["look"]) for row in rows) != look:
+            return None
+        return {int(row["claim"]): row["verdict"] for row in rows if row["verdict"] in ("supported", "contradicted")}
+    except (OSError, ValueError, KeyError, TypeError, csv.Error):
+        return None
+
+
+def look_line(root: Path, study: Study) -> str | None:
+    """Where a study with a sequential design stands: its look, and once the claims of this
+    look are tested, whether it stops or which seeds the next block trains."""
+    design = study.design
+    if design is None:
+        return None
+    look, seeds = study.look, len(study.train_seeds)
+    line = (f"design: look {look} of {design.max_blocks} ({seeds} of {design.block_seeds * design.max_blocks} "
+            f"training seeds, level {design.spending[look - 1]:g} at this look)")
+    decided = _decided_claims(root / results_dir(study.run) / "claims.csv", look)
+    if decided is None:
+        return line + "; its claims are tested when every training of this look is evaluated"
+    said = ", ".join(f"claim {claim} {verdict}" for claim, verdict in sorted(decided.items())) or "no claim decided"
+    if all(claim in decided for claim in design.stop_claims) or look == design.max_blocks:
+        return f"{line}; {said}: the study stops here"
+    first = max(study.train_seeds) + 1
+    return (f"{line}; {said}: the next look trains seeds {first}-{first + design.block_seeds - 1} "
+            "(add them to train_seeds)")
+
+
 def print_status(root: Path, run: str | None, configfiles: list[Path] | None, cores: int = 1,
                  summary: bool = False) -> None:
     """One line per training (unless `summary`), then the counts and the time left."""
@@ -143,6 +177,8 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
     counts = {state: sum(row["state"] == state for row in rows)
               for state in ("finished", "trained", "in progress", "pending", "incomplete")}
     print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
+    if (line := look_line(Path(root), study)) is not None:
+        print(line)
     left = seconds_left(rows, study.training.episodes)
     if counts["finished"] == len(rows):
         report = results_dir(study.run) / "paper.pdf"

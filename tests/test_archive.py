@@ -1,0 +1,63 @@
+"""A run's finished trainings archived, then restored into a fresh checkout: the restored run
+plans no training, evaluation or run record again and rebuilds the same tables; a restore
+never overwrites a result that differs from the archive's."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from bonus_her.common.errors import UserError
+from bonus_her.study.archive import ARCHIVE, archive, finished_trainings, restore, training_files
+from bonus_her.study.layout import results_dir
+
+pytestmark = pytest.mark.slow
+
+
+def test_a_restored_run_plans_no_training_and_rebuilds_the_same_tables(tiny_run, tmp_path) -> None:
+    from pipeline_helpers import planned_jobs, snakemake, workdir
+
+    archived = tmp_path / "archived"
+    shutil.copytree(tiny_run, archived, ignore=shutil.ignore_patterns(".snakemake"))
+    assert archive(archived, "tiny") == 3  # the tiny preset's three cells, one training seed
+    assert archive(archived, "tiny") == 0  # already archived: nothing copied twice
+    kept = archived / ARCHIVE / "tiny"
+    assert not list(kept.rglob("*.ckpt")) and not list(kept.rglob("*.log"))
+    for training in finished_trainings(kept):
+        assert [path.name for path in training_files(kept / training)] == [
+            "model.safetensors", "curve.csv", "train.json", "timing.csv",
+            "test-seed1001.json", "test-seed1002.json", "run.json"]
+
+    fresh = workdir(tmp_path / "fresh")  # a clone: the workflow and the archive, no results
+    shutil.copytree(kept, fresh / ARCHIVE / "tiny")
+    assert restore(fresh, "tiny") == 3 * 7
+    planned = planned_jobs(fresh, "config/tiny.yaml")
+    assert not {"train", "evaluate", "collect_run"} & set(planned), planned
+    result = snakemake(fresh, "--configfile", "config/tiny.yaml")
+    assert result.returncode == 0, result.stderr[-3000:]
+    for name in ("table.csv", "seeds.csv", "claims.csv"):
+        assert (fresh / results_dir("tiny") / name).read_bytes() == (tiny_run / results_dir("tiny") / name).read_bytes()
+    assert restore(fresh, "tiny") == 0  # a second restore finds everything in place
+
+
+def test_a_restore_refuses_to_overwrite_a_different_result_and_copies_nothing(tiny_run, tmp_path) -> None:
+    source = tmp_path / "source"
+    shutil.copytree(tiny_run / "results", source / "results", ignore=shutil.ignore_patterns("checkpoints"))
+    archive(source, "tiny")
+    target = tmp_path / "target"
+    shutil.copytree(source / ARCHIVE, target / ARCHIVE)
+    (training,) = [t for t in finished_trainings(source / ARCHIVE / "tiny") if "REF" in str(t)]
+    changed = target / results_dir("tiny") / training / "curve.csv"
+    changed.parent.mkdir(parents=True)
+    changed.write_text("episodes\n1\n")
+    with pytest.raises(UserError, match=r"curve\.csv exists and differs from .*; nothing was copied"):
+        restore(target, "tiny")
+    assert changed.read_text() == "episodes\n1\n"
+    assert [path for path in (target / "results").rglob("*") if path.is_file()] == [changed]
+
+
+def test_an_unknown_run_is_named_with_the_archived_ones(tmp_path) -> None:
+    (tmp_path / ARCHIVE / "study-pilot").mkdir(parents=True)
+    with pytest.raises(UserError, match="no archived study 'pilot' under .*; archived: study-pilot"):
+        restore(tmp_path, "pilot")

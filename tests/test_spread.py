@@ -1,0 +1,100 @@
+"""The measured spread of real trainings (bonus_her.analysis.spread) on tables small enough to
+check by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.special import logit
+
+from bonus_her.analysis import spread
+
+REF, NEG = "100:0:REF", "50:-10:NG"
+
+
+def _seeds(successes: dict[str, list[int]], times: dict[str, list[float]] | None = None, episodes: int = 99) -> pd.DataFrame:
+    rows = []
+    for cell, counts in successes.items():
+        for seed, count in enumerate(counts):
+            rows.append({"cell": cell, "train_seed": seed, "test_episodes": episodes, "test_successes": count,
+                         "episodes_to_50": (times or {}).get(cell, [1000.0] * len(counts))[seed],
+                         "auc_test_success": count / episodes})
+    return pd.DataFrame(rows)
+
+
+def test_seed_spreads_are_per_cell_standard_deviations_on_the_logit_scale() -> None:
+    seeds = _seeds({REF: [19, 49, 79], NEG: [49, 49, 49]})
+    rows = spread.seed_spreads(seeds).set_index(["cell", "quantity"])
+    expected = logit((np.array([19, 49, 79]) + 0.5) / 100)
+    assert rows.loc[(REF, "logit success"), "sd"] == pytest.approx(np.std(expected, ddof=1))
+    assert rows.loc[(REF, "logit success"), "mean"] == pytest.approx(expected.mean())
+    assert rows.loc[(NEG, "logit success"), "sd"] == 0.0
+    assert rows.loc[(REF, "auc"), "sd"] == pytest.approx(np.std([19 / 99, 49 / 99, 79 / 99], ddof=1))
+    assert rows.loc[(REF, "logit success"), "seeds"] == 3
+
+
+def test_the_pooled_sd_takes_each_cells_own_mean_out() -> None:
+    seeds = _seeds({REF: [19, 49, 79], NEG: [29, 59, 89]})
+    values = logit((np.array([[19, 49, 79], [29, 59, 89]]) + 0.5) / 100)
+    deviations = values - values.mean(axis=1, keepdims=True)
+    assert spread.pooled_sd(seeds, "logit success") == pytest.approx(np.sqrt((deviations**2).sum() / 4))
+
+
+def test_cells_that_move_together_over_seeds_correlate_and_opposite_ones_anticorrelate() -> None:
+    seeds = _seeds({REF: [10, 50, 90], NEG: [20, 60, 95], "50:+1:B": [90, 50, 10]})
+    correlations = spread.cell_correlations(seeds, "auc")
+    assert correlations.loc[REF, NEG] > 0.99
+    assert correlations.loc[REF, "50:+1:B"] == pytest.approx(-1.0)
+    assert spread.mean_correlation(correlations) == pytest.approx(
+        np.mean([correlations.loc[REF, NEG], correlations.loc[REF, "50:+1:B"], correlations.loc[NEG, "50:+1:B"]]))
+
+
+def _evaluations(runs: dict[tuple[str, int], list[int]], episodes: int = 100) -> pd.DataFrame:
+    return pd.DataFrame([{"cell": cell, "train_seed": seed, "test_seed": 1001 + index, "test_episodes": episodes,
+                          "test_successes": count}
+                         for (cell, seed), counts in runs.items() for index, count in enumerate(counts)])
+
+
+def test_test_seeds_alike_show_no_overdispersion_and_a_chi_square_by_hand() -> None:
+    found = spread.test_seed_overdispersion(_evaluations({(REF, 0): [50, 50, 50], (REF, 1): [30, 50, 70]}))
+    # Run 1: rate 0.5, expected 50 each: chi-square (400 + 0 + 400) / (100 * 0.5 * 0.5) = 32.
+    assert found["chi_square"] == pytest.approx(32.0) and found["df"] == 4
+    assert found["dispersion"] == pytest.approx(8.0)
+    # Excess per run: (0 / 2 - 1) and (32 / 2 - 1), over m p (1 - p) = 25 -> mean (-1 + 15) / 2 / 25.
+    assert found["logit_sd"] == pytest.approx(np.sqrt(7 / 25))
+
+
+def test_runs_at_zero_or_full_success_say_nothing_of_overdispersion() -> None:
+    found = spread.test_seed_overdispersion(_evaluations({(REF, 0): [0, 0, 0], (NEG, 0): [100, 100, 100]}))
+    assert found["df"] == 0 and np.isnan(found["dispersion"]) and np.isnan(found["logit_sd"])
+
+
+def test_binomial_test_seeds_have_a_dispersion_near_one() -> None:
+    rng = np.random.default_rng(3)
+    runs = {(REF, seed): list(rng.binomial(100, 0.4, 5)) for seed in range(400)}
+    found = spread.test_seed_overdispersion(_evaluations(runs))
+    assert found["dispersion"] == pytest.approx(1.0, abs=0.1) and found["logit_sd"] < 0.1
+
+
+def test_effect_to_noise_is_the_paired_contrasts_mean_over_its_sd_with_fewer_episodes_better() -> None:
+    seeds = _seeds({REF: [20, 40, 60], NEG: [40, 50, 90]},
+                   times={REF: [2000.0, 3000.0, 4000.0], NEG: [1000.0, 3000.0, 2000.0]})
+    rows = spread.effect_to_noise(seeds).set_index(["cell", "quantity"])
+    contrast = logit((np.array([40, 50, 90]) + 0.5) / 100) - logit((np.array([20, 40, 60]) + 0.5) / 100)
+    assert rows.loc[(NEG, "logit success"), "ratio"] == pytest.approx(contrast.mean() / contrast.std(ddof=1))
+    faster = -(np.log([1000.0, 3000.0, 2000.0]) - np.log([2000.0, 3000.0, 4000.0]))
+    assert rows.loc[(NEG, "log episodes to 50%"), "mean"] == pytest.approx(faster.mean())
+    assert REF not in rows.index.get_level_values("cell")
+
+
+def test_curve_effects_smooth_each_run_and_compare_cells_point_by_point() -> None:
+    curves = pd.DataFrame([
+        {"cell": cell, "train_seed": seed, "episodes": 160 * (point + 1), "test_success_rate": rate}
+        for cell, rates in ((REF, [[0.1, 0.3], [0.2, 0.4]]), (NEG, [[0.3, 0.5], [0.2, 0.8]]))
+        for seed, seed_rates in enumerate(rates) for point, rate in enumerate(seed_rates)])
+    rows = spread.curve_effects(curves, window=2).set_index("episodes")
+    assert rows.loc[160, "reference_success"] == pytest.approx(0.15)
+    assert rows.loc[320, "reference_success"] == pytest.approx(np.mean([0.2, 0.3]))  # running means of 2 points
+    contrast = logit(np.array([0.4, 0.5])) - logit(np.array([0.2, 0.3]))
+    assert rows.loc[320, f"ratio {NEG}"] == pytest.approx(contrast.mean() / contrast.std(ddof=1))

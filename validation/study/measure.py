@@ -1,0 +1,77 @@
+"""The spread of a study's real trainings: the figures its sequential design is sized from.
+
+Run: python validation/study/measure.py [--run study-pilot] [--out validation/study/study-pilot-spread.json]
+
+Reads the run's seeds.csv, evaluations.csv and curves.csv under results/<run>/ (the pipeline
+writes them once every training of the run is evaluated; `bonus-her restore <run>` puts an
+archived run's trainings back first) and prints, as markdown tables for docs/VALIDATION.md:
+each cell's seed-to-seed spread per quantity a claim tests, the correlation of the cells of
+one training seed, the spread between test seeds beyond binomial, each cell's effect-to-noise
+ratio against the reference, and the same ratio at earlier points of the learning curves
+(what a smaller budget would have measured). Writes them as JSON (bonus_her.analysis.spread).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from bonus_her import versions
+from bonus_her.analysis import spread
+from bonus_her.common.atomic import write_json_atomic
+from bonus_her.study.layout import results_dir
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--run", default="study-pilot")
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    results = results_dir(args.run)
+    seeds = pd.read_csv(results / "seeds.csv")
+    evaluations = pd.read_csv(results / "evaluations.csv")
+    curves = pd.read_csv(results / "curves.csv")
+
+    spreads = spread.seed_spreads(seeds)
+    print(f"## {args.run}: {seeds['train_seed'].nunique()} training seeds x {seeds['cell'].nunique()} cells\n")
+    print("| cell | quantity | seeds | mean | sd over seeds |\n|---|---|---|---|---|")
+    for row in spreads.itertuples():
+        print(f"| {row.cell} | {row.quantity} | {row.seeds} | {row.mean:.3f} | {row.sd:.3f} |")
+    pooled = {quantity: spread.pooled_sd(seeds, quantity) for quantity in spread.QUANTITIES}
+    correlations = {quantity: spread.cell_correlations(seeds, quantity) for quantity in spread.QUANTITIES}
+    mean_correlations = {quantity: spread.mean_correlation(table) for quantity, table in correlations.items()}
+    print("\n| quantity | pooled sd over seeds | mean correlation of a seed's cells |\n|---|---|---|")
+    for quantity in spread.QUANTITIES:
+        print(f"| {quantity} | {pooled[quantity]:.3f} | {mean_correlations[quantity]:.3f} |")
+    dispersion = spread.test_seed_overdispersion(evaluations)
+    print(f"\nTest seeds: chi-square {dispersion['chi_square']:.1f} on {dispersion['df']:.0f} df, dispersion "
+          f"{dispersion['dispersion']:.2f} (1 = binomial), a test seed's logit sd {dispersion['logit_sd']:.3f}")
+    effects = spread.effect_to_noise(seeds)
+    print("\n| cell | quantity | mean of cell - reference | sd over seeds | ratio |\n|---|---|---|---|---|")
+    for row in effects.itertuples():
+        print(f"| {row.cell} | {row.quantity} | {row.mean:+.3f} | {row.sd:.3f} | {row.ratio:+.2f} |")
+    points = spread.curve_effects(curves)
+    ratio_columns = [column for column in points.columns if column.startswith("ratio ")]
+    every = max(1, len(points) // 10)
+    print("\n| episodes | reference success | reference logit sd | " + " | ".join(ratio_columns) + " |")
+    print("|---" * (3 + len(ratio_columns)) + "|")
+    for values in points.iloc[every - 1::every].to_dict("records"):
+        print(f"| {values['episodes']} | {values['reference_success']:.3f} | {values['reference_logit_sd']:.3f} | "
+              + " | ".join(f"{values[column]:+.2f}" for column in ratio_columns) + " |")
+    out = args.out or Path("validation/study") / f"{args.run}-spread.json"
+    write_json_atomic(out, {
+        "run": args.run, "seeds": int(seeds["train_seed"].nunique()), "spreads": spreads.to_dict("records"),
+        "pooled_sd": pooled, "mean_correlation": mean_correlations,
+        "correlations": {quantity: table.to_dict() for quantity, table in correlations.items()},
+        "test_seeds": dispersion, "effect_to_noise": effects.to_dict("records"),
+        "curve_effects": points.to_dict("records"), "versions": versions(),
+    })
+    print(f"\nwritten: {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
