@@ -12,8 +12,8 @@ Run: python bench/gpu_check.py [--episodes 400] [--out bench/out/gpu_check.json]
 
 A training on CUDA is deterministic on its own device (same GPU model, same seed, same
 bytes) but is not the CPU's run: after thousands of updates the rounding differences
-change the episodes. Prints a table and writes JSON; exits 1 if a check fails and 2 if no
-CUDA device is present (only the CPU part then runs).
+change the episodes. Prints a table and writes JSON; exits 1 if a check fails and 2 where
+CUDA is not usable (only the CPU part then runs, and the JSON says why).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from bonus_her import versions
+from bonus_her.agent.device import torch_cuda
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.study.cells import Cell
 from bonus_her.study.config import TrainConfig
@@ -85,12 +86,13 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=Path("bench/out/gpu_check.json"))
     args = parser.parse_args()
     torch.set_num_threads(1)
+    cuda = torch_cuda()
     report: dict = {"versions": versions(), "cell": CELL.label, "seed": SEED, "episodes": args.episodes,
-                    "cuda_available": torch.cuda.is_available()}
+                    "cuda_available": cuda.usable, "cuda": cuda.describe()}
     _, report["cpu_episodes_per_s"] = short_training("cpu", args.episodes)
     rows = [("CPU training", f"{report['cpu_episodes_per_s']:.2f} episodes/s")]
-    if not torch.cuda.is_available():
-        rows.append(("CUDA", "no CUDA device: the CUDA checks did not run"))
+    if not cuda.usable:
+        rows.append(("CUDA", f"the CUDA checks did not run: {cuda.describe()}"))
         code = 2
     else:
         report["gpu_name"] = torch.cuda.get_device_name()

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 
 
 def bonus_her(*args: str, cwd=None) -> subprocess.CompletedProcess:
@@ -58,8 +59,6 @@ def test_missing_model(tmp_path):
 def test_foreign_model(tmp_path, content, complaint):
     model = tmp_path / "model.safetensors"
     if content is None:
-        import torch
-
         torch.save({"weights": torch.zeros(3)}, model)
     else:
         model.write_bytes(content)
@@ -90,31 +89,51 @@ def test_train_then_evaluate_smoke(tmp_path):
     assert -60 <= evaluation["test_reward"] <= 0 and evaluation["env"] == "FetchSlide-v4"
 
 
-def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
-    import torch
-
+def test_cuda_where_it_is_not_usable_is_refused_in_one_line_before_anything_is_written(tmp_path):
     if torch.cuda.is_available():
-        pytest.skip("this machine has a GPU")
-    result = bonus_her("train", "--cell", "100:0:REF", "--out", str(tmp_path / "o"), "--episodes", "1", "--device", "cuda")
-    assert_one_line_error(result, "device 'cuda'", "no CUDA device")
+        pytest.skip("CUDA is usable here")
+    config = tmp_path / "gpu.yaml"
+    config.write_text("training:\n  device: cuda\n")  # a pipeline config's training block
+    for asked in (["--device", "cuda"], ["--config", str(config)]):
+        result = bonus_her("train", "--cell", "100:0:REF", "--out", str(tmp_path / "o"), "--episodes", "1", *asked)
+        assert_one_line_error(result, "device 'cuda' was asked for but torch ", "CUDA not usable", "allowed here: auto, cpu")
+        assert not (tmp_path / "o").exists()
 
 
-def test_auto_device_trains_on_the_cpu_here_and_records_it(tmp_path):
-    import torch
+def test_auto_device_trains_on_the_cpu_where_cuda_is_not_usable_and_records_why(tmp_path):
+    from bonus_her.agent.device import torch_cuda
 
+    cuda = torch_cuda()
+    if cuda.usable:
+        pytest.skip("CUDA is usable here")
     out = tmp_path / "cell"
     result = bonus_her("train", "--cell", "100:0:REF", "--out", str(out), "--episodes", "1", "--device", "auto")
     assert result.returncode == 0, result.stderr
+    assert f"device auto: training on the CPU: {cuda.describe()}" in result.stderr.splitlines()
     summary = json.loads((out / "train.json").read_text())
-    assert summary["device"] == ("cuda" if torch.cuda.is_available() else "cpu")
-    assert summary["config"]["device"] == "auto"
+    assert summary["config"]["device"] == "auto" and summary["device"] == "cpu"
+    assert summary["provenance"]["device"] == "cpu" and summary["provenance"]["cuda"] == cuda.describe()
 
 
-def test_version():
+def test_version_names_torchs_build_and_whether_cuda_is_usable():
     from bonus_her import __version__
+    from bonus_her.agent.device import torch_cuda
 
     result = bonus_her("--version")
-    assert result.returncode == 0 and result.stdout.strip() == f"bonus-her {__version__}"
+    assert result.returncode == 0 and result.stdout.splitlines() == [f"bonus-her {__version__}", torch_cuda().describe()]
+    assert result.stdout.splitlines()[1].startswith(f"torch {torch.__version__} (")
+
+
+def test_version_without_torch_says_so(monkeypatch, capsys):
+    """A driver environment (Snakemake and the pure-Python packages) has no torch to ask."""
+    import importlib.util
+
+    from bonus_her import __version__, cli
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *rest: None if name == "torch" else find_spec(name, *rest))
+    assert cli.main(["--version"]) == 0
+    assert capsys.readouterr().out.splitlines() == [f"bonus-her {__version__}", "torch: not installed"]
 
 
 def test_train_help_lists_every_setting_with_its_default():

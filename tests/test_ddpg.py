@@ -1,14 +1,12 @@
 import dataclasses
-import os
 
 import numpy as np
 import pytest
 import torch
 
-from bonus_her.agent.ddpg import DDPG, actor_loss, clipped_target, resolve_device
+from bonus_her.agent.ddpg import DDPG, actor_loss, clipped_target
 from bonus_her.agent.episodes import Transitions
 from bonus_her.agent.normalizer import Normalizer
-from bonus_her.common.errors import UserError
 from bonus_her.study.config import TrainConfig
 
 
@@ -199,24 +197,6 @@ def test_the_monitoring_losses_are_per_transition_means_however_the_workers_spli
         agent = DDPG(TrainConfig(hidden_units=16, hidden_layers=1), 6, 3, 2, torch.Generator().manual_seed(8))
         returned.append(agent.update(worker_batches))
     torch.testing.assert_close(returned[0], returned[1])
-
-
-@pytest.mark.parametrize(("gpu", "asked", "expected"), [
-    (True, "auto", "cuda"), (True, "cuda", "cuda"), (True, "cpu", "cpu"),
-    (False, "auto", "cpu"), (False, "cpu", "cpu"),
-])
-def test_the_device_follows_the_setting_and_what_the_machine_has(monkeypatch, gpu, asked, expected):
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: gpu)
-    monkeypatch.delenv("CUBLAS_WORKSPACE_CONFIG", raising=False)
-    assert resolve_device(asked) == expected
-    # A deterministic cuBLAS needs its workspace fixed before CUDA starts.
-    assert (os.environ.get("CUBLAS_WORKSPACE_CONFIG") == ":4096:8") == (expected == "cuda")
-
-
-def test_cuda_on_a_machine_without_one_is_refused_in_one_line(monkeypatch):
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    with pytest.raises(UserError, match="device 'cuda' was asked for but no CUDA device is available"):
-        resolve_device("cuda")
 
 
 def test_layers_start_glorot_uniform_with_zero_biases_as_in_baselines():

@@ -279,6 +279,25 @@ def test_a_damaged_result_file_stops_its_own_job_and_keeps_the_tables(tiny_run, 
         assert (results / name).read_bytes() == content, f"{name} was lost or changed"
 
 
+def test_a_cuda_config_where_cuda_is_not_usable_stops_each_training_at_its_start_in_one_line(tmp_path):
+    """`training: {device: cuda}` plans on any machine (a login node has no GPU); each train job
+    that lands where CUDA is not usable stops before its first episode, saying why."""
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("CUDA is usable here")
+    cwd = workdir(tmp_path / "work")
+    configfile = tiny_override(cwd, "cuda", lambda config: config["training"].update(device="cuda"))
+    result = snakemake(cwd, "--configfile", configfile, "--keep-going", "--until", "train")
+    assert result.returncode != 0
+    errors = failed_job_log(cwd, "train")
+    assert len(errors) == 3 and len(set(errors)) == 1, errors  # one line in each job's log
+    assert errors[0].startswith("error: device 'cuda' was asked for but torch ") and "CUDA not usable" in errors[0]
+    assert "Traceback" not in result.stderr
+    assert result.stderr.count("bonus-her: error: device 'cuda' was asked for") == 3  # and on the console
+    assert not list((cwd / "results").rglob("model.safetensors"))
+
+
 def test_a_forged_run_record_stops_check_runs_and_keeps_the_tables(tiny_run, tmp_path):
     """A run record whose numbers were changed and its checksum recomputed, as anyone can."""
     from bonus_her.analysis.results import _record_digest

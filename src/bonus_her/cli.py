@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -30,6 +31,25 @@ def _seed(text: str) -> int:
     return value
 
 
+class _VersionAction(argparse.Action):
+    """--version: the package, then torch's build and whether CUDA is usable here (torch is
+    imported for this only: the other commands do not wait for it)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=argparse.SUPPRESS, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from bonus_her import __version__
+
+        if importlib.util.find_spec("torch") is None:  # a driver environment without the training stack
+            print(f"bonus-her {__version__}\ntorch: not installed")
+        else:
+            from bonus_her.agent.device import torch_cuda
+
+            print(f"bonus-her {__version__}\n{torch_cuda().describe()}")
+        parser.exit()
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """Usage errors in one line, like every other error of the command."""
 
@@ -38,11 +58,10 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from bonus_her import __version__
     from bonus_her.study.config import settings_help
 
     parser = _OneLineParser(prog="bonus-her", description=__doc__)
-    parser.add_argument("--version", action="version", version=f"bonus-her {__version__}")
+    parser.add_argument("--version", action=_VersionAction, help="the version, torch's build and whether CUDA is usable")
     commands = parser.add_subparsers(dest="command", required=True)
 
     train = commands.add_parser(

@@ -9,7 +9,6 @@ per-worker mean, which gives the same summed gradient in one pass.
 from __future__ import annotations
 
 import copy
-import os
 from contextlib import nullcontext
 
 import numpy as np
@@ -17,10 +16,10 @@ import torch
 from torch.func import functional_call
 from torch.nn import functional
 
+from bonus_her.agent.device import resolve_device, torch_cuda
 from bonus_her.agent.episodes import Transitions
 from bonus_her.agent.networks import Actor, Critic, xavier_init_
 from bonus_her.agent.normalizer import Normalizer
-from bonus_her.common.errors import UserError
 from bonus_her.study.config import TrainConfig
 
 
@@ -40,7 +39,7 @@ def actor_loss(q_of_pi: torch.Tensor, pi: torch.Tensor, max_u: float, action_l2:
 class DDPG:
     def __init__(self, config: TrainConfig, obs_dim: int, goal_dim: int, action_dim: int, generator: torch.Generator):
         self.config = config
-        self.device = torch.device(resolve_device(config.device))
+        self.device = torch.device(resolve_device(config.device, torch_cuda()))
         self.obs_normalizer = Normalizer(obs_dim, config.norm_eps, config.norm_clip)
         self.goal_normalizer = Normalizer(goal_dim, config.norm_eps, config.norm_clip)
         inputs = obs_dim + goal_dim
@@ -190,13 +189,3 @@ def _load_optimizer_moments(optimizer: torch.optim.Optimizer, moments: dict) -> 
     optimizer.load_state_dict({"state": {int(index): values for index, values in moments.items()},
                                "param_groups": current["param_groups"]})
 
-
-def resolve_device(device: str) -> str:
-    if device == "auto":
-        device = "cuda" if torch.cuda.is_available() else "cpu"
-    if device == "cuda":
-        if not torch.cuda.is_available():
-            raise UserError("device 'cuda' was asked for but no CUDA device is available; allowed here: auto, cpu")
-        # Deterministic cuBLAS (torch.use_deterministic_algorithms) needs a fixed workspace.
-        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
-    return device

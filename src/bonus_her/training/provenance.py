@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 
 from bonus_her import versions
+from bonus_her.agent.device import torch_cuda
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -68,5 +69,7 @@ def provenance(device: str = "cpu", code: dict[str, object] | None = None) -> di
         "torch_threads": torch.get_num_threads(),
         "device": device,
         "device_name": device_name(device),
+        # Whether CUDA was usable, and why not: what a training with `device: auto` fell back on.
+        "cuda": torch_cuda().describe(),
         "versions": versions(),
     }

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from bonus_her.agent.ddpg import DDPG
+from bonus_her.agent.device import torch_cuda
 from bonus_her.agent.episodes import Episodes
 from bonus_her.agent.her import future_probability
 from bonus_her.agent.replay import HerSampler, ReplayBuffer, episode_bytes
@@ -311,6 +312,8 @@ def train_cell(
     """
     log = log or sys.stderr  # looked up now: the caller may have redirected sys.stderr
     trainer = Trainer(cell, config, seed, threads)
+    if config.device == "auto" and trainer.agent.device.type == "cpu":
+        print(f"device auto: training on the CPU: {torch_cuda().describe()}", file=log)
     if checkpoint is not None and checkpoint.exists() and not _resume(trainer, checkpoint, log):
         trainer = Trainer(cell, config, seed, threads)
     trainer.run(checkpoint, log, tensorboard)
