@@ -9,6 +9,7 @@ import tomllib
 from pathlib import Path
 
 import yaml
+from locks import CPU_LOCK, read_lock
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
@@ -16,13 +17,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def lock() -> dict[str, str]:
-    entries = re.findall(r"^([A-Za-z0-9_.-]+)==(\S+) \\\n\s+--hash=sha256:[0-9a-f]{64}$",
-                         (REPO / "envs" / "requirements.lock").read_text(), re.MULTILINE)
-    return {canonicalize_name(name): version for name, version in entries}
+    return {name: pin.version for name, pin in read_lock(CPU_LOCK).items()}
 
 
 def test_every_lock_entry_has_a_hash():
-    text = (REPO / "envs" / "requirements.lock").read_text()
+    text = CPU_LOCK.read_text()
     pins = [line for line in text.splitlines() if "==" in line and not line.startswith("#")]
     assert len(pins) == len(lock()) > 50
 
