@@ -100,19 +100,19 @@ def test_cuda_where_it_is_not_usable_is_refused_in_one_line_before_anything_is_w
         assert not (tmp_path / "o").exists()
 
 
-def test_auto_device_trains_on_the_cpu_where_cuda_is_not_usable_and_records_why(tmp_path):
+def test_auto_device_trains_on_cuda_where_usable_else_on_the_cpu_saying_why(tmp_path):
     from bonus_her.agent.device import torch_cuda
 
     cuda = torch_cuda()
-    if cuda.usable:
-        pytest.skip("CUDA is usable here")
     out = tmp_path / "cell"
     result = bonus_her("train", "--cell", "100:0:REF", "--out", str(out), "--episodes", "1", "--device", "auto")
     assert result.returncode == 0, result.stderr
-    assert f"device auto: training on the CPU: {cuda.describe()}" in result.stderr.splitlines()
+    fell_back = f"device auto: training on the CPU: {cuda.describe()}" in result.stderr.splitlines()
+    assert fell_back == (not cuda.usable)
     summary = json.loads((out / "train.json").read_text())
-    assert summary["config"]["device"] == "auto" and summary["device"] == "cpu"
-    assert summary["provenance"]["device"] == "cpu" and summary["provenance"]["cuda"] == cuda.describe()
+    assert summary["config"]["device"] == "auto"
+    assert summary["device"] == summary["provenance"]["device"] == ("cuda" if cuda.usable else "cpu")
+    assert summary["provenance"]["cuda"] == cuda.describe()
 
 
 def test_version_names_torchs_build_and_whether_cuda_is_usable():

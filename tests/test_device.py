@@ -78,6 +78,7 @@ def test_the_facts_are_this_machines(monkeypatch, tmp_path):
     facts = torch_cuda()
     assert facts.torch == torch.__version__ and facts.built_for == torch.version.cuda
     assert facts.usable == torch.cuda.is_available()
+    assert resolve_device("auto") == ("cuda" if facts.usable else "cpu")  # by default, these facts
     driver_file = tmp_path / "version"
     driver_file.write_text("NVRM version: NVIDIA UNIX x86_64 Kernel Module  575.57.08  Sat May 24 07:21:18 UTC 2025\n")
     monkeypatch.setattr(module, "DRIVER_VERSION_FILE", driver_file)

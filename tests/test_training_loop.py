@@ -13,6 +13,7 @@ import re
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from bonus_her.agent.device import torch_cuda
 from bonus_her.analysis.results import check_run_records, read_run_record, run_record, write_run_record
 from bonus_her.files.run_files import TrainOutputs
 from bonus_her.study.cells import Cell
@@ -68,6 +69,17 @@ def test_each_epoch_is_reported_to_the_given_log(run):
     assert len(lines) == 3, log
     for number, (line, episodes) in enumerate(zip(lines, (8, 16, 20)), start=1):
         assert re.search(rf"\[50:-1:B seed 0\] epoch {number}/3 episodes {episodes} ", line), line
+
+
+def test_auto_trains_on_the_cpu_where_cuda_is_not_usable_and_says_why_in_the_log_and_train_json(tmp_path):
+    cuda = torch_cuda()
+    log = io.StringIO()
+    summary = train_cell(CELL, CONFIG.with_overrides(device="auto"), seed=0,
+                         outputs=TrainOutputs.in_directory(tmp_path / "auto"), log=log)
+    notices = [line for line in log.getvalue().splitlines() if line.startswith("device auto:")]
+    assert notices == ([] if cuda.usable else [f"device auto: training on the CPU: {cuda.describe()}"])
+    assert summary["device"] == summary["provenance"]["device"] == ("cuda" if cuda.usable else "cpu")
+    assert summary["config"]["device"] == "auto" and summary["provenance"]["cuda"] == cuda.describe()
 
 
 def test_the_speed_scalar_is_each_epochs_episodes_over_its_time(run):

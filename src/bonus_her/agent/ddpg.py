@@ -16,7 +16,7 @@ import torch
 from torch.func import functional_call
 from torch.nn import functional
 
-from bonus_her.agent.device import resolve_device, torch_cuda
+from bonus_her.agent.device import resolve_device
 from bonus_her.agent.episodes import Transitions
 from bonus_her.agent.networks import Actor, Critic, xavier_init_
 from bonus_her.agent.normalizer import Normalizer
@@ -39,7 +39,7 @@ def actor_loss(q_of_pi: torch.Tensor, pi: torch.Tensor, max_u: float, action_l2:
 class DDPG:
     def __init__(self, config: TrainConfig, obs_dim: int, goal_dim: int, action_dim: int, generator: torch.Generator):
         self.config = config
-        self.device = torch.device(resolve_device(config.device, torch_cuda()))
+        self.device = torch.device(resolve_device(config.device))
         self.obs_normalizer = Normalizer(obs_dim, config.norm_eps, config.norm_clip)
         self.goal_normalizer = Normalizer(goal_dim, config.norm_eps, config.norm_clip)
         inputs = obs_dim + goal_dim

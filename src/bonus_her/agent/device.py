@@ -77,9 +77,12 @@ def torch_cuda() -> TorchCuda:
     return TorchCuda(torch=torch.__version__, built_for=torch.version.cuda, gpus=gpus, driver=driver)
 
 
-def resolve_device(device: str, cuda: TorchCuda) -> str:
-    """The device a `device` setting trains on here: `auto` is CUDA where usable, else the CPU;
-    `cuda` where CUDA is not usable is refused with the reason."""
+def resolve_device(device: str, cuda: TorchCuda | None = None) -> str:
+    """The device a `device` setting trains on with `cuda` (by default, this machine's facts):
+    `auto` is CUDA where usable, else the CPU; `cuda` where CUDA is not usable is refused with
+    the reason."""
+    if cuda is None:
+        cuda = torch_cuda()
     if device == "auto":
         device = "cuda" if cuda.usable else "cpu"
     if device == "cuda":

@@ -182,6 +182,8 @@ class Trainer:
     def run(self, checkpoint_path: Path | None, log: TextIO | None = None, tensorboard: Path | None = None) -> None:
         log = log or sys.stderr
         config, progress = self.config, self.progress
+        if config.device == "auto" and self.agent.device.type == "cpu":
+            print(f"device auto: training on the CPU: {torch_cuda().describe()}", file=log)
         display = EpochDisplay(log, f"{self.cell.label} seed {self.seed}", config.total_cycles, progress.cycle)
         events = EpochLog(tensorboard, resumed_at_episode=progress.run.episodes)
         segment_start = epoch_start = time.perf_counter()
@@ -312,8 +314,6 @@ def train_cell(
     """
     log = log or sys.stderr  # looked up now: the caller may have redirected sys.stderr
     trainer = Trainer(cell, config, seed, threads)
-    if config.device == "auto" and trainer.agent.device.type == "cpu":
-        print(f"device auto: training on the CPU: {torch_cuda().describe()}", file=log)
     if checkpoint is not None and checkpoint.exists() and not _resume(trainer, checkpoint, log):
         trainer = Trainer(cell, config, seed, threads)
     trainer.run(checkpoint, log, tensorboard)
