@@ -9,7 +9,6 @@ per-worker mean, which gives the same summed gradient in one pass.
 from __future__ import annotations
 
 import copy
-import os
 from contextlib import nullcontext
 
 import numpy as np
@@ -17,10 +16,10 @@ import torch
 from torch.func import functional_call
 from torch.nn import functional
 
+from bonus_her.agent.device import resolve_device
 from bonus_her.agent.episodes import Transitions
 from bonus_her.agent.networks import Actor, Critic, xavier_init_
 from bonus_her.agent.normalizer import Normalizer
-from bonus_her.common.errors import UserError
 from bonus_her.study.config import TrainConfig
 
 
@@ -190,13 +189,3 @@ def _load_optimizer_moments(optimizer: torch.optim.Optimizer, moments: dict) -> 
     optimizer.load_state_dict({"state": {int(index): values for index, values in moments.items()},
                                "param_groups": current["param_groups"]})
 
-
-def resolve_device(device: str) -> str:
-    if device == "auto":
-        device = "cuda" if torch.cuda.is_available() else "cpu"
-    if device == "cuda":
-        if not torch.cuda.is_available():
-            raise UserError("device 'cuda' was asked for but no CUDA device is available; allowed here: auto, cpu")
-        # Deterministic cuBLAS (torch.use_deterministic_algorithms) needs a fixed workspace.
-        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
-    return device
