@@ -2,9 +2,12 @@
 
 Run: python bench/calibration.py [--scale 1.0] [--permutations 999] [--out bench/out/calibration.json]
 
-Synthetic studies at the shapes of the quick preset, of the study preset and of the paper's
-grid (bonus_her.analysis.simulate), under every scenario of its generator family, go through
-the package's own claim tests (bonus_her.analysis.claims). Prints four tables (markdown, as
+Synthetic studies of the study preset's cells with 13 training seeds (bonus_her.analysis.simulate),
+under every scenario of its generator family, go through the package's own claim tests
+(bonus_her.analysis.claims). The quick preset (2 seeds) and the paper's grid (1 seed) are
+not simulated: a sign-flip p-value over n seeds is at least 2^-n, so no claim can be decided
+below 8 seeds there. The sequential design of the study preset has its own bench
+(bench/design.py). Prints four tables (markdown, as
 pasted into docs/STATISTICS.md), each rate with its 95% Wilson interval over the
 replications, and writes them as JSON:
 
@@ -31,63 +34,51 @@ from bonus_her import versions
 from bonus_her.analysis import claim_data, simulate, stats
 from bonus_her.common.atomic import write_json_atomic
 
-NULL_REPLICATIONS = {"quick": 10_000, "study": 10_000, "paper": 5_000}
+NULL_REPLICATIONS = 10_000
 POWER_REPLICATIONS = 4_000
+SHAPE = simulate.with_seeds(simulate.SHAPES["study"], 13)
 COVERAGE_REPLICATIONS = 20_000
 COVERAGE_SEEDS = (2, 3, 5, 6, 13)
-SHARED = simulate.NULL_SCENARIOS[-1]  # the shared seed effect
+SHARED = next(scenario for scenario in simulate.NULL_SCENARIOS if scenario.shared)  # the shared seed effect
 SEED = 20261214
-
-
-def _runs(shape: simulate.Shape, scenario: simulate.Scenario, permutations: int) -> list[bool]:
-    """Which claim tests run at this shape (a property of the shape, so one study tells)."""
-    rates = simulate.calibrate(shape, scenario, 1, SEED, permutations)
-    return [not count for count in rates.not_run]
 
 
 def false_verdicts(scale: float, permutations: int) -> list[dict]:
     rows = []
-    for name, shape in simulate.SHAPES.items():
-        for scenario in simulate.NULL_SCENARIOS:
-            rates = simulate.calibrate(shape, scenario, round(scale * NULL_REPLICATIONS[name]), SEED, permutations)
-            rows.append(rates.as_dict())
-            print(f"  {name}, {scenario.name}: done", file=sys.stderr, flush=True)
+    for scenario in simulate.NULL_SCENARIOS:
+        rates = simulate.calibrate(SHAPE, scenario, round(scale * NULL_REPLICATIONS), SEED, permutations)
+        rows.append(rates.as_dict())
+        print(f"  {scenario.name}: done", file=sys.stderr, flush=True)
     return rows
 
 
-def _power_row(shape_name: str, scenario: simulate.Scenario, claim: int, size: float, generator: str,
-               replications: int, permutations: int) -> dict:
-    shape = simulate.SHAPES[shape_name]
-    row = {"shape": shape_name, "claim": claim, "size": size, "generator": generator}
-    if not _runs(shape, scenario, permutations)[claim - 1]:
-        return {**row, "power": None, "replications": 0}
-    rates = simulate.calibrate(shape, scenario, replications, SEED + claim, permutations)
-    return {**row, "supported": int(rates.supported[claim - 1]), "contradicted": int(rates.contradicted[claim - 1]),
+def _power_row(scenario: simulate.Scenario, claim: int, size: float, generator: str, replications: int,
+               permutations: int) -> dict:
+    rates = simulate.calibrate(SHAPE, scenario, replications, SEED + claim, permutations)
+    return {"claim": claim, "size": size, "generator": generator, "supported": int(rates.supported[claim - 1]),
+            "contradicted": int(rates.contradicted[claim - 1]),
             "power": float(rates.supported[claim - 1] / rates.replications), "replications": rates.replications}
 
 
 def power(scale: float, permutations: int) -> list[dict]:
     replications = round(scale * POWER_REPLICATIONS)
     rows = []
-    for shape_name in simulate.SHAPES:
-        for claim in range(1, claim_data.CLAIM_COUNT + 1):
-            for size in simulate.EFFECT_SIZES:
-                rows.append(_power_row(shape_name, simulate.effect_scenario(claim, size), claim, size, "independent",
-                                       replications, permutations))
-            if shape_name == "study":
-                rows.append(_power_row(shape_name, simulate.effect_scenario(claim, simulate.PAPER_SIZE, SHARED), claim,
-                                       simulate.PAPER_SIZE, "shared seed effect", replications, permutations))
-            print(f"  {shape_name}, claim {claim}: done", file=sys.stderr, flush=True)
+    for claim in range(1, claim_data.CLAIM_COUNT + 1):
+        for size in simulate.EFFECT_SIZES:
+            rows.append(_power_row(simulate.effect_scenario(claim, size), claim, size, "independent", replications,
+                                   permutations))
+        rows.append(_power_row(simulate.effect_scenario(claim, simulate.PAPER_SIZE, SHARED), claim,
+                               simulate.PAPER_SIZE, "shared seed effect", replications, permutations))
+        print(f"  claim {claim}: done", file=sys.stderr, flush=True)
     return rows
 
 
 def paper_table(scale: float, permutations: int) -> list[dict]:
     rows = []
-    for shape_name in ("quick", "study"):
-        for generator, base in (("independent", simulate.NULL_SCENARIOS[0]), ("shared seed effect", SHARED)):
-            rates = simulate.calibrate(simulate.SHAPES[shape_name], simulate.paper_scenario(base),
-                                       round(scale * POWER_REPLICATIONS), SEED, permutations)
-            rows.append({**rates.as_dict(), "generator": generator})
+    for generator, base in (("independent", simulate.NULL_SCENARIOS[0]), ("shared seed effect", SHARED)):
+        rates = simulate.calibrate(SHAPE, simulate.paper_scenario(base), round(scale * POWER_REPLICATIONS), SEED,
+                                   permutations)
+        rows.append({**rates.as_dict(), "generator": generator})
     return rows
 
 
@@ -96,7 +87,7 @@ def coverage(scale: float) -> list[dict]:
     rows = []
     for scenario in simulate.NULL_SCENARIOS:
         for seeds in COVERAGE_SEEDS:
-            shape = simulate.with_seeds(simulate.SHAPES["study"], seeds)
+            shape = simulate.with_seeds(SHAPE, seeds)
             found = simulate.interval_coverage(shape, scenario, round(scale * COVERAGE_REPLICATIONS), rng)
             rows.append({"scenario": scenario.name, "seeds": seeds, "t_interval": found.t_interval,
                          "prediction": found.prediction, "median": found.median})
@@ -117,39 +108,33 @@ def _coverage_cell(value: float, replications: int) -> str:
 
 
 def print_tables(result: dict) -> None:
-    print("\n### False verdicts with no true claim (nominal 0.05; supported + contradicted)\n")
-    print("| shape | scenario | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 | any claim (95% interval) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("\n### False verdicts with no true claim (nominal 0.05; 13 training seeds)\n")
+    print("| scenario | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 | any claim (95% interval) |")
+    print("|---|---|---|---|---|---|---|---|")
     for row in result["false_verdicts"]:
         total = row["replications"]
-        cells = [
-            "not run" if row["not_run"][i] == total else _rate(row["supported"][i] + row["contradicted"][i], total)
-            for i in range(claim_data.CLAIM_COUNT)
-        ]
-        print(f"| {row['shape']} | {row['scenario']} | {total} | " + " | ".join(cells)
-              + f" | {_rate(row['any_verdict'], total, interval=True)} |")
+        cells = ["not run" if row["not_run"][i] == total else _rate(row["false"][i], total)
+                 for i in range(claim_data.CLAIM_COUNT)]
+        print(f"| {row['scenario']} | {total} | " + " | ".join(cells)
+              + f" | {_rate(row['any_false'], total, interval=True)} |")
     print(f"\n### Power: rate of 'supported' when only that claim is true (95% interval; "
           f"size {simulate.PAPER_SIZE:g} is the paper's)\n")
-    print("| shape | claim | seeds | " + " | ".join(f"size {size:g}" for size in simulate.EFFECT_SIZES) + " |")
-    print("|---|---|---|" + "---|" * len(simulate.EFFECT_SIZES))
-    for shape_name in simulate.SHAPES:
-        for claim in range(1, claim_data.CLAIM_COUNT + 1):
-            for generator in ("independent", "shared seed effect"):
-                chosen = {row["size"]: row for row in result["power"]
-                          if row["shape"] == shape_name and row["claim"] == claim and row["generator"] == generator}
-                if not chosen:
-                    continue
-                cells = [("not run" if row["power"] is None else _rate(row["supported"], row["replications"], True))
-                         if (row := chosen.get(size)) else "" for size in simulate.EFFECT_SIZES]
-                print(f"| {shape_name} | {claim} | {generator} | " + " | ".join(cells) + " |")
+    print("| claim | seeds | " + " | ".join(f"size {size:g}" for size in simulate.EFFECT_SIZES) + " |")
+    print("|---|---|" + "---|" * len(simulate.EFFECT_SIZES))
+    for claim in range(1, claim_data.CLAIM_COUNT + 1):
+        for generator in ("independent", "shared seed effect"):
+            chosen = {row["size"]: row for row in result["power"]
+                      if row["claim"] == claim and row["generator"] == generator}
+            cells = [_rate(row["supported"], row["replications"], True) if (row := chosen.get(size)) else ""
+                     for size in simulate.EFFECT_SIZES]
+            print(f"| {claim} | {generator} | " + " | ".join(cells) + " |")
     print("\n### The paper's table as the truth: rate of 'supported' per claim (claim 3 is false there)\n")
-    print("| shape | seeds | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| seeds | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 |")
+    print("|---|---|---|---|---|---|---|")
     for row in result["paper_table"]:
         total = row["replications"]
-        cells = ["not run" if row["not_run"][i] == total else _rate(row["supported"][i], total, interval=True)
-                 for i in range(claim_data.CLAIM_COUNT)]
-        print(f"| {row['shape']} | {row['generator']} | {total} | " + " | ".join(cells) + " |")
+        cells = [_rate(row["supported"][i], total, interval=True) for i in range(claim_data.CLAIM_COUNT)]
+        print(f"| {row['generator']} | {total} | " + " | ".join(cells) + " |")
     replications = round(result["scale"] * COVERAGE_REPLICATIONS)
     print(f"\n### Coverage of the 95% intervals (study shape, R = {replications} per row)\n")
     print("| scenario | seeds | t interval of the mean | prediction interval, one new seed | "
@@ -163,13 +148,14 @@ def print_tables(result: dict) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scale", type=float, default=1.0, help="multiply every replication count by this")
-    parser.add_argument("--permutations", type=int, default=999, help="permutations of claim 1's test")
+    parser.add_argument("--permutations", type=int, default=9999,
+                        help="random sign patterns where there are more (9999: all 2^13 of 13 seeds)")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "out" / "calibration.json")
     args = parser.parse_args()
     start = time.perf_counter()
     result = {
         "alpha": claim_data.ALPHA, "permutations": args.permutations, "seed": SEED, "scale": args.scale,
-        "replications": {"null": {name: round(args.scale * count) for name, count in NULL_REPLICATIONS.items()},
+        "replications": {"null": round(args.scale * NULL_REPLICATIONS),
                          "power": round(args.scale * POWER_REPLICATIONS),
                          "coverage": round(args.scale * COVERAGE_REPLICATIONS)},
         "paper_size": simulate.PAPER_SIZE,

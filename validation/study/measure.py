@@ -17,12 +17,27 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from bonus_her import versions
 from bonus_her.analysis import spread
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.study.layout import results_dir
+
+
+def _cost(results: Path) -> dict[str, float]:
+    """Mean CPU and wall hours per training and per training's evaluations, from Snakemake's
+    benchmark files of the run's jobs (CPU time, not wall time: the machine was shared)."""
+    trains = [pd.read_csv(path, sep="\t") for path in sorted((results / "benchmarks" / "train").glob("*/seed*.tsv"))]
+    evaluations = list((results / "benchmarks" / "evaluate").glob("*/seed*-test*.tsv"))
+    if not trains:
+        return {}
+    evaluate_cpu = sum(float(pd.read_csv(path, sep="\t")["cpu_time"].iloc[0]) for path in evaluations)
+    return {"trainings": len(trains),
+            "train_cpu_hours": float(np.mean([frame["cpu_time"].iloc[0] for frame in trains])) / 3600,
+            "train_wall_hours": float(np.mean([frame["s"].iloc[0] for frame in trains])) / 3600,
+            "evaluate_cpu_hours": evaluate_cpu / len(trains) / 3600}
 
 
 def main() -> int:
@@ -61,13 +76,22 @@ def main() -> int:
     for values in points.iloc[every - 1::every].to_dict("records"):
         print(f"| {values['episodes']} | {values['reference_success']:.3f} | {values['reference_logit_sd']:.3f} | "
               + " | ".join(f"{values[column]:+.2f}" for column in ratio_columns) + " |")
+    budget = float(curves["episodes"].max())
+    reference = seeds[seeds["cell"] == "100:0:REF"]
+    log_time_fraction = float(np.mean(np.log(reference["episodes_to_50"])) / np.log(budget))
+    cost = _cost(results)
+    print(f"\nReference: mean log time to 50% = {log_time_fraction:.3f} of log(budget {budget:.0f})")
+    if cost:
+        print(f"Cost per training (CPU time from the jobs' benchmark files): training {cost['train_cpu_hours']:.3f} "
+              f"core-hours (wall {cost['train_wall_hours']:.3f} h), its evaluations {cost['evaluate_cpu_hours']:.3f}")
     out = args.out or Path("validation/study") / f"{args.run}-spread.json"
     write_json_atomic(out, {
         "run": args.run, "seeds": int(seeds["train_seed"].nunique()), "spreads": spreads.to_dict("records"),
         "pooled_sd": pooled, "mean_correlation": mean_correlations,
         "correlations": {quantity: table.to_dict() for quantity, table in correlations.items()},
         "test_seeds": dispersion, "effect_to_noise": effects.to_dict("records"),
-        "curve_effects": points.to_dict("records"), "versions": versions(),
+        "curve_effects": points.to_dict("records"), "budget": budget,
+        "reference_log_time_fraction": log_time_fraction, "cost": cost, "versions": versions(),
     })
     print(f"\nwritten: {out}", file=sys.stderr)
     return 0
