@@ -40,11 +40,13 @@ def snakemake(cwd: Path, *args: str, timeout: int = 600) -> subprocess.Completed
     )
 
 
-def planned_jobs(cwd: Path, *configfiles: str) -> dict[str, int]:
-    """Rule -> job count of what `snakemake -n` would run now."""
+def planned_jobs(cwd: Path, *configfiles: str, config: tuple[str, ...] | list[str] = ()) -> dict[str, int]:
+    """Rule -> job count of what `snakemake -n` would run now (`config`: --config KEY=VALUE entries)."""
     args = ["-n", "--quiet", "rules"]
     for configfile in configfiles:
         args += ["--configfile", configfile]
+    if config:
+        args += ["--config", *config]
     result = snakemake(cwd, *args)
     assert result.returncode == 0, result.stderr
     counts = dict(re.findall(r"^(\w+)\s+(\d+)$", result.stdout + result.stderr, re.MULTILINE))

@@ -149,6 +149,56 @@ def test_a_settings_file_names_its_two_forms_when_a_key_is_unknown(tmp_path):
     assert load_config(Path("config/quick.yaml")) == read_study(Path("."), [Path("config/quick.yaml")]).training
 
 
+def on_the_command_line(*entries: str):
+    """The study that `snakemake --config ENTRY...` over config.yaml loads: Snakemake's own
+    parser, its merge of --config last, then the workflow's reading (workflow/rules/common.smk)."""
+    from snakemake.cli import parse_config
+    from snakemake.utils import update_config
+
+    from bonus_her.study.preset import command_line_typed
+
+    given = parse_config(list(entries))
+    config = paper_config()
+    update_config(config, given)
+    return load_study(command_line_typed(config, given))
+
+
+@pytest.mark.parametrize("text, value", [
+    ("true", True), ("True", True), ("1", True), ("false", False), ("False", False), ("0", False),
+])
+def test_replace_finished_is_read_as_a_user_types_it(text, value):
+    assert on_the_command_line(f"replace_finished={text}").replace_finished is value
+
+
+def test_nested_and_list_values_on_the_command_line_are_read_as_their_types():
+    study = on_the_command_line('training={"episodes": 60, "actor_lr": 3e-4, "polyak": 0.9, "clip_target": false}',
+                                "train_seeds=[0, 1]", "tensorboard=false")
+    expected = TrainConfig(episodes=60, actor_lr=0.0003, polyak=0.9, clip_target=False)
+    assert study.training == expected and study.training.sha256() == expected.sha256()
+    assert study.train_seeds == (0, 1) and study.tensorboard is False
+    series = on_the_command_line('series=[{"bonus": -1, "stage": "B", "probabilities": [0, 50]}]').series
+    assert series == ({"bonus": -1, "stage": "B", "probabilities": [0, 50]},)
+
+
+@pytest.mark.parametrize("entry, fragments", [
+    ("replace_finished=yes", ("config.replace_finished = 'yes' is not allowed", "true, True, 1, false, False, 0")),
+    ("replace_finished=2", ("config.replace_finished = 2 is not allowed",)),
+    ('training={"episodes": 0}', ("config.training.episodes = 0", "minimum of 1")),
+    ('training={"episodes": 6.5}', ("config.training.episodes = '6.5'", "integer")),
+    ('training={"actor_lr": nan}', ("config.training.actor_lr = 'nan'", "number")),
+    ('training={"actor_lr": 1e999}', ("config.training.actor_lr = inf", "maximum of 1.0")),
+    ('training={"clip_target": maybe}', ("config.training.clip_target = 'maybe'", "true or false")),
+    ("test_episodes=[3]", ("config.test_episodes = ['3']", "integer")),
+])
+def test_bad_command_line_values_are_refused_in_one_line(entry, fragments):
+    with pytest.raises(UserError) as raised:
+        on_the_command_line(entry)
+    message = str(raised.value)
+    assert "\n" not in message
+    for fragment in fragments:
+        assert fragment in message, message
+
+
 @pytest.mark.slow
 def test_snakemake_refuses_a_bad_config_in_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"

@@ -83,12 +83,12 @@ def test_changing_a_training_setting_stops_then_retrains_every_cell_when_told(ti
             "them, give this config another run: name; to replace them, add --config replace_finished=true"
             in refused.stderr)
 
-    def polyak_replacing(config):
-        polyak(config)
-        config["replace_finished"] = True
-
-    jobs = planned_jobs(tiny_run, tiny_override(tiny_run, "polyak-replacing", polyak_replacing))
-    assert jobs == {"train": 3, "evaluate": 6, "collect_run": 3, "episode_example": 1, **DOWNSTREAM}
+    # The fix the line prints, typed as printed; and the setting itself given on the command line.
+    replacing = planned_jobs(tiny_run, tiny_override(tiny_run, "polyak", polyak), config=["replace_finished=true"])
+    assert replacing == {"train": 3, "evaluate": 6, "collect_run": 3, "episode_example": 1, **DOWNSTREAM}
+    typed = snakemake(tiny_run, "-n", "--configfile", "config/tiny.yaml", "--config", 'training={"polyak": 0.9}')
+    assert typed.returncode != 0 and "(polyak 0.95 -> 0.9)" in typed.stderr, typed.stderr[-2000:]
+    assert planned_jobs(tiny_run, "config/tiny.yaml", config=['training={"polyak": 0.9}', "replace_finished=1"]) == replacing
 
     def renamed(config):
         polyak(config)

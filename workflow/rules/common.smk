@@ -10,7 +10,7 @@ from bonus_her.study.cells import REFERENCE, Cell
 from bonus_her.common.errors import UserError
 from bonus_her.report.figure_specs import figures_of
 from bonus_her.study.config import REPORTED_AGENT_SETTINGS
-from bonus_her.study.preset import load_study
+from bonus_her.study.preset import command_line_typed, load_study
 from bonus_her.study.status import (
     EPISODES_PER_CORE_SECOND,
     cost_line,
@@ -19,6 +19,8 @@ from bonus_her.study.status import (
 )
 from bonus_her.study.tasks import TASK_DIMENSIONS
 
+# --config values arrive as text; read in place, so that the jobs' scripts see them typed too.
+config.update(command_line_typed(config, workflow.config_settings.config))
 try:
     STUDY = load_study(config)
 except UserError as error:
@@ -27,7 +29,7 @@ except UserError as error:
 RESULTS = str(layout.results_dir(STUDY.run))
 # A changed training setting would retrain every cell into the same folder, replacing its
 # finished models: that takes a decision, not a silent rerun.
-if config.get("replace_finished") is not True:
+if not STUDY.replace_finished:
     _count, _changed = finished_with_other_settings(RESULTS, STUDY.training)
     if _count:
         sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed)}")

@@ -64,7 +64,7 @@ properties:
     description: >-
       retrain cells whose finished trainings in results/<run>/ used other training settings,
       replacing them (without it such a run stops and says what changed); usually given as
-      --config replace_finished=true
+      --config replace_finished=true (true, True or 1)
     type: boolean
   resources:
     description: per-rule scheduler resources (memory in MB, runtime in minutes)

@@ -10,6 +10,9 @@ line. The Snakefile, `bonus-her status` and the tests all load a study through i
 from __future__ import annotations
 
 import functools
+import math
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
@@ -49,6 +52,7 @@ class Study:
     resources: Resources = field(default_factory=Resources)
     tensorboard: bool = True  # TensorBoard events per training (bonus_her.training.tensorboard_log)
     published_curve: str | None = None  # a learning benchmark's published curve (bonus_her.analysis.benchmark)
+    replace_finished: bool = False  # retrain finished trainings made with other settings (config replace_finished)
 
 
 def _location(path) -> str:
@@ -67,6 +71,9 @@ def schema_error_line(error: jsonschema.ValidationError) -> str:
     if error.validator == "enum":
         allowed = ", ".join(map(str, error.validator_value))
         return f"{where} = {error.instance!r} is not allowed; allowed: {allowed}"
+    if error.validator == "type" and error.validator_value == "boolean":
+        spellings = ", ".join(COMMAND_LINE_BOOLEANS)
+        return f"{where} = {error.instance!r} is not allowed; allowed: true or false (on the command line {spellings})"
     return f"{where} = {error.instance!r} is not allowed: {error.message}"
 
 
@@ -106,6 +113,41 @@ def validate_schema(config: dict[str, Any]) -> None:
     errors = sorted(validator.iter_errors(config), key=lambda e: (list(map(str, e.absolute_path)), e.validator))
     if errors:
         raise UserError(schema_error_line(jsonschema.exceptions.best_match(errors)))
+
+
+# Snakemake reads `--config KEY=VALUE` as an int, a float, True/False (those two spellings
+# only) or else as YAML with its BaseLoader, which keeps every scalar a string:
+# `replace_finished=true` arrives as 'true', `training={"episodes": 60}` as {'episodes': '60'}.
+COMMAND_LINE_BOOLEANS = {"true": True, "True": True, "1": True, "false": False, "False": False, "0": False}
+_INTEGER_TEXT = re.compile(r"[-+]?[0-9]+")
+_NUMBER_TEXT = re.compile(r"[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?")
+
+
+def typed_text(value: Any, schema: Mapping[str, Any]) -> Any:
+    """A value given with `--config`, in the type the schema wants at its place where it is
+    text Snakemake left a string (or a 0 or 1 where a boolean is wanted); anything else
+    unchanged, for the schema's and TrainConfig's checks to judge."""
+    kind = schema.get("type")
+    if kind == "object" and isinstance(value, dict):
+        properties = schema.get("properties", {})
+        return {key: typed_text(item, properties.get(key, {})) for key, item in value.items()}
+    if kind == "array" and isinstance(value, list):
+        return [typed_text(item, schema.get("items", {})) for item in value]
+    if kind == "boolean" and isinstance(value, (str, int)) and not isinstance(value, bool):
+        return COMMAND_LINE_BOOLEANS.get(str(value), value)
+    if not isinstance(value, str):
+        return value
+    if kind == "integer" and _INTEGER_TEXT.fullmatch(value):
+        return int(value)
+    if kind == "number" and _NUMBER_TEXT.fullmatch(value) and math.isfinite(float(value)):
+        return float(value)
+    return value
+
+
+def command_line_typed(config: dict[str, Any], given: Mapping[str, Any]) -> dict[str, Any]:
+    """`config` (Snakemake's, the `--config` values `given` merged last) with each of those
+    values read as its key's type (typed_text)."""
+    return merged(config, typed_text(dict(given), study_schema()))
 
 
 def expand_cells(series: list[dict]) -> tuple[Cell, ...]:
@@ -166,6 +208,7 @@ def load_study(config: dict[str, Any]) -> Study:
         resources=Resources(**config.get("resources", {})),
         tensorboard=config.get("tensorboard", True),
         published_curve=published,
+        replace_finished=config.get("replace_finished", False),
     )
 
 
