@@ -294,7 +294,7 @@ def test_bad_status_configfile(tmp_path, capsys, text, fragments):
 
 def test_status_of_another_run(capsys):
     code = cli.main(["status", "--root", str(REPO), "--run", "nosuchrun"])
-    assert_one_line(capsys, code, "'nosuchrun'", "'paper'")
+    assert_one_line(capsys, code, "--run nosuchrun", "run 'paper'", "pass the --configfile files")
 
 
 # ---- the study config, as the Snakefile reads it -----------------------------------------

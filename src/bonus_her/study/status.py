@@ -1,16 +1,20 @@
-"""`bonus-her status`: which cells of a pipeline run are finished, in progress or pending.
+"""`bonus-her status`: which cells of a pipeline run are finished, in progress or pending,
+and what the pipeline's command would do next.
 
 A cell (and training seed) is finished when its training's files and every evaluation
 exist, in progress when its checkpoint exists (the epoch comes from the checkpoint's
 progress file), pending otherwise; one whose train.json exists beside a missing or
 unreadable training file is reported with the command that rebuilds it (Snakemake by itself
-does not rebuild a deleted file whose consumers are newer). Time left is projected from the
-finished trainings' seconds per episode.
+does not rebuild a deleted file whose consumers are newer), and one whose train.json
+records other training settings as such: the pipeline stops at it, with the line it prints
+then, or with replace_finished retrains it. Time left is projected from the finished
+trainings' seconds per episode.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from bonus_her.common.errors import UserError
@@ -34,6 +38,15 @@ from bonus_her.study.preset import Study, read_study
 EPISODES_PER_CORE_SECOND = 4.1
 
 
+def settings_differing(used: object, training: TrainConfig) -> set[str]:
+    """The training settings on which a train.json's `config` differs from `training` (none
+    when it is no mapping: such a file is left to collect_run's checks)."""
+    if not isinstance(used, dict):
+        return set()
+    wanted = training.to_dict()
+    return {name for name in wanted if used.get(name) != wanted[name]}
+
+
 def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[int, dict[str, tuple[list, object]]]:
     """How many finished trainings under `results` used other settings than `training`, and
     per changed setting (the values they used, the value now). Unreadable files are left to
@@ -45,9 +58,7 @@ def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[
             used = json.loads(summary_path.read_text())["config"]
         except (OSError, ValueError, KeyError, TypeError):
             continue
-        if not isinstance(used, dict):
-            continue
-        differing = {name for name in wanted if used.get(name) != wanted[name]}
+        differing = settings_differing(used, training)
         if differing:
             count += 1
             for name in differing:
@@ -88,6 +99,9 @@ def cell_states(root: Path, study: Study) -> list[dict]:
                 damaged = [Path(name).name for name in missing] or ["train.json (unreadable)"]
                 row.update(state="incomplete", epoch=0, episodes=0, seconds=0.0, damaged=damaged,
                            model=cell_path(results, MODEL, cell, seed).relative_to(root))
+            elif summary is not None and settings_differing(summary.get("config"), study.training):
+                # Snakemake retrains it (its settings are the train rule's params), or stops first.
+                row.update(state="other settings", epoch=0, episodes=0, seconds=0.0)
             elif summary is not None:
                 evaluated = sum(cell_path(results, EVALUATION, cell, seed, test_seed=t).exists()
                                 for t in study.test_seeds)
@@ -123,12 +137,50 @@ def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
     return remaining * per_episode
 
 
+def configs_named(configfiles: list[Path] | None) -> str:
+    return " + ".join(["config.yaml", *map(str, configfiles or [])])
+
+
+def run_mismatch_line(run: str, study: Study, configfiles: list[Path] | None) -> str:
+    """Why `--run` does not pick a run by itself: the study comes from the config files."""
+    return (f"--run {run}: the config files given ({configs_named(configfiles)}) are those of run {study.run!r}; "
+            f"pass the --configfile files that snakemake was given for run {run} (--run only checks them)")
+
+
+def no_configfile_line(root: Path, study: Study) -> str:
+    """Said when status reads config.yaml alone, with the other runs found under results/."""
+    runs = sorted(path.name for path in (Path(root) / "results").glob("*/") if path.name != study.run)
+    found = f"; results/ also holds {', '.join(runs)}" if runs else ""
+    return (f"no --configfile: this is the study of config.yaml alone (run {study.run}, "
+            f"{len(study.cells) * len(study.train_seeds)} trainings){found}; for another run pass the --configfile "
+            "files given to snakemake")
+
+
+def outlook_line(root: Path, study: Study, rows: list[dict], cores: int) -> str:
+    """What the pipeline's command would do next: stop at changed settings, build the report,
+    or train for the time left."""
+    if not study.replace_finished:
+        count, changed = finished_with_other_settings(Path(root) / results_dir(study.run), study.training)
+        if count:
+            return f"snakemake would stop: {settings_change_line(study.run, count, changed)}"
+    left = seconds_left(rows, study.training.episodes)
+    if all(row["state"] == "finished" for row in rows):
+        report = results_dir(study.run) / "paper.pdf"
+        return (f"every training is finished and evaluated; the report is {report}" if (Path(root) / report).exists()
+                else "every training is finished and evaluated; the snakemake command builds the tables and report")
+    if left is None:
+        return "time left: unknown until a training has reported its speed"
+    return f"time left: {left / 3600:.2f} core-hours of training ({left / 3600 / cores:.2f} h on {cores} cores)"
+
+
 def print_status(root: Path, run: str | None, configfiles: list[Path] | None, cores: int = 1,
                  summary: bool = False) -> None:
-    """One line per training (unless `summary`), then the counts and the time left."""
+    """One line per training (unless `summary`), then the counts and what the pipeline would do."""
     study = read_study(Path(root), configfiles)
     if run is not None and run != study.run:
-        raise UserError(f"run {run!r} does not match the config's run name {study.run!r}; pass its --configfile")
+        raise UserError(run_mismatch_line(run, study, configfiles))
+    if not configfiles:
+        print(f"bonus-her status: {no_configfile_line(Path(root), study)}", file=sys.stderr)
     rows = cell_states(Path(root), study)
     for row in [] if summary else rows:
         detail = {
@@ -138,17 +190,13 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
             "pending": "",
             "incomplete": (f"  ({', '.join(row.get('damaged', []))} missing or damaged: rerun your snakemake "
                            f"command with --forcerun {row.get('model')})"),
+            "other settings": "  (train.json: trained with other settings)",
         }[row["state"]]
         print(f"{row['cell']:>12s}  seed {row['seed']:<4d} {row['state']}{detail}")
     counts = {state: sum(row["state"] == state for row in rows)
               for state in ("finished", "trained", "in progress", "pending", "incomplete")}
+    # Named only when there are some, so that the usual line stays as it was.
+    if other := sum(row["state"] == "other settings" for row in rows):
+        counts["with other settings"] = other
     print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
-    left = seconds_left(rows, study.training.episodes)
-    if counts["finished"] == len(rows):
-        report = results_dir(study.run) / "paper.pdf"
-        print(f"every training is finished and evaluated; the report is {report}" if (Path(root) / report).exists()
-              else "every training is finished and evaluated; the snakemake command builds the tables and report")
-    elif left is None:
-        print("time left: unknown until a training has reported its speed")
-    else:
-        print(f"time left: {left / 3600:.2f} core-hours of training ({left / 3600 / cores:.2f} h on {cores} cores)")
+    print(outlook_line(Path(root), study, rows, cores))
