@@ -199,6 +199,22 @@ def test_bad_command_line_values_are_refused_in_one_line(entry, fragments):
         assert fragment in message, message
 
 
+def test_cores_on_a_cluster_other_than_threads_is_named_with_its_effect():
+    from bonus_her.study.preset import cluster_cores_line
+
+    assert cluster_cores_line(2, 2) is None
+    assert cluster_cores_line(1, 4) == (
+        "--cores is 1 and on a cluster it is the CPUs of each job: it caps the config's threads: 4 at 1 per job; "
+        "pass --cores 4 (docs/CLUSTER.md, 'What each SLURM job asks for')")
+    assert cluster_cores_line(8, 1) == (
+        "--cores is 8 and on a cluster it is the CPUs of each job: a cell's job asks for up to 8 CPUs for its "
+        "evaluations side by side, while its training uses threads: 1; pass --cores 1 (docs/CLUSTER.md, 'What each "
+        "SLURM job asks for')")
+    assert cluster_cores_line(None, 1).startswith(
+        "--cores is unset and on a cluster it is the CPUs of each job: a cell's job asks for the CPUs of all its "
+        "evaluations")
+
+
 @pytest.mark.slow
 def test_snakemake_refuses_a_bad_config_in_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"

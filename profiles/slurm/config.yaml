@@ -13,11 +13,17 @@
 # Memory, time limit and threads of `train` and `evaluate` come from the
 # workflow config (`resources: train_mem_mb / train_runtime / evaluate_*`, and
 # `threads`), sized per budget: the paper budget asks 3000 MB and 600 min per
-# training cell (one cell is ~6.5 core-hours in fp32 on this project's 2-core Xeon VM,
+# training (one cell is ~6.5 core-hours in fp32 on this project's 2-core Xeon VM,
 # README 'Reproducing the full paper'), the quick budget 15 min. Change them in your config
 # file. `set-resources` below would OVERRIDE them for every budget, so use it only for what
-# the config cannot say.
-# sbatch --cpus-per-task follows the rule's `threads`. The disk a training needs (`disk_mb`,
+# the config cannot say. What each SLURM job then asks for (a cell's job: its training,
+# evaluations and collect_run one after another, in the memory of the largest):
+# docs/CLUSTER.md, 'What each SLURM job asks for'.
+# `cores` below is the CPUs of each SLURM job: keep it equal to the config's `threads` (1 by
+# default). Snakemake fits a cell's jobs into that width, so it runs the evaluations one
+# after another on the one CPU the training used; a larger value would request CPUs for
+# evaluations side by side that the training never uses, a smaller one caps `threads`.
+# The disk a training needs (`disk_mb`,
 # its checkpoint twice over while it is replaced: ~0.7 GB at the paper budget) is computed by
 # the workflow from the settings; the plugin does not pass it to sbatch, so it matters only
 # where a site maps it (e.g. to --tmp) or to Snakemake's own scheduling.
@@ -36,10 +42,17 @@
 #     first check after 40 s).
 #  4. GPUs: set `training: {device: cuda}` in the config: `train` then requests
 #     the `gpu` resource (1), which the plugin turns into `sbatch --gpus=1`.
-#     Send it to your GPU partition:
+#     Send the cells to your GPU partition: a cell's train, evaluate and collect_run
+#     jobs are ONE SLURM job, so all three name the partition (Snakemake refuses a
+#     group whose jobs ask for different ones). Add under `set-resources:` below:
 #         set-resources:
 #           train:
 #             slurm_partition: gpu
+#           evaluate:
+#             slurm_partition: gpu
+#           collect_run:
+#             slurm_partition: gpu
+#     The later rules keep `default-resources`' partition.
 #     Sites that want GRES syntax instead use `gres: "gpu:1"` (then set the
 #     config so that `gpu` is 0, not both); `gpu_model: a100` gives --gpus=a100:1.
 #  5. Slow compute nodes: raise `resources: train_runtime` in the config; or
@@ -54,6 +67,7 @@
 
 executor: slurm
 jobs: 100                  # max. jobs queued/running at once
+cores: 1                   # CPUs of each SLURM job: the config's `threads` (see top)
 retries: 1                 # resubmit a failed job once, then give up
 rerun-incomplete: true
 keep-going: true           # a failed cell does not stop the other cells
@@ -73,8 +87,8 @@ default-resources:
 set-resources:
   # train / evaluate: sized by the config (see top); site overrides go here, e.g.
   # train:
-  #   slurm_partition: gpu
   #   runtime: 900
+  # and a GPU partition for the three rules of a cell (see 4.).
   aggregate:
     mem_mb: 2000
     runtime: 30

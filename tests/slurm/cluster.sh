@@ -9,6 +9,8 @@
 #   SLURM_TEST_DIR      state/spool/log/pid dir            (default /tmp/bonus-her-slurm)
 #   SLURM_TEST_TIMEOUT  seconds to wait for an idle node   (default 60)
 #   SLURM_TEST_PARTITION  partition name                   (default main)
+#   SLURM_TEST_GPU_PARTITION  a second partition on the same node, for the profile's
+#                       GPU route (no GPU behind it)       (default gpu)
 #
 # The generated config is $SLURM_TEST_DIR/slurm.conf. It is linked to
 # /etc/slurm/slurm.conf when that path is free (or already our link), so that
@@ -20,6 +22,7 @@ set -euo pipefail
 TEST_DIR="${SLURM_TEST_DIR:-/tmp/bonus-her-slurm}"
 TIMEOUT="${SLURM_TEST_TIMEOUT:-60}"
 PARTITION="${SLURM_TEST_PARTITION:-main}"
+GPU_PARTITION="${SLURM_TEST_GPU_PARTITION:-gpu}"
 CONF="$TEST_DIR/slurm.conf"
 SYS_CONF=/etc/slurm/slurm.conf
 RUN_DIR="$TEST_DIR/run"
@@ -205,6 +208,7 @@ Waittime=0
 MailProg=/bin/true
 NodeName=${HOST} NodeAddr=127.0.0.1 CPUs=${cpus} RealMemory=${real_mem} State=UNKNOWN
 PartitionName=${PARTITION} Nodes=ALL Default=YES MaxTime=INFINITE State=UP
+PartitionName=${GPU_PARTITION} Nodes=ALL Default=NO MaxTime=INFINITE State=UP
 EOF
     # Make the config the system default when that is safe.
     mkdir -p /etc/slurm
@@ -281,7 +285,7 @@ cmd_start() {
     start_daemon slurmctld "$CTLD_PID" "$CTLD_LOG" -c -f "$CONF"
     start_daemon slurmd "$SLURMD_PID" "$SLURMD_LOG" -f "$CONF"
     wait_idle
-    log "up in $((SECONDS - t0))s: node $HOST $(node_state), partition $PARTITION, conf $CONF"
+    log "up in $((SECONDS - t0))s: node $HOST $(node_state), partitions $PARTITION and $GPU_PARTITION, conf $CONF"
 }
 
 # stop_pidfile PIDFILE NAME

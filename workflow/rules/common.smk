@@ -10,7 +10,11 @@ from bonus_her.study.cells import REFERENCE, Cell
 from bonus_her.common.errors import UserError
 from bonus_her.report.figure_specs import figures_of
 from bonus_her.study.config import REPORTED_AGENT_SETTINGS
-from bonus_her.study.preset import command_line_typed, load_study
+from bonus_her.study.preset import (
+    cluster_cores_line,
+    command_line_typed,
+    load_study,
+)
 from bonus_her.study.status import (
     EPISODES_PER_CORE_SECOND,
     cost_line,
@@ -27,6 +31,13 @@ except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
 RESULTS = str(layout.results_dir(STUDY.run))
+# On a cluster --cores is each job's CPUs, and the width Snakemake fits a cell's group into;
+# Snakemake itself tells a cluster run by its --jobs (nodes), set only there.
+if workflow.nodes is not None and workflow.is_main_process:
+    if _cores_problem := cluster_cores_line(
+        workflow.resource_settings.cores, STUDY.threads
+    ):
+        print(f"bonus-her: {_cores_problem}", file=sys.stderr)
 # A changed training setting would retrain every cell into the same folder, replacing its
 # finished models: that takes a decision, not a silent rerun.
 if not STUDY.replace_finished:

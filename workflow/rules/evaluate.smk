@@ -38,6 +38,11 @@ rule collect_run:
         "cell"
     conda:
         "../../envs/bonus-her.yaml"
+    threads: 1
+    # Its own small request: the default would add its minutes to the cell's SLURM job.
+    resources:
+        mem_mb=500,
+        runtime=5,
     params:
         test_seeds=STUDY.test_seeds,
         test_episodes=STUDY.test_episodes,

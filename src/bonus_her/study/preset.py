@@ -31,12 +31,13 @@ from bonus_her.study.tasks import check_env_id
 @dataclass(frozen=True)
 class Resources:
     """What the scheduler is asked for per job of the heavy rules (MB, minutes); the
-    defaults fit a paper cell, measured in docs/CLUSTER.md's cost table."""
+    defaults fit a paper cell, measured in docs/CLUSTER.md's cost table (an evaluation
+    there takes ~75 s)."""
 
     train_mem_mb: int = 3000
     train_runtime: int = 600
     evaluate_mem_mb: int = 1000
-    evaluate_runtime: int = 30
+    evaluate_runtime: int = 10
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,22 @@ class Study:
     tensorboard: bool = True  # TensorBoard events per training (bonus_her.training.tensorboard_log)
     published_curve: str | None = None  # a learning benchmark's published curve (bonus_her.analysis.benchmark)
     replace_finished: bool = False  # retrain finished trainings made with other settings (config replace_finished)
+
+
+def cluster_cores_line(cores: int | None, threads: int) -> str | None:
+    """What is wrong with --cores on a cluster, where it is the CPUs of each job and the
+    width Snakemake fits a cell's jobs into; None when it equals `threads`."""
+    if cores == threads:
+        return None
+    if cores is not None and cores < threads:
+        effect = f"it caps the config's threads: {threads} at {cores} per job"
+    else:
+        width = "the CPUs of all its evaluations side by side" if cores is None else \
+            f"up to {cores} CPUs for its evaluations side by side"
+        effect = f"a cell's job asks for {width}, while its training uses threads: {threads}"
+    shown_cores = "unset" if cores is None else str(cores)
+    return (f"--cores is {shown_cores} and on a cluster it is the CPUs of each job: {effect}; pass --cores {threads} "
+            "(docs/CLUSTER.md, 'What each SLURM job asks for')")
 
 
 def _location(path) -> str:
