@@ -97,6 +97,23 @@ def test_changing_a_training_setting_stops_then_retrains_every_cell_when_told(ti
     assert planned_jobs(tiny_run, tiny_override(tiny_run, "renamed", renamed))["train"] == 3
 
 
+def test_a_target_outside_the_study_is_refused_in_one_line_and_the_readmes_forms_run(tiny_run):
+    typo = "results/tiny/cells/P50_B5_NG/seed0/model.safetensors"
+    refused = snakemake(tiny_run, "-n", typo, "--configfile", "config/tiny.yaml")
+    assert refused.returncode != 0 and "Traceback" not in refused.stderr
+    assert refused.stderr.splitlines()[-1] == (
+        f"bonus-her: target {typo} is outside the study: cell P50_B5_NG is not in run tiny's study; its cells: "
+        "P50_B-1_B, P100_B0_REF, P0_B1_B")
+    assert "rule train" not in refused.stdout + refused.stderr
+    # A path the command line does not name as a cell's still matches no rule outside the study.
+    log = snakemake(tiny_run, "-n", "results/tiny/logs/train/P50_B5_NG/seed0.log", "--configfile", "config/tiny.yaml")
+    assert log.returncode != 0 and "rule train" not in log.stdout + log.stderr
+    cell = "results/tiny/cells/P50_B-1_B/seed0/model.safetensors"
+    for form in ((cell, "--configfile", "config/tiny.yaml"), ("--configfile", "config/tiny.yaml", "--", cell)):
+        result = snakemake(tiny_run, "-n", *form)
+        assert result.returncode == 0 and "Nothing to be done" in result.stdout + result.stderr, result.stderr[-2000:]
+
+
 def test_changing_the_test_budget_re_evaluates_without_retraining(tiny_run):
     def more_test_episodes(config):
         config["test_episodes"] = 5

@@ -3,6 +3,7 @@ import os
 import shutil
 import sys
 from importlib.util import find_spec
+from pathlib import Path
 
 from bonus_her.files.sizes import checkpoint_bytes_bound
 from bonus_her.study import layout
@@ -21,6 +22,7 @@ from bonus_her.study.status import (
     finished_with_other_settings,
     settings_change_line,
 )
+from bonus_her.study.targets import outside_study_line, study_wildcards
 from bonus_her.study.tasks import TASK_DIMENSIONS
 
 # --config values arrive as text; read in place, so that the jobs' scripts see them typed too.
@@ -31,6 +33,10 @@ except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
 RESULTS = str(layout.results_dir(STUDY.run))
+# Snakemake hands the Snakefile no targets; the command line holds them.
+if workflow.is_main_process:
+    if _outside := outside_study_line(sys.argv[1:], STUDY, Path.cwd()):
+        sys.exit(f"bonus-her: {_outside}")
 # On a cluster --cores is each job's CPUs, and the width Snakemake fits a cell's group into;
 # Snakemake itself tells a cluster run by its --jobs (nodes), set only there.
 if workflow.nodes is not None and workflow.is_main_process:
@@ -66,10 +72,9 @@ FIGURES = figures_of({"published_curve": STUDY.published_curve})
 ANALYSES = ("comparison", "claims", "reward_check")
 
 
+# Only the study's cells and seeds: no job is ever planned for another.
 wildcard_constraints:
-    cell=r"P\d+_B-?\d+_[A-Z]+",
-    seed=r"\d+",
-    test_seed=r"\d+",
+    **study_wildcards(STUDY),
 
 
 def result(pattern):
