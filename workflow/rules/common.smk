@@ -3,6 +3,7 @@ import os
 import shutil
 import sys
 from importlib.util import find_spec
+from pathlib import Path
 
 from bonus_her.files.sizes import checkpoint_bytes_bound
 from bonus_her.study import layout
@@ -10,24 +11,42 @@ from bonus_her.study.cells import REFERENCE, Cell
 from bonus_her.common.errors import UserError
 from bonus_her.report.figure_specs import figures_of
 from bonus_her.study.config import REPORTED_AGENT_SETTINGS
-from bonus_her.study.preset import load_study
+from bonus_her.study.preset import (
+    cluster_cores_line,
+    command_line_typed,
+    load_study,
+)
 from bonus_her.study.status import (
     EPISODES_PER_CORE_SECOND,
     cost_line,
     finished_with_other_settings,
     settings_change_line,
 )
+from bonus_her.study.targets import outside_study_line, study_wildcards
 from bonus_her.study.tasks import TASK_DIMENSIONS
 
+# --config values arrive as text; read in place, so that the jobs' scripts see them typed too.
+config.update(command_line_typed(config, workflow.config_settings.config))
 try:
     STUDY = load_study(config)
 except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
 RESULTS = str(layout.results_dir(STUDY.run))
+# Snakemake hands the Snakefile no targets; the command line holds them.
+if workflow.is_main_process:
+    if _outside := outside_study_line(sys.argv[1:], STUDY, Path.cwd()):
+        sys.exit(f"bonus-her: {_outside}")
+# On a cluster --cores is each job's CPUs, and the width Snakemake fits a cell's group into;
+# Snakemake itself tells a cluster run by its --jobs (nodes), set only there.
+if workflow.nodes is not None and workflow.is_main_process:
+    if _cores_problem := cluster_cores_line(
+        workflow.resource_settings.cores, STUDY.threads
+    ):
+        print(f"bonus-her: {_cores_problem}", file=sys.stderr)
 # A changed training setting would retrain every cell into the same folder, replacing its
 # finished models: that takes a decision, not a silent rerun.
-if config.get("replace_finished") is not True:
+if not STUDY.replace_finished:
     _count, _changed = finished_with_other_settings(RESULTS, STUDY.training)
     if _count:
         sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed)}")
@@ -53,10 +72,9 @@ FIGURES = figures_of({"published_curve": STUDY.published_curve})
 ANALYSES = ("comparison", "claims", "reward_check")
 
 
+# Only the study's cells and seeds: no job is ever planned for another.
 wildcard_constraints:
-    cell=r"P\d+_B-?\d+_[A-Z]+",
-    seed=r"\d+",
-    test_seed=r"\d+",
+    **study_wildcards(STUDY),
 
 
 def result(pattern):
