@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import output_columns
 import pandas as pd
 import pytest
 
@@ -82,7 +83,7 @@ def _tables(results: Path, seeds=SEEDS, cells=CELLS) -> tuple[pd.DataFrame, pd.D
 def test_each_training_seed_pools_all_its_test_episodes(results: Path) -> None:
     evaluations, seeds, _ = _tables(results)
     assert evaluations[["test_episodes", "test_successes"]].iloc[0].tolist() == [10, 3]
-    assert list(seeds.columns) == list(aggregate.SEED_COLUMNS)
+    assert tuple(seeds.columns) == output_columns.SEEDS
     run = seeds.set_index(["cell", "train_seed"]).loc[("50:-1:B", 0)]
     assert (run["test_episodes"], run["test_successes"], run["test_success"]) == (20, 8, 0.4)
     assert run["test_reward"] == pytest.approx((8 * -10 + 12 * -50) / 20)
@@ -109,7 +110,7 @@ def test_realised_pressure_is_the_bonus_received_per_training_step(results: Path
 
 def test_cell_intervals_run_over_training_seeds(results: Path) -> None:
     _, seeds, table = _tables(results)
-    assert list(table.columns) == list(aggregate.TABLE_COLUMNS)
+    assert tuple(table.columns) == output_columns.TABLE
     row = table.set_index("cell").loc["50:-1:B"]
     per_seed = np.array([0.4, 0.4, 0.95])
     assert row["test_success_mean"] == pytest.approx(per_seed.mean())
@@ -162,7 +163,7 @@ def test_no_interval_below_the_minimum_of_seeds(results: Path) -> None:
 
 def test_stage_rewards_hold_rollout_and_replay_rows(results: Path) -> None:
     stage_rewards = aggregate.collect_stage_rewards(_records(results))
-    assert list(stage_rewards.columns) == list(aggregate.STAGE_COLUMNS)
+    assert tuple(stage_rewards.columns) == output_columns.STAGE_REWARDS
     per_run = stage_rewards.groupby(["cell", "train_seed"]).size()
     assert per_run.loc[("100:0:REF", 0)] == 6 and per_run.loc[("100:0:REF", 2)] == 6
     replay = stage_rewards[(stage_rewards["source"] == "replay") & (stage_rewards["train_seed"] == 0)]

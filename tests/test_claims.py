@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from fractions import Fraction
 
 import numpy as np
+import output_columns
 import pandas as pd
 import pytest
 from scipy import stats as scipy_stats
@@ -62,9 +63,7 @@ NEGATIVE = ("100:0:REF", "90:-1:B", "50:-1:B", "0:-1:B", "50:-5:NG", "10:-5:NG",
 
 def test_claims_have_five_rows_with_the_documented_columns() -> None:
     result = claims.check_claims(_frames(dict.fromkeys(NEGATIVE, [0.5])), n_permutations=PERMUTATIONS)
-    assert list(result.columns) == ["claim", "statement", "test", "method", "estimate", "p_support", "p_contradict",
-                                    "p_value", "p_adjusted", "look", "alpha", "n", "n_unit", "min_seeds", "verdict",
-                                    "note"]
+    assert tuple(result.columns) == output_columns.CLAIMS
     assert result["claim"].tolist() == [1, 2, 3, 4, 5]
     assert (result["n_unit"] == "training runs").all()
     assert result["statement"].str.len().min() > 10 and result["test"].str.len().min() > 10

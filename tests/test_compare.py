@@ -7,6 +7,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+import output_columns
 import pandas as pd
 import pytest
 
@@ -80,7 +81,7 @@ def test_rows_sharing_only_part_of_the_key_are_not_suspicious() -> None:
 def test_full_grid_comparison_statuses() -> None:
     comparison = _compare(_table(_grid_cells()), compare.load_paper_results())
     assert len(comparison) == 76
-    assert list(comparison.columns) == list(compare.COMPARISON_COLUMNS)
+    assert tuple(comparison.columns) == output_columns.COMPARISON
     assert comparison["status"].value_counts().to_dict() == {"reported": 70, "suspicious": 5, "not reported": 1}
     missing = comparison[comparison["status"] == "not reported"]
     assert missing["cell"].tolist() == ["90:-1:B"] and missing["paper_id"].isna().all()

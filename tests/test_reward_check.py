@@ -8,6 +8,7 @@ from dataclasses import asdict, replace
 from importlib import resources
 
 import numpy as np
+import output_columns
 import pandas as pd
 import pytest
 
@@ -76,7 +77,7 @@ def _flagged(check: pd.DataFrame) -> set[tuple[str, ...]]:
 
 def test_totals_that_follow_the_rule_are_not_flagged() -> None:
     check = reward_check.build_reward_check(_stage_rewards(_grid_cells()))
-    assert list(check.columns) == list(reward_check.CHECK_COLUMNS)
+    assert tuple(check.columns) == output_columns.REWARD_CHECK
     assert len(check) == 6 * 76
     assert not check["flagged"].any()
     assert (check["rate_z"].abs().fillna(0) <= reward_check.Z_LIMIT).all()

@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import output_columns
 import pandas as pd
 import pytest
 from scipy import stats as scipy_stats
@@ -270,14 +271,14 @@ def test_curves_csv_is_every_runs_curve_with_its_cell(tables):
 
 def test_seeds_csv_column_by_column(tables):
     study, found = tables
-    assert_frame_matches(found["seeds"], expected_seeds(study)[list(aggregate.SEED_COLUMNS)])
+    assert_frame_matches(found["seeds"], expected_seeds(study)[list(output_columns.SEEDS)])
 
 
 def test_table_csv_column_by_column(tables):
     study, found = tables
     expected = expected_table(study, expected_seeds(study))
     assert expected[["test_success_median_low", "test_success_median_high"]].notna().all().all()
-    assert_frame_matches(found["table"], expected[list(aggregate.TABLE_COLUMNS)])
+    assert_frame_matches(found["table"], expected[list(output_columns.TABLE)])
 
 
 def test_evaluations_csv_has_one_row_per_evaluation(tables):
