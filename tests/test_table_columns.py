@@ -238,20 +238,33 @@ def assert_frame_matches(found: pd.DataFrame, expected: pd.DataFrame) -> None:
 
 # --- the checks -----------------------------------------------------------------------------
 
-def test_the_study_exercises_every_branch(tables):
-    """The raw numbers are irregular enough to tell the conventions apart, and no running
-    mean sits on a threshold, where the order of a float sum would decide."""
+def test_the_code_takes_every_branch_on_this_study(tables):
+    """The tables the code wrote show each branch of the speed and interval columns taken, so
+    the column tests below compare every branch: runs that reach a level and runs censored at
+    the budget (one reaching it at the last point), cells with a Kaplan-Meier median and cells
+    without, the interval of the median seed, and a seed's pooled test success that differs
+    from the mean of its test seeds' rates (the test seeds have different sizes)."""
+    _, found = tables
+    seeds, table = found["seeds"], found["table"]
+    budget = EPOCHS * EPISODES_PER_EPOCH
+    for percent in (50, 90):
+        reached, time = seeds[f"reached_{percent}"], seeds[f"episodes_to_{percent}"]
+        assert sorted(set(reached)) == [0.0, 1.0]
+        assert (time[reached == 0] == budget).all() and (time[reached == 1] < budget).any()
+        assert table[f"episodes_to_{percent}"].isna().any() and table[f"episodes_to_{percent}"].notna().any()
+        assert table[f"reached_{percent}"].between(0, 1, inclusive="neither").any()
+    assert ((seeds["reached_50"] == 1) & (seeds["episodes_to_50"] == budget)).any()
+    assert table[["test_success_ci_low", "test_success_median_low", "test_success_median_high"]].notna().all().all()
+    rates = found["evaluations"].groupby(["cell", "train_seed"])["test_success_rate"].mean()
+    pooled = seeds.set_index(["cell", "train_seed"])["test_success"]
+    assert ((pooled - rates.loc[pooled.index]).abs() > 1e-3).sum() >= len(seeds) // 2
+
+
+def test_no_running_mean_of_the_study_sits_on_a_threshold(tables):
+    """A guard on this file's input: where a running mean sat on a level, the order of a float
+    sum would decide whether it is reached, and the independent computation could differ from
+    the code's without either being wrong."""
     study, _ = tables
-    seeds = expected_seeds(study)
-    assert seeds["reached_50"].any() and not seeds["reached_50"].all()
-    assert not seeds["reached_90"].all()
-    # Pooling the test episodes differs from averaging the two test seeds' rates.
-    differs = []
-    for run in study.values():
-        episodes, successes, _ = pooled(run)
-        rates = [sum(outcome) / len(outcome) for outcome, _ in run["evaluations"].values()]
-        differs.append(abs(successes / episodes - np.mean(rates)) > 1e-3)
-    assert sum(differs) >= len(study) // 2
     reference_success = np.mean([pooled(run)[1] / pooled(run)[0]
                                  for (label, _), run in study.items() if label == "100:0:REF"])
     for run in study.values():
