@@ -4,11 +4,14 @@ Per cycle (baselines/her/experiment/train.py and ddpg.py): the workers roll out,
 its new episodes and updates the normalisers from a HER sample of those episodes, then
 n_batches gradient steps, then one target update, after which the rollout actor takes the
 new weights. After an epoch's last cycle, one set of test rollouts. The agent's, the buffers'
-and the rollouts' calls are recorded by wrappers that call the real code through.
+and the rollouts' calls are recorded by wrappers that call the real code through. The agent
+rolls out with a copy of its actor, as on a GPU (on the CPU the rollout actor is the actor
+itself, so a missing sync could not show).
 """
 
 from __future__ import annotations
 
+import copy
 import io
 
 import numpy as np
@@ -28,6 +31,24 @@ CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=10, episodes=20, n_workers=
 CYCLE = ["rollout", "store", "normalizers", "store", "normalizers", "update", "update", "update", "targets", "sync"]
 
 
+class CopiedRolloutActor(DDPG):
+    """What a GPU agent holds: a separate CPU copy of the actor for the rollouts, which only
+    sync_rollout_actor brings up to date."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.rollout_actor = copy.deepcopy(self.actor)
+
+
+def weights(network: torch.nn.Module) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in network.parameters()]
+
+
+def acting_weights(agent: DDPG) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """(the rollout actor's weights, the trained actor's) when a rollout starts."""
+    return weights(agent.rollout_actor), weights(agent.actor)
+
+
 def record(monkeypatch, owner, name: str, calls: list, label: str, before=None):
     """Replace owner.name by a wrapper that appends (label, detail) and calls the original."""
     original = getattr(owner, name)
@@ -42,8 +63,12 @@ def record(monkeypatch, owner, name: str, calls: list, label: str, before=None):
 @pytest.fixture
 def recorded(monkeypatch):
     calls: list = []
-    record(monkeypatch, train, "run_episodes", calls, "rollout")
-    record(monkeypatch, train, "test_episodes", calls, "test")
+    monkeypatch.setattr(train, "DDPG", CopiedRolloutActor)
+    # The training rollouts get the trainer's exploring policy, the test rollouts the agent's act.
+    record(monkeypatch, train, "run_episodes", calls, "rollout",
+           before=lambda envs, seeds, horizon, policy, draws: acting_weights(policy.__self__.agent))
+    record(monkeypatch, train, "test_episodes", calls, "test",
+           before=lambda envs, seeds, horizon, policy: acting_weights(policy.__self__))
     record(monkeypatch, ReplayBuffer, "store", calls, "store", before=lambda buffer, episodes, rng: episodes.obs.copy())
     record(monkeypatch, DDPG, "update_normalizers", calls, "normalizers",
            before=lambda agent, transitions: transitions.obs.copy())
@@ -56,8 +81,7 @@ def recorded(monkeypatch):
 
 
 def snapshot(agent: DDPG) -> dict[str, list[torch.Tensor]]:
-    return {name: [p.detach().clone() for p in getattr(agent, name).parameters()]
-            for name in ("actor", "critic", "target_actor", "target_critic")}
+    return {name: weights(getattr(agent, name)) for name in ("actor", "critic", "target_actor", "target_critic")}
 
 
 def test_each_cycle_and_epoch_runs_in_baselines_order(recorded):
@@ -65,6 +89,20 @@ def test_each_cycle_and_epoch_runs_in_baselines_order(recorded):
     order = [label for label, _ in calls]
     expected = CYCLE * 2 + ["test"] + CYCLE * 2 + ["test"] + CYCLE + ["test"]
     assert order == expected
+
+
+def test_every_rollout_acts_with_the_weights_the_last_cycle_trained(recorded):
+    """Training and test rollouts act with the rollout actor: each starts with it holding the
+    trained actor's weights, which change from cycle to cycle."""
+    calls, trainer = recorded
+    assert trainer.agent.rollout_actor is not trainer.agent.actor
+    starts = [detail for label, detail in calls if label in ("rollout", "test")]
+    assert len(starts) == 5 + 3
+    for rollout_weights, trained_weights in starts:
+        for copied, trained in zip(rollout_weights, trained_weights, strict=True):
+            torch.testing.assert_close(copied, trained, rtol=0, atol=0)
+    cycles = [detail[1] for label, detail in calls if label == "rollout"]
+    assert all(not torch.equal(before[0], after[0]) for before, after in zip(cycles, cycles[1:]))
 
 
 def test_the_normalizers_learn_from_the_episodes_just_stored(recorded):

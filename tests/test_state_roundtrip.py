@@ -75,6 +75,18 @@ def test_a_restored_agent_continues_exactly_like_the_original(rng):
     np.testing.assert_array_equal(original.act(probe.obs, probe.goal), restored.act(probe.obs, probe.goal))
 
 
+def test_a_restored_agent_acts_with_the_restored_actor_where_it_rolls_out_with_a_copy(rng):
+    """On a GPU the rollouts act with a CPU copy of the actor (on the CPU it is the actor
+    itself): a resumed run must act with the restored weights, not the fresh agent's."""
+    original = trained_agent(rng, seed=1)
+    restored = trained_agent(np.random.default_rng(99), seed=2)
+    restored.rollout_actor = copy.deepcopy(restored.actor)  # what a CUDA agent holds
+    restored.load_state_dict(copy.deepcopy(original.state_dict()))
+    assert_same_tensors(original, restored)
+    probe = random_batch(rng, 5)
+    np.testing.assert_array_equal(original.act(probe.obs, probe.goal), restored.act(probe.obs, probe.goal))
+
+
 def test_optimizer_moments_for_unknown_parameters_are_refused(rng):
     agent = trained_agent(rng, seed=1)
     state = agent.state_dict()
