@@ -72,15 +72,40 @@ def test_the_conda_envs_package_path_resolves_from_snakemakes_copy(tmp_path):
     assert "--no-deps" in editable  # every dependency comes from the pins above it
 
 
+# The sparse-reward Fetch tasks of gymnasium's registry (the Dense ones give no stages).
+SPARSE_FETCH = r"Fetch(?!\w*Dense)\w+-v4"
+
+
 def test_the_supported_tasks_are_the_sparse_fetch_tasks_gymnasium_robotics_registers():
-    import gymnasium
+    """In a fresh interpreter gymnasium knows no Fetch task until bonus_her.training.envs is
+    imported, and then exactly the supported ones, each registered with the sparse reward."""
+    import json
+    import subprocess
+    import sys
 
     from bonus_her.study.tasks import SUPPORTED_ENV_IDS
-    from bonus_her.training import envs  # registers the robotics envs
 
-    assert envs.make_env  # the import above is what registers them
-    registered = sorted(name for name in gymnasium.registry if re.fullmatch(r"Fetch(?!\w*Dense)\w+-v4", name))
-    assert list(SUPPORTED_ENV_IDS) == registered
+    script = (
+        "import json, re, gymnasium\n"
+        f"def fetch(): return sorted(name for name in gymnasium.registry if re.fullmatch({SPARSE_FETCH!r}, name))\n"
+        "before = fetch()\n"
+        "import bonus_her.training.envs\n"
+        "print(json.dumps({'before': before, 'after': {name: gymnasium.spec(name).kwargs for name in fetch()}}))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True)
+    found = json.loads(result.stdout.splitlines()[-1])
+    assert found["before"] == []
+    assert found["after"] == {env_id: {"reward_type": "sparse"} for env_id in SUPPORTED_ENV_IDS}
+
+
+def test_make_env_gives_each_task_unwrapped_with_the_sparse_reward():
+    """No time limit or other wrapper: every caller runs its own number of steps per episode."""
+    from bonus_her.study.tasks import SUPPORTED_ENV_IDS
+    from bonus_her.training.envs import make_env
+
+    for env_id in SUPPORTED_ENV_IDS:
+        env = make_env(env_id)
+        assert (env.unwrapped is env, env.spec.id, env.reward_type) == (True, env_id, "sparse")
 
 
 def test_the_workflow_parses_without_the_training_stack(tmp_path):
