@@ -135,8 +135,11 @@ def test_one_training_seed_per_cell_gives_the_cells_own_numbers(results: Path) -
     assert row["test_success_mean"] == pytest.approx(0.95) and row["train_reward"] == pytest.approx(-12.0)
 
 
+# A warning is an output too: it lands in the aggregate job's log.
+@pytest.mark.filterwarnings("error")
 def test_without_the_reference_cell_no_speed_is_given(results: Path) -> None:
-    """Speed is measured against plain HER's final success: a study without it has none."""
+    """Speed is measured against plain HER's final success: a study without it has none, and
+    says nothing of it (no Kaplan-Meier median is taken of the missing times)."""
     _, seeds, table = _tables(results, cells=CELLS[:1])
     speed_columns = [f"{name}_{percent}" for name in ("episodes_to", "reached") for percent in (50, 90)]
     assert seeds[speed_columns].isna().all().all() and table[speed_columns].isna().all().all()

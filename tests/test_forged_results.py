@@ -265,6 +265,9 @@ HEADER = ",".join(CURVE_COLUMNS)
 @pytest.mark.parametrize(("text", "problem"), [
     ("", f"has the columns (none), not {', '.join(CURVE_COLUMNS)}"),
     ("epoch,episodes\n0,40\n", f"has the columns epoch, episodes, not {', '.join(CURVE_COLUMNS)}"),
+    # A carriage return inside a quoted name (only a file read without newline translation keeps it).
+    ('"epoch\r",' + curve_text(CURVE).split(",", 1)[1],
+     f"has the columns 'epoch\\r', {', '.join(CURVE_COLUMNS[1:])}, not {', '.join(CURVE_COLUMNS)}"),
     (HEADER + "\n", "has no epochs"),
     (curve_text([CURVE[0], (1, 40, 20, "x", 0.75, -6.0, 0.75)]), "has a value that is not a number in epoch row 1"),
     (curve_text([CURVE[0], (5, 40, 20, -7.0, 0.75, -6.0, 0.75)]),
@@ -277,8 +280,8 @@ HEADER = ",".join(CURVE_COLUMNS)
      "has episodes or updates that do not grow at epoch row 1"),
     (curve_text([CURVE[0], (1, 40, 5, -7.0, 0.75, -6.0, 0.75)]),
      "has episodes or updates that do not grow at epoch row 1"),
-], ids=["empty", "other-columns", "no-rows", "not-a-number", "epoch-skipped", "nan", "train-rate-above-1",
-        "test-rate-above-1", "episodes-stand-still", "updates-fall"])
+], ids=["empty", "other-columns", "carriage-return-in-a-name", "no-rows", "not-a-number", "epoch-skipped", "nan",
+        "train-rate-above-1", "test-rate-above-1", "episodes-stand-still", "updates-fall"])
 def test_a_bad_curve_is_refused_naming_the_row_and_the_retrain_command(tmp_path, text, problem):
     paths = write_run(tmp_path, curve=text)
     assert refusal_of(paths) == f"{paths['curve']} {problem}; {RETRAIN.format(model=paths['model'])}"

@@ -162,13 +162,19 @@ def read_curve(path: Path, remedy: str) -> list[dict]:
     except (UnicodeDecodeError, csv.Error) as error:
         raise check.fail(f"is not a readable CSV file ({error})") from None
     if header != CURVE_COLUMNS:
-        raise check.fail(f"has the columns {', '.join(header) or '(none)'}, not {', '.join(CURVE_COLUMNS)}")
+        raise check.fail(f"has the columns {_column_names(header)}, not {', '.join(CURVE_COLUMNS)}")
     if not rows:
         raise check.fail("has no epochs")
     curve: list[dict] = []
     for index, row in enumerate(rows):
         curve.append(_curve_point(check, row, index, curve[-1] if curve else None))
     return curve
+
+
+def _column_names(header: tuple[str, ...]) -> str:
+    """A header's names for a message, each as written unless it holds a line break or another
+    control character, which would break the one-line message: then quoted and escaped."""
+    return ", ".join(name if name.isprintable() else _short(name) for name in header) or "(none)"
 
 
 def _curve_point(check: _Checker, row: dict, index: int, previous: dict | None) -> dict:
