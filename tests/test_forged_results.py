@@ -387,9 +387,21 @@ def test_the_smallest_run_the_config_allows_is_accepted(tmp_path):
     (lambda r: r.update(provenance=5), "has a provenance 5 that is not an object"),
     (lambda r: r["provenance"].update(cpu=["a", "list"]),
      "has provenance.cpu = ['a', 'list'], not a string, number, boolean or null"),
+    (lambda r: r["provenance"].update(code_parts="abc"), "has provenance.code_parts = 'abc', not a list of code versions"),
+    (lambda r: r["provenance"].update(code_parts=[]), "has provenance.code_parts = [], not a list of code versions"),
+    (lambda r: r["provenance"].update(code_parts=[{"from_episode": 0, "git_commit": 5, "git_dirty": False}]),
+     "has provenance.code_parts[0] = {'from_episode': 0, 'git_commit': 5, 'git_dirty': False}, not a code version "
+     "(from_episode in [0, 40], git_commit a string or null, git_dirty a boolean or null)"),
+    (lambda r: r["provenance"].update(code_parts=[{"from_episode": 41, "git_commit": None, "git_dirty": None}]),
+     "has provenance.code_parts[0] = {'from_episode': 41, 'git_commit': None, 'git_dirty': None}, not a code version "
+     "(from_episode in [0, 40], git_commit a string or null, git_dirty a boolean or null)"),
+    (lambda r: r["provenance"].update(code_parts=[{"from_episode": 20, "git_commit": "a", "git_dirty": True},
+                                                  {"from_episode": 8, "git_commit": "b", "git_dirty": False}]),
+     "has provenance.code_parts out of order (each part starts after the one before it)"),
 ], ids=["rate-above-1", "horizon-0", "seed-bool", "cell", "stage-rewards-null", "no-curve", "curve-epoch",
         "curve-episodes-stand-still", "curve-short", "no-evaluations", "successes-above-episodes",
-        "evaluation-rate-above-1", "provenance-number", "provenance-list"])
+        "evaluation-rate-above-1", "provenance-number", "provenance-list", "code-parts-text", "code-parts-empty",
+        "code-part-commit-number", "code-part-after-the-end", "code-parts-out-of-order"])
 def test_a_forged_run_record_is_refused_with_the_exact_line(tmp_path, change, problem):
     path = tmp_path / "run.json"
     write_run_record(record_of(write_run(tmp_path / "files")), path)

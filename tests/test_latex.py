@@ -342,3 +342,16 @@ def test_provenance_names_the_device_once() -> None:
     assert [row[0] for row in rows] == ["2", "1"]
     assert rows[0][-1] == r"CPU \\" and rows[1][-1] == r"NVIDIA H100 \\"
     assert rows[1][1] == "aaaaaaaaaaaa (modified)"
+
+
+def test_provenance_names_every_code_version_of_a_resumed_training() -> None:
+    """A training resumed under other code shows each commit, with the episode it took over from."""
+    provenance = pd.DataFrame({
+        "git_commit": ["a" * 40, "a" * 40], "git_dirty": [False, False],
+        "hostname": ["node1", "node1"], "cpu": ["Xeon", "Xeon"], "torch_threads": [1, 1], "device_name": ["Xeon", "Xeon"],
+        "code_parts": [f"from episode 0: {'a' * 40}",
+                       f"from episode 0: {'a' * 40}; from episode 4000: {'b' * 40} (modified)"],
+    })
+    rows = [line.split(" & ") for line in latex.render_provenance_table(provenance).splitlines() if line.endswith(r"\\")][1:]
+    assert [(row[0], row[1]) for row in rows] == [
+        ("1", "aaaaaaaaaaaa"), ("1", "aaaaaaaaaaaa, from episode 4000 bbbbbbbbbbbb (modified)")]

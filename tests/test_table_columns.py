@@ -71,9 +71,18 @@ REPLAY = {key: {"transitions": 10 + index, "reward_sum": -5.0 - index, "bonus_tr
 
 
 def provenance_of(label: str, train_seed: int) -> dict:
+    """Odd seeds ran from a modified checkout; seeds 0, 3 and 6 were resumed under other code at episode 300."""
+    parts = [{"from_episode": 0, "git_commit": f"{train_seed:040d}", "git_dirty": train_seed % 2 == 1, "package": "0.1"}]
+    if train_seed % 3 == 0:
+        parts.append({"from_episode": 300, "git_commit": "f" * 40, "git_dirty": False, "package": "0.1"})
     return {"git_commit": f"{train_seed:040d}", "git_dirty": train_seed % 2 == 1, "hostname": f"node-{label}",
             "cpu": "a CPU", "torch_threads": 1 + train_seed, "device_name": "a CPU", "platform": "Linux",
-            "device": "cpu"}
+            "device": "cpu", "code_parts": parts}
+
+
+def code_parts_by_hand(train_seed: int) -> str:
+    first = f"from episode 0: {train_seed:040d}{' (modified)' if train_seed % 2 == 1 else ''}"
+    return first + (f"; from episode 300: {'f' * 40}" if train_seed % 3 == 0 else "")
 
 
 def write_files(results: Path, study: dict) -> list[Path]:
@@ -317,7 +326,8 @@ def test_timing_and_provenance_csv_hold_each_runs_record(tables):
     assert_frame_matches(found["timing"], pd.DataFrame(timing))
     names = ("git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "device_name", "platform")
     provenance = [{"cell": label, "train_seed": train_seed, **{name: provenance_of(label, train_seed)[name]
-                                                               for name in names}}
+                                                               for name in names},
+                   "code_parts": code_parts_by_hand(train_seed)}
                   for label, train_seed in study]
     expected = pd.DataFrame(provenance)
     got = found["provenance"]

@@ -135,6 +135,28 @@ def test_the_code_version_is_taken_when_the_training_starts(tmp_path, monkeypatc
     assert record["code_parts"] == [{"from_episode": 0, "git_commit": "a" * 40, "git_dirty": False, "package": "0.1.0"}]
 
 
+def test_an_evaluation_records_the_code_version_it_started_with(run, monkeypatch):
+    """The checkout moving on while a policy is evaluated changes nothing in its result."""
+    out, _, _ = run
+    from bonus_her.training import evaluate as evaluate_module
+
+    monkeypatch.setattr(provenance_module, "code_version", fake_code("a" * 40))
+    monkeypatch.setattr(evaluate_module, "code_version", fake_code("a" * 40), raising=False)
+    original_evaluate = evaluate_module.evaluate_model
+
+    def evaluate_then_checkout_moves(*args, **kwargs):
+        result = original_evaluate(*args, **kwargs)
+        monkeypatch.setattr(provenance_module, "code_version", fake_code("b" * 40, dirty=True))
+        monkeypatch.setattr(evaluate_module, "code_version", fake_code("b" * 40, dirty=True), raising=False)
+        return result
+
+    monkeypatch.setattr(evaluate_module, "evaluate_model", evaluate_then_checkout_moves)
+    result = evaluate_to_file(out / "model.safetensors", seed=1001, episodes=2, out=out / "eval.json")
+    on_disk = json.loads((out / "eval.json").read_text())
+    assert (result["provenance"]["git_commit"], result["provenance"]["git_dirty"]) == ("a" * 40, False)
+    assert on_disk["provenance"] == result["provenance"]
+
+
 def test_a_resumed_run_records_the_code_of_each_part(tmp_path, monkeypatch):
     checkpoint = tmp_path / "run.ckpt"
     monkeypatch.setattr(train, "code_version", fake_code("a" * 40))

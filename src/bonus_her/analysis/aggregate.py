@@ -214,13 +214,28 @@ def collect_timing(runs: Runs) -> pd.DataFrame:
                           "seconds": run["seconds"], "device": run["device"]} for (cell, seed), run in runs.items()])
 
 
-PROVENANCE_COLUMNS = ("cell", "train_seed", *PROVENANCE_FIELDS)
+PROVENANCE_COLUMNS = ("cell", "train_seed", *PROVENANCE_FIELDS, "code_parts")
+NO_CHECKOUT = "not a checkout"  # the code of a training run from an installed package, not a git checkout
+
+
+def code_parts_text(provenance: dict) -> str | None:
+    """Every code version a training ran under, in order, with the episode each took over from
+    ("from episode 0: <commit>; from episode 4000: <commit> (modified)"); None for a training
+    that predates the record of its parts."""
+    parts = provenance.get("code_parts")
+    if not parts:
+        return None
+    return "; ".join(f"from episode {part['from_episode']}: {part['git_commit'] or NO_CHECKOUT}"
+                     f"{' (modified)' if part['git_dirty'] else ''}" for part in parts)
 
 
 def collect_provenance(runs: Runs) -> pd.DataFrame:
-    """Where each training ran: kept apart from table.csv, which must be deterministic."""
+    """Where each training ran and under which code: kept apart from table.csv, which must be
+    deterministic. git_commit is the code the training started with; code_parts names every
+    version of a training resumed under other code."""
     return pd.DataFrame([{"cell": cell.label, "train_seed": seed,
-                          **{name: run["provenance"].get(name) for name in PROVENANCE_FIELDS}}
+                          **{name: run["provenance"].get(name) for name in PROVENANCE_FIELDS},
+                          "code_parts": code_parts_text(run["provenance"])}
                          for (cell, seed), run in runs.items()], columns=list(PROVENANCE_COLUMNS))
 
 

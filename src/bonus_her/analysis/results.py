@@ -349,3 +349,22 @@ def check_run_record(record: dict, path: Path) -> None:
         if not isinstance(provenance.get(name), _PLAIN_VALUE):
             raise check.fail(f"has provenance.{name} = {_short(provenance[name])}, not a string, number, "
                              "boolean or null")
+    if "code_parts" in provenance:
+        _check_code_parts(check, provenance["code_parts"], episodes)
+
+
+def _check_code_parts(check: _Checker, parts: Any, episodes: int) -> None:
+    """The code version of each part of a training (provenance.csv shows them all): the episode
+    it took over from, within the run and after the part before it, its commit and dirty flag."""
+    if not isinstance(parts, list) or not parts:
+        raise check.fail(f"has provenance.code_parts = {_short(parts)}, not a list of code versions")
+    for index, part in enumerate(parts):
+        if not isinstance(part, dict) or isinstance(part.get("from_episode"), bool) \
+                or not isinstance(part.get("from_episode"), int) or not 0 <= part["from_episode"] <= episodes \
+                or not isinstance(part.get("git_commit"), (str, type(None))) \
+                or not isinstance(part.get("git_dirty"), (bool, type(None))):
+            raise check.fail(f"has provenance.code_parts[{index}] = {_short(part)}, not a code version (from_episode "
+                             f"in [0, {episodes}], git_commit a string or null, git_dirty a boolean or null)")
+    starts = [part["from_episode"] for part in parts]
+    if any(later <= earlier for earlier, later in zip(starts, starts[1:])):
+        raise check.fail("has provenance.code_parts out of order (each part starts after the one before it)")

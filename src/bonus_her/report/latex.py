@@ -16,6 +16,7 @@ from pathlib import Path
 import jinja2
 import pandas as pd
 
+from bonus_her.analysis.aggregate import NO_CHECKOUT
 from bonus_her.analysis.stats import MIN_SEEDS_SHAPE
 from bonus_her.common.atomic import write_text_atomic
 from bonus_her.common.errors import UserError
@@ -308,15 +309,38 @@ def render_reward_check_table(check: pd.DataFrame) -> str:
 PROVENANCE_HEADER = ("Trainings", "Code (git commit)", "Host", "CPU", "Torch threads", "Device")
 
 
+def _short_commit(commit: str) -> str:
+    return commit if commit == NO_CHECKOUT else commit[:12]
+
+
+_CODE_PART = re.compile(r"from episode (\d+): (.+?)( \(modified\))?")
+
+
+def _code_parts_cell(parts: str) -> str:
+    """provenance.csv's code_parts ("from episode 0: <commit>; from episode 4000: <commit>
+    (modified)") as short commits: the first alone, each later one with the episode it took over from."""
+    shown = []
+    for index, part in enumerate(parts.split("; ")):
+        match = _CODE_PART.fullmatch(part)
+        if match is None:
+            return parts
+        commit = f"{_short_commit(match[2])}{match[3] or ''}"
+        shown.append(commit if index == 0 else f"from episode {match[1]} {commit}")
+    return ", ".join(shown)
+
+
 def render_provenance_table(provenance: pd.DataFrame) -> str:
     """Where the trainings ran: one row per distinct (commit, host, CPU, threads, device),
     with the number of trainings. Not deterministic across machines, so kept out of every
     table the tests compare byte for byte."""
     require_columns(provenance, ("git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "device_name"),
                     "provenance")
-    frame = provenance.fillna({"git_commit": "not a checkout", "git_dirty": False})
-    code = [f"{str(commit)[:12]}{' (modified)' if str(dirty) == 'True' else ''}"
+    frame = provenance.fillna({"git_commit": NO_CHECKOUT, "git_dirty": False})
+    code = [f"{_short_commit(str(commit))}{' (modified)' if str(dirty) == 'True' else ''}"
             for commit, dirty in zip(frame["git_commit"], frame["git_dirty"])]
+    if "code_parts" in frame:
+        code = [_code_parts_cell(parts) if isinstance(parts, str) else start
+                for parts, start in zip(frame["code_parts"], code)]
     keys = pd.DataFrame({"code": code, "host": frame["hostname"].astype(str), "cpu": frame["cpu"].astype(str),
                          "threads": frame["torch_threads"].astype(str),
                          # A CPU training's device is the CPU already named: say so instead of repeating it.

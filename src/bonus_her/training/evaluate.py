@@ -18,7 +18,7 @@ from bonus_her.common.errors import UserError
 from bonus_her.files.model import ModelFileError, SavedModel, check_model_fits, load_model
 from bonus_her.study.tasks import check_env_id
 from bonus_her.training.envs import EVALUATION_STREAM, env_dimensions, episode_seed, make_env
-from bonus_her.training.provenance import provenance
+from bonus_her.training.provenance import code_version, provenance
 from bonus_her.training.rollout import POLICY_BLOCK_ROWS, fixed_shape_policy, test_episodes
 
 # Ten thousand times the paper's 1,000 per test seed: a bound that stops a typo (an extra
@@ -84,9 +84,11 @@ def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | Non
 # pragma: no mutate start
 def evaluate_to_file(model_path: Path, seed: int, episodes: int, out: Path, threads: int = 1,
                      env_id: str | None = None) -> dict:
-    """Evaluate and write the result JSON (atomically), with where it was computed."""
+    """Evaluate and write the result JSON (atomically), with where it was computed: the code
+    version taken when the evaluation starts, as a training's is, not when it ends."""
+    code = code_version()
     result = evaluate_model(model_path, seed, episodes, env_id, threads)
-    result["provenance"] = provenance("cpu")
+    result["provenance"] = provenance("cpu", code=code)
     write_json_atomic(out, result)
     return result
 # pragma: no mutate end
