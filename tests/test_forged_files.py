@@ -105,6 +105,16 @@ def set_normaliser_sum(value: float):
     return change
 
 
+def set_normaliser_sumsq(value: float):
+    def change(tree):
+        tree["goal_normalizer"]["sumsq"] = np.full_like(tree["goal_normalizer"]["sumsq"], value)
+    return change
+
+
+def zero_normaliser_count(tree):
+    tree["obs_normalizer"]["count"] = 0  # beside the sums of a trained run's thousands of rows
+
+
 def set_seed(value):
     def change(tree):
         tree["seed"] = value
@@ -120,10 +130,13 @@ def oversize_network(tree):
     (set_first_actor_weight(float("nan")), "actor weights that are not finite"),
     (set_first_actor_weight(float("inf")), "actor weights that are not finite"),
     (set_normaliser_sum(float("nan")), "normaliser statistics that are not finite"),
+    (set_normaliser_sumsq(-1.0), "goal normaliser statistics with a negative sum of squares"),
+    (zero_normaliser_count, "observation normaliser statistics with a count of 0 beside non-zero sums"),
     (set_seed(2**70), "training seed"),
     (set_seed(-1), "training seed"),
     (oversize_network, "do not fit its own settings"),
-], ids=["nan-actor", "inf-actor", "nan-normaliser", "70-bit-seed", "negative-seed", "65536x64-network"])
+], ids=["nan-actor", "inf-actor", "nan-normaliser", "negative-sumsq", "count-0-with-sums", "70-bit-seed",
+        "negative-seed", "65536x64-network"])
 def test_a_forged_model_is_refused_in_one_line(tmp_path, capsys, change, message):
     forged = forge_model(tiny_model(tmp_path), change)
     started = time.perf_counter()

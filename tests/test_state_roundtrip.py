@@ -184,3 +184,17 @@ def test_a_full_checkpoint_is_within_its_bound_and_close_to_it(tmp_path):
     size = (tmp_path / "checkpoint").stat().st_size
     bound = checkpoint_bytes_bound(config, *TASK_DIMENSIONS[config.env_id])
     assert bound - header_bytes_bound(config) < size <= bound
+
+
+@pytest.mark.parametrize(
+    "change, complaint",
+    [({"sumsq": np.array([1.0, -0.5, 2.0])}, "negative sum of squares"),
+     ({"count": 0}, "count of 0 beside non-zero sums")],
+    ids=["negative-sumsq", "count-0-with-sums"],
+)
+def test_normaliser_statistics_no_data_could_give_are_refused(rng, change, complaint):
+    """A checkpoint or model holding them would normalise with a mean and std that no data has."""
+    normalizer = Normalizer(3, eps=0.01, clip_range=5.0)
+    normalizer.update(rng.normal(size=(5, 3)))
+    with pytest.raises(ValueError, match=complaint):
+        Normalizer(3, eps=0.01, clip_range=5.0).load_state_dict(normalizer.state_dict() | change)

@@ -42,13 +42,29 @@ class Normalizer:
     def load_state_dict(self, state: dict) -> None:
         total = np.array(state["sum"], np.float64)
         sumsq = np.array(state["sumsq"], np.float64)
-        count = state["count"]
         if total.shape != self.sum.shape or sumsq.shape != self.sum.shape:
             raise ValueError(f"normaliser statistics of shape {total.shape}, expected {self.sum.shape}")
-        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-            raise ValueError(f"normaliser count {count!r} is not a non-negative integer")
-        if not (np.all(np.isfinite(total)) and np.all(np.isfinite(sumsq))):
-            raise ValueError("normaliser statistics that are not finite")
-        self.sum, self.sumsq, self.count = total, sumsq, count
+        problem = statistics_problem(state)
+        if problem is not None:
+            raise ValueError(problem)
+        self.sum, self.sumsq, self.count = total, sumsq, state["count"]
         if self.count:
             self._recompute()
+
+
+def statistics_problem(state: dict) -> str | None:
+    """Why a normaliser's saved statistics cannot come from any run, or None: a count that is
+    not a whole number, sums that are not finite, a negative sum of squares, or a count of 0
+    beside sums that are not 0 (each would give a mean and std that no data has)."""
+    count = state["count"]
+    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+        return f"normaliser count {repr(count)[:40]} that is not a non-negative integer"
+    total = np.asarray(state["sum"], np.float64)
+    sumsq = np.asarray(state["sumsq"], np.float64)
+    if not (np.all(np.isfinite(total)) and np.all(np.isfinite(sumsq))):
+        return "normaliser statistics that are not finite"
+    if np.any(sumsq < 0):
+        return "normaliser statistics with a negative sum of squares"
+    if count == 0 and (np.any(total != 0) or np.any(sumsq != 0)):
+        return "normaliser statistics with a count of 0 beside non-zero sums"
+    return None

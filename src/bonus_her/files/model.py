@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 from bonus_her.agent.networks import Actor, Critic
+from bonus_her.agent.normalizer import statistics_problem
 from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.files.run_files import MODEL_FILENAME
 from bonus_her.files.tensorfile import TensorFileError, load_tree, save_tree
@@ -109,6 +110,13 @@ def load_model(path: Path) -> SavedModel:
             raise ModelFileError(path, f"has {network} weights that are not arrays")
         if not all(bool(torch.isfinite(value).all()) for value in weights.values()):
             raise ModelFileError(path, f"has {network} weights that are not finite (NaN or infinite)")
+    for name, inputs in (("obs_normalizer", "observation"), ("goal_normalizer", "goal")):
+        try:
+            problem = statistics_problem(getattr(model, name))
+        except (KeyError, TypeError, ValueError):
+            problem = "normaliser statistics that are not arrays of numbers"
+        if problem is not None:
+            raise ModelFileError(path, f"has {inputs} {problem}")
     return model
 
 
