@@ -11,6 +11,7 @@ finished trainings' seconds per episode.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from bonus_her.common.errors import UserError
@@ -95,9 +96,13 @@ def cell_states(root: Path, study: Study) -> list[dict]:
                            epoch=epochs, seconds=summary["seconds"], episodes=summary["episodes"],
                            evaluated=evaluated)
             elif progress_path(checkpoint).exists():
-                progress = json.loads(progress_path(checkpoint).read_text())
-                row.update(state="in progress", epoch=progress["epoch"], episodes=progress["episodes"],
-                           seconds=progress["seconds"])
+                progress = _read_counts(progress_path(checkpoint), ("epoch", "episodes"))
+                if progress is None:  # reported on its row; the other trainings are still shown
+                    row.update(state="in progress", epoch=None, episodes=0, seconds=0.0,
+                               progress=progress_path(checkpoint).relative_to(root))
+                else:
+                    row.update(state="in progress", epoch=progress["epoch"], episodes=progress["episodes"],
+                               seconds=progress["seconds"])
             else:
                 row.update(state="pending", epoch=0, episodes=0, seconds=0.0)
             rows.append(row)
@@ -105,12 +110,28 @@ def cell_states(root: Path, study: Study) -> list[dict]:
 
 
 def _read_summary(path: Path) -> dict | None:
+    return _read_counts(path, ("episodes",))
+
+
+# A training's episodes are at most TrainConfig's bound on its budget: a larger count (a
+# 400-digit number) is a damaged file, not a run to project the time left from.
+_MAX_EPISODES = TrainConfig.__dataclass_fields__["episodes"].metadata["allowed"].high
+
+
+def _read_counts(path: Path, counts: tuple[str, ...]) -> dict | None:
+    """The JSON object at `path` if its `counts` are whole numbers of episodes or epochs and its
+    seconds a finite number >= 0, else None (unreadable, damaged or forged)."""
     try:
-        summary = json.loads(path.read_text())
-        return summary if isinstance(summary.get("seconds"), (int, float)) and isinstance(summary.get("episodes"), int) \
-            else None
-    except (OSError, ValueError, AttributeError):
+        content = json.loads(path.read_text())
+    except (OSError, ValueError):
         return None
+    if not isinstance(content, dict):
+        return None
+    seconds = content.get("seconds")
+    numbers_fit = all(isinstance(content.get(name), int) and not isinstance(content[name], bool)
+                      and 0 <= content[name] <= _MAX_EPISODES for name in counts)
+    seconds_fit = isinstance(seconds, (int, float)) and not isinstance(seconds, bool) and 0 <= seconds < math.inf
+    return content if numbers_fit and seconds_fit else None
 
 
 def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
@@ -134,7 +155,8 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
         detail = {
             "finished": "",
             "trained": f"  ({row.get('evaluated', 0)}/{len(study.test_seeds)} evaluations)",
-            "in progress": f"  (epoch {row['epoch']}/{row['epochs']})",
+            "in progress": f"  (epoch {row['epoch']}/{row['epochs']})" if row["epoch"] is not None else
+                           f"  (epoch unknown: its progress file {row.get('progress')} is unreadable)",
             "pending": "",
             "incomplete": (f"  ({', '.join(row.get('damaged', []))} missing or damaged: rerun your snakemake "
                            f"command with --forcerun {row.get('model')})"),
