@@ -116,6 +116,9 @@ TRAIN_SETTINGS = [
     ("- actor_lr\n", ("must hold a mapping",)),
     ("actor_lr: [0.1\n", ("not valid YAML",)),
     ("actor_lr:\t0.1\n  : x\n", ("not valid YAML",)),
+    # A pipeline config with a training setting beside its training: block: which one was meant?
+    ("run: mine\nepisodes: 12\ntraining:\n  episodes: 8\n",
+     ("'episodes'", "beside its training: block", "settings.yaml", "put every training setting in the block")),
 ]
 
 

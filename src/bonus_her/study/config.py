@@ -260,6 +260,11 @@ def load_config(path: Path | None) -> TrainConfig:
         return TrainConfig()
     mapping = read_mapping(path, "a YAML file of training settings, flat or under a training: block")
     if "training" in mapping:
+        beside = sorted(set(mapping) & set(FIELD_NAMES))
+        if beside:
+            # Either could be meant (the pipeline itself refuses a setting outside the block).
+            raise UserError(f"config file {str(path)!r} has the training setting {beside[0]!r} beside its training: "
+                            "block; put every training setting in the block")
         return config_from_mapping(mapping["training"], where=f" in the training: block of {str(path)!r}")
     return config_from_mapping(mapping, where=f" in {str(path)!r} (a flat file of settings, or a pipeline config "
                                               "with a training: block)")
