@@ -15,6 +15,7 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -346,6 +347,33 @@ def test_bad_study_values(path, value, fragments):
         assert fragment in message, message
 
 
+# Nine levels of nine aliases: 9**9 (387 million) strings once expanded, a few hundred bytes as YAML.
+ALIAS_BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{name}: &{name} [{', '.join([f'*{previous}'] * 9)}]\n" for previous, name in zip("abcdefgh", "bcdefghi"))
+
+
+@pytest.mark.parametrize("path", [("training", "horizon"), ("series",), ("extra",)],
+                         ids=["a-setting", "the-series", "an-unknown-key"])
+def test_a_yaml_alias_bomb_in_a_study_config_is_refused_before_it_is_expanded(path):
+    """Its values are counted in a bounded walk before the schema's validation, which walks
+    (and prints) every expanded copy: 53 s and 3.2 GB, then a MemoryError."""
+    started = time.perf_counter()
+    with pytest.raises(UserError) as raised:
+        load_study(changed(path, yaml.safe_load(ALIAS_BOMB)))
+    assert str(raised.value) == ("config holds more than 100,000 values (a YAML alias repeated inside itself, or a list "
+                                 "far longer than a study needs); the paper's grid holds 139")
+    assert time.perf_counter() - started < 5
+
+
+def test_every_preset_is_far_below_the_bound_on_a_configs_values():
+    from bonus_her.study.preset import config_values, merged
+
+    presets = sorted((REPO / "config").glob("*.yaml"))
+    assert len(presets) >= 3
+    for preset in presets:
+        assert config_values(merged(paper_config(), yaml.safe_load(preset.read_text())), limit=100_000) < 1_000, preset
+
+
 # ---- through the real programs -----------------------------------------------------------
 
 
@@ -356,8 +384,10 @@ def test_bad_study_values(path, value, fragments):
         ("training:\n  actor_lr: .inf\n", "config.training.actor_lr = inf is not allowed"),
         ("training:\n  env_id: CartPole-v1\n", "config.training: env id 'CartPole-v1' is not a supported sparse-reward"),
         ("train_seeds: [99999999999999999999]\n", "config.train_seeds[0] = 99999999999999999999"),
+        ("training:\n  horizon:\n" + "".join(f"    {line}\n" for line in ALIAS_BOMB.splitlines()),
+         "config holds more than 100,000 values"),
     ],
-    ids=["inf", "not-a-goal-env", "huge-seed"],
+    ids=["inf", "not-a-goal-env", "huge-seed", "yaml-alias-bomb"],
 )
 def test_snakemake_dry_run_refuses_in_one_line(tmp_path, text, fragment):
     configfile = tmp_path / "bad.yaml"

@@ -144,7 +144,30 @@ def _published_curve_name(config: dict[str, Any]) -> str | None:
     return published
 
 
+# A study config holds a few hundred values at most (the paper's grid 139). The bound is counted
+# before anything else walks the config: a YAML alias repeated inside itself is a few hundred
+# bytes that expand to billions of values, which the schema's validation would walk and print.
+MAX_CONFIG_VALUES = 100_000
+
+
+def config_values(config: Any, limit: int) -> int:
+    """How many values (mappings, lists and scalars, each alias counted at every place it
+    appears) `config` holds, counted up to one past `limit` and no further."""
+    count, pending = 0, [config]
+    while pending and count <= limit:
+        value = pending.pop()
+        count += 1
+        if isinstance(value, dict):
+            pending.extend(value.values())
+        elif isinstance(value, list):
+            pending.extend(value)
+    return count
+
+
 def load_study(config: dict[str, Any]) -> Study:
+    if config_values(config, MAX_CONFIG_VALUES) > MAX_CONFIG_VALUES:
+        raise UserError(f"config holds more than {MAX_CONFIG_VALUES:,} values (a YAML alias repeated inside itself, or "
+                        "a list far longer than a study needs); the paper's grid holds 139")
     if "training" in config:
         config = {**config, "training": numbers_read(config["training"])}
     validate_schema(config)
