@@ -332,6 +332,7 @@ STUDY_VALUES = [
     (("series", 0, "bonus"), 5000, ("config.series[0]: bonus 5000 is out of range",)),
     (("series",), [], ("config.series = []",)),
     (("run",), "../elsewhere", ("config.run = '../elsewhere'",)),
+    (("run",), "r" * 300, (f"config.run = '{'r' * 17}...{'r' * 18}' is not allowed: it is longer than 100 characters",)),
     (("resources", "train_mem_mb"), 10**15, ("config.resources.train_mem_mb",)),
 ]
 
@@ -342,7 +343,7 @@ def test_bad_study_values(path, value, fragments):
     with pytest.raises(UserError) as raised:
         load_study(changed(path, value))
     message = str(raised.value)
-    assert "\n" not in message
+    assert "\n" not in message and len(message) < 300
     for fragment in fragments:
         assert fragment in message, message
 
@@ -386,8 +387,9 @@ def test_every_preset_is_far_below_the_bound_on_a_configs_values():
         ("train_seeds: [99999999999999999999]\n", "config.train_seeds[0] = 99999999999999999999"),
         ("training:\n  horizon:\n" + "".join(f"    {line}\n" for line in ALIAS_BOMB.splitlines()),
          "config holds more than 100,000 values"),
+        (f"run: {'r' * 300}\n", "is not allowed: it is longer than 100 characters"),
     ],
-    ids=["inf", "not-a-goal-env", "huge-seed", "yaml-alias-bomb"],
+    ids=["inf", "not-a-goal-env", "huge-seed", "yaml-alias-bomb", "300-character-run-name"],
 )
 def test_snakemake_dry_run_refuses_in_one_line(tmp_path, text, fragment):
     configfile = tmp_path / "bad.yaml"

@@ -25,6 +25,13 @@ except UserError as error:
     sys.exit(f"bonus-her: invalid configuration: {error}")
 
 RESULTS = str(layout.results_dir(STUDY.run))
+# A run whose files the system cannot name would fail in its first job that writes one.
+_too_long = layout.path_limit_problem(
+    layout.deepest_folder(os.path.abspath(RESULTS), STUDY.cells, STUDY.train_seeds),
+    *layout.system_path_limits(RESULTS),
+)
+if _too_long:
+    sys.exit(f"bonus-her: invalid configuration: {_too_long}")
 # A changed training setting would retrain every cell into the same folder, replacing its
 # finished models: that takes a decision, not a silent rerun.
 if config.get("replace_finished") is not True:

@@ -7,9 +7,10 @@ additionalProperties: false
 required: [run, series, train_seeds, test_seeds, test_episodes]
 properties:
   run:
-    description: run name; every output goes under results/<run>/
+    description: run name (at most 100 characters); every output goes under results/<run>/
     type: string
     pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+    maxLength: 100
   series:
     description: the experiment grid, one entry per (bonus, stage) series, in table order
     type: array

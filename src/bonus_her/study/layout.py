@@ -11,6 +11,8 @@ output is deleted before its job runs, and both must survive an interrupted job.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from bonus_her.study.cells import Cell
@@ -49,3 +51,44 @@ def checkpoint_path(results: Path, cell: Cell, seed: int, config: TrainConfig) -
 def progress_path(checkpoint: Path) -> Path:
     """A small file beside the checkpoint, so that `bonus-her status` need not load the checkpoint."""
     return Path(checkpoint).with_suffix(".progress.json")
+
+
+# Every file the pipeline writes has a name of at most this many bytes: the longest, a
+# TensorBoard event file, holds the host's name (at most 64) and a temp file of an atomic
+# write adds 14 to its target's.
+MAX_FILE_NAME = 128
+
+
+def deepest_folder(results: Path, cells: Sequence[Cell], seeds: Sequence[int]) -> Path:
+    """The longest folder path that a run of these cells and training seeds writes files in."""
+    seed = max(seeds, key=lambda value: len(str(value)))
+    folders = [Path(results) / pattern.format(cell=cell.dirname, seed=seed)
+               for cell in cells for pattern in (str(Path(EVALUATION).parent), TENSORBOARD)]
+    return max(folders, key=lambda folder: len(str(folder).encode()))
+
+
+def path_limit_problem(folder: Path, name_max: int, path_max: int) -> str | None:
+    """Why the system cannot name the files of a results folder (a part of its path longer
+    than `name_max` bytes, or the path with a file name longer than `path_max` less its last
+    byte), or None."""
+    remedy = "run from a shorter working directory, or choose a shorter run: name"
+    for part in Path(folder).parts:
+        if len(part.encode()) > name_max:
+            return (f"the results path names a folder of {len(part.encode())} bytes, {part[:40]}..., beyond this "
+                    f"system's limit of {name_max} bytes on a file name; {remedy}")
+    text = str(folder)
+    length = len(text.encode())
+    if length + 1 + MAX_FILE_NAME >= path_max:
+        return (f"the run's deepest results folder, {text[:40]}...{text[-40:]}, is {length} bytes long: with the file "
+                f"names of up to {MAX_FILE_NAME} bytes written there it is beyond this system's limit of {path_max} "
+                f"bytes on a path; {remedy}")
+    return None
+
+
+def system_path_limits(path: Path) -> tuple[int, int]:
+    """(the longest file name, the longest path) in bytes on the file system of `path`, asked
+    of its nearest existing folder."""
+    existing = Path(os.path.abspath(path))
+    while not existing.exists():
+        existing = existing.parent
+    return os.pathconf(existing, "PC_NAME_MAX"), os.pathconf(existing, "PC_PATH_MAX")

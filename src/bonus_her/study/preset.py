@@ -21,7 +21,7 @@ import yaml
 from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.common.yamlfile import read_mapping
 from bonus_her.study.cells import Cell
-from bonus_her.study.config import TrainConfig, config_from_mapping, numbers_read, training_schema
+from bonus_her.study.config import TrainConfig, config_from_mapping, numbers_read, shown, training_schema
 from bonus_her.study.tasks import check_env_id
 
 
@@ -67,6 +67,9 @@ def schema_error_line(error: jsonschema.ValidationError) -> str:
     if error.validator == "enum":
         allowed = ", ".join(map(str, error.validator_value))
         return f"{where} = {error.instance!r} is not allowed; allowed: {allowed}"
+    if error.validator == "maxLength":
+        # jsonschema's own message repeats the whole value.
+        return f"{where} = {shown(error.instance)} is not allowed: it is longer than {error.validator_value} characters"
     return f"{where} = {error.instance!r} is not allowed: {error.message}"
 
 
