@@ -229,6 +229,37 @@ def test_a_second_training_on_the_same_out_stops_in_one_line(tmp_path, capsys):
     assert (out / "train.json").exists()
 
 
+class CliTrainingOnEpoch(io.StringIO):
+    """The log of a pipeline job's training that, when the training reports its first epoch,
+    starts a CLI training of the same cell on the job's output folder (the two writers)."""
+
+    def __init__(self, argv: list[str]) -> None:
+        super().__init__()
+        self.argv, self.code = argv, None
+
+    def write(self, text: str) -> int:
+        if self.code is None and "epoch 1/" in text:
+            self.code = cli.main(self.argv)
+        return super().write(text)
+
+
+def test_a_cli_training_into_a_folder_the_pipeline_is_training_stops_in_one_line(tmp_path, capsys):
+    """The pipeline's train job (train_cell as workflow/scripts/train.py calls it) holds the
+    same lock on its cell folder as the CLI: the CLI is refused, the job's files are its own."""
+    config = TrainConfig(**TINY)
+    config_path = tmp_path / "tiny.yaml"
+    config_path.write_text(yaml.safe_dump(TINY))
+    folder = tmp_path / "results" / "cells" / CELL.dirname / "seed0"
+    log = CliTrainingOnEpoch(["train", "--cell", CELL.label, "--seed", "1", "--config", str(config_path),
+                              "--out", str(folder), "--force"])
+    summary = train_cell(CELL, config, seed=0, outputs=TrainOutputs.in_directory(folder),
+                         checkpoint=tmp_path / "results" / "checkpoints" / "run.ckpt", log=log)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert log.code == 2 and len(lines) == 1 and "is in use by another training" in lines[0], lines
+    assert json.loads((folder / "train.json").read_text()) == json.loads(json.dumps(summary))
+    assert summary["seed"] == 0
+
+
 # Nine levels of nine aliases: 9**9 (387 million) strings once expanded, a few hundred bytes as YAML.
 ALIAS_BOMB = "horizon:\n  a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"  {name}: &{name} [{', '.join([f'*{previous}'] * 9)}]\n"

@@ -84,27 +84,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from bonus_her.common.atomic import locked_directory
     from bonus_her.files.run_files import TrainOutputs
     from bonus_her.study.cells import Cell
     from bonus_her.study.config import load_config
     from bonus_her.study.layout import checkpoint_name
     from bonus_her.study.tasks import check_env_id
-    from bonus_her.training.outputs import finished_training
     from bonus_her.training.train import train_cell
 
     cell = Cell.parse(args.cell)
     config = load_config(args.config).with_overrides(episodes=args.episodes, env_id=args.env, device=args.device)
     check_env_id(config.env_id)
-    outputs = TrainOutputs.in_directory(args.out)
-    with locked_directory(args.out):
-        if not args.force and finished_training(outputs, cell, args.seed, config):
-            print(f"{cell.label} seed {args.seed}: {args.out} already holds this finished training; nothing to do "
-                  "(--force trains it again)", file=sys.stderr)
-            return
-        checkpoint = (args.checkpoint_dir or args.out / ".checkpoint") / checkpoint_name(cell, args.seed, config)
-        summary = train_cell(cell, config, args.seed, outputs, checkpoint, threads=args.threads,
-                             tensorboard=args.tensorboard)
+    checkpoint = (args.checkpoint_dir or args.out / ".checkpoint") / checkpoint_name(cell, args.seed, config)
+    summary = train_cell(cell, config, args.seed, TrainOutputs.in_directory(args.out), checkpoint,
+                         threads=args.threads, tensorboard=args.tensorboard, keep_finished=not args.force)
+    if summary is None:
+        print(f"{cell.label} seed {args.seed}: {args.out} already holds this finished training; nothing to do "
+              "(--force trains it again)", file=sys.stderr)
+        return
     print(
         f"{cell.label}: train_reward {summary['train_reward']:.3f} "
         f"train_success_rate {summary['train_success_rate']:.3f} in {summary['seconds']:.1f} s",

@@ -80,8 +80,8 @@ def locked_directory(directory: Path) -> Iterator[None]:
             try:
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                raise UserError(f"output directory {str(directory)!r} is in use by another training; wait for it to "
-                                "end, or choose another --out") from None
+                raise UserError(f"output directory {str(directory)!r} is in use by another training (a bonus-her train "
+                                "or a pipeline job); wait for it to end, or train into another folder") from None
             yield
     except BaseException:
         # A refused or failed run leaves no folder behind that it made and wrote nothing in.

@@ -33,7 +33,7 @@ from bonus_her.agent.episodes import Episodes
 from bonus_her.agent.her import future_probability
 from bonus_her.agent.replay import HerSampler, ReplayBuffer, episode_bytes
 from bonus_her.agent.reward import draw_bonus
-from bonus_her.common.atomic import write_json_atomic
+from bonus_her.common.atomic import locked_directory, write_json_atomic
 from bonus_her.common.errors import UserError
 from bonus_her.files.checkpoint import CorruptCheckpoint, load_checkpoint, save_checkpoint
 from bonus_her.files.run_files import TrainOutputs
@@ -42,7 +42,7 @@ from bonus_her.study.config import TrainConfig
 from bonus_her.study.layout import progress_path
 from bonus_her.training.display import EpochDisplay
 from bonus_her.training.envs import EPOCH_TEST_STREAM, TRAIN_STREAM, env_dimensions, episode_seed, make_env
-from bonus_her.training.outputs import write_outputs
+from bonus_her.training.outputs import finished_training, write_outputs
 from bonus_her.training.progress import (
     EpochTotals,
     Progress,
@@ -303,18 +303,25 @@ def train_cell(
     threads: int = 1,
     log: TextIO | None = None,
     tensorboard: Path | None = None,
-) -> dict:
-    """Train (or resume from `checkpoint`) one cell and write its four outputs.
+    keep_finished: bool = False,
+) -> dict | None:
+    """Train (or resume from `checkpoint`) one cell and write its four outputs; returns the
+    summary, or None when `keep_finished` and the outputs already hold this very training.
 
-    The checkpoint is written after every epoch and deleted once the outputs are complete;
-    `tensorboard`, when given, is the directory of the run's TensorBoard events.
+    The outputs' folder is locked for the whole training, whoever trains (the pipeline's train
+    job or the CLI), so that two trainings never write one folder's files. The checkpoint is
+    written after every epoch and deleted once the outputs are complete; `tensorboard`, when
+    given, is the directory of the run's TensorBoard events.
     """
     log = log or sys.stderr  # looked up now: the caller may have redirected sys.stderr
-    trainer = Trainer(cell, config, seed, threads)
-    if checkpoint is not None and checkpoint.exists() and not _resume(trainer, checkpoint, log):
+    with locked_directory(outputs.summary.parent):
+        if keep_finished and finished_training(outputs, cell, seed, config):
+            return None
         trainer = Trainer(cell, config, seed, threads)
-    trainer.run(checkpoint, log, tensorboard)
-    summary = write_outputs(outputs, trainer.cell, trainer.seed, trainer.config, trainer.agent, trainer.progress)
+        if checkpoint is not None and checkpoint.exists() and not _resume(trainer, checkpoint, log):
+            trainer = Trainer(cell, config, seed, threads)
+        trainer.run(checkpoint, log, tensorboard)
+        summary = write_outputs(outputs, trainer.cell, trainer.seed, trainer.config, trainer.agent, trainer.progress)
     if checkpoint is not None:
         checkpoint.unlink(missing_ok=True)
         progress_path(checkpoint).unlink(missing_ok=True)
