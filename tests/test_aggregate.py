@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -11,11 +12,13 @@ import pandas as pd
 import pytest
 
 from bonus_her.analysis import aggregate, stats
+from bonus_her.analysis.expected import StudyPlan
 from bonus_her.analysis.results import ResultFileError, read_run_record, run_record, write_run_record
 from bonus_her.common.errors import UserError
 from bonus_her.common.frames import write_csv
 from bonus_her.files.run_files import CURVE_COLUMNS
 from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
 from bonus_her.study.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
 
 CELLS = (Cell.parse("50:-1:B"), Cell.parse("100:0:REF"))
@@ -40,11 +43,18 @@ def _write(path: Path, content: str) -> None:
     path.write_text(content)
 
 
+# One episode per cycle and 100 cycles per epoch: the budget of 1000 episodes is 10 epochs.
+CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=50, episodes=1000, n_workers=1, rollouts_per_worker=1,
+                     n_cycles=100, n_batches=1, buffer_size=50)
+PLAN = StudyPlan(CONFIG, TEST_SEEDS, 10)
+
+
 def _records(results: Path, seeds=SEEDS, cells=CELLS) -> aggregate.Runs:
     return aggregate.Runs([
         run_record(cell, seed, cell_path(results, SUMMARY, cell, seed), cell_path(results, CURVE, cell, seed),
                    cell_path(results, MODEL, cell, seed),
-                   {test_seed: cell_path(results, EVALUATION, cell, seed, test_seed=test_seed) for test_seed in TEST_SEEDS})
+                   {test_seed: cell_path(results, EVALUATION, cell, seed, test_seed=test_seed) for test_seed in TEST_SEEDS},
+                   PLAN)
         for cell in cells for seed in seeds
     ])
 
@@ -53,12 +63,15 @@ def _records(results: Path, seeds=SEEDS, cells=CELLS) -> aggregate.Runs:
 def results(tmp_path: Path) -> Path:
     for cell in CELLS:
         for seed in SEEDS:
-            summary = {"cell": cell.label, "seed": seed, "env": "FetchReach-v4", "config": {"horizon": 50},
-                       "train_reward": -10.0 - seed, "train_success_rate": 0.1 * seed, "episodes": 1000,
+            summary = {"cell": cell.label, "seed": seed, "env": "FetchReach-v4", "config": CONFIG.to_dict(),
+                       "config_sha256": CONFIG.sha256(), "train_reward": -10.0 - seed,
+                       "train_success_rate": 0.1 * seed, "episodes": 1000, "updates": 1000, "epochs": 10,
                        "seconds": 1.0, "device": "cpu", "stage_rewards": STAGES, "replay_rewards": REPLAY}
             _write(cell_path(tmp_path, SUMMARY, cell, seed), json.dumps(summary))
+            model = f"the model of {cell.label} seed {seed}"
+            _write(cell_path(tmp_path, MODEL, cell, seed), model)
             # The epochs' train results average to the run's (the collect step checks that they do).
-            rows = [f"{epoch},{100 * (epoch + 1)},0,{-10.0 - seed},{0.1 * seed},-20.0,{value}"
+            rows = [f"{epoch},{100 * (epoch + 1)},{100 * (epoch + 1)},{-10.0 - seed},{0.1 * seed},-20.0,{value}"
                     for epoch, value in enumerate(CURVES[cell.label])]
             _write(cell_path(tmp_path, CURVE, cell, seed), "\n".join([",".join(CURVE_COLUMNS), *rows]) + "\n")
             for test_seed, count in zip(TEST_SEEDS, SUCCESSES[cell.label, seed]):
@@ -67,7 +80,8 @@ def results(tmp_path: Path) -> Path:
                 _write(cell_path(tmp_path, EVALUATION, cell, seed, test_seed=test_seed), json.dumps({
                     "cell": cell.label, "train_seed": seed, "seed": test_seed, "returns": returns,
                     "episodes": 10, "env": "FetchReach-v4", "horizon": 50,
-                    "test_reward": sum(returns) / 10, "test_success_rate": count / 10, "successes": successes}))
+                    "test_reward": sum(returns) / 10, "test_success_rate": count / 10, "successes": successes,
+                    "model_sha256": hashlib.sha256(model.encode()).hexdigest(), "config_sha256": CONFIG.sha256()}))
     return tmp_path
 
 

@@ -146,6 +146,26 @@ def test_a_forged_model_is_refused_in_one_line(tmp_path, capsys, change, message
     assert time.perf_counter() - started < 30
 
 
+def test_the_pipelines_evaluation_refuses_the_model_of_another_training(tmp_path):
+    """Another cell's model dropped into a cell folder, another seed's, or one of other
+    settings: the evaluate job names the model, and retraining the cell mends it."""
+    from bonus_her.files.model import ModelFileError, ModelIdentity
+    from bonus_her.training.evaluate import evaluate_to_file
+
+    model, out = tiny_model(tmp_path), tmp_path / "eval.json"
+    settings = TrainConfig(**TINY).sha256()
+    for belongs, where in [(ModelIdentity(Cell.parse("0:+1:B"), 0, settings), f"cell 0:+1:B seed 0, settings {settings[:12]}"),
+                           (ModelIdentity(CELL, 1, settings), f"cell 100:0:REF seed 1, settings {settings[:12]}"),
+                           (ModelIdentity(CELL, 0, "0" * 64), "cell 100:0:REF seed 0, settings 000000000000")]:
+        with pytest.raises(ModelFileError) as error:
+            evaluate_to_file(model, seed=1001, episodes=1, out=out, trained_as=belongs)
+        assert str(error.value) == (f"model file '{model}' is the model of cell 100:0:REF seed 0, settings "
+                                    f"{settings[:12]}, where {where} belongs (another training's model); retrain its cell")
+        assert not out.exists()
+    result = evaluate_to_file(model, seed=1001, episodes=1, out=out, trained_as=ModelIdentity(CELL, 0, settings))
+    assert (result["cell"], result["train_seed"], result["config_sha256"]) == (CELL.label, 0, settings)
+
+
 def test_weights_of_the_wrong_shape_for_the_env_are_refused(tmp_path, capsys):
     def other_env(tree):
         tree["config"]["env_id"] = "FetchPush-v4"  # 25 observations where the weights take FetchReach's 10

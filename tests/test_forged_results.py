@@ -16,16 +16,26 @@ from pathlib import Path
 
 import pytest
 
+from bonus_her.analysis.checker import short
+from bonus_her.analysis.expected import StudyPlan
 from bonus_her.analysis.results import (
-    ResultFileError, _record_digest, _short, check_run_records, read_run_record, run_record, write_run_record,
+    ResultFileError, _record_digest, check_run_records, read_run_record, run_record, write_run_record,
 )
 from bonus_her.files.run_files import CURVE_COLUMNS
 from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
 from bonus_her.training.outputs import first_code_version
 from bonus_her.training.provenance import code_version, provenance
 
 CELL = Cell.parse("50:-1:B")
 HORIZON, TEST_EPISODES = 10, 4
+# 2 episodes per cycle and 10 cycles per epoch: a budget of 40 episodes is 2 epochs of 20
+# episodes and 10 updates each.
+CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=HORIZON, episodes=40, n_workers=1, rollouts_per_worker=2,
+                     n_cycles=10, n_batches=1, buffer_size=HORIZON)
+PLAN = StudyPlan(CONFIG, (1001,), TEST_EPISODES)
+MODEL_BYTES = b"the bytes of a model file"
+MODEL_SHA256 = hashlib.sha256(MODEL_BYTES).hexdigest()
 REPLAY = {key: {"transitions": 10, "reward_sum": -5.0, "bonus_transitions": 2, "drawn_transitions": 3}
           for key in ("original/NG", "original/G", "relabelled/NG", "relabelled/G")}
 STAGES = {"NG": {"steps": 300, "reward_sum": -400.0, "bonus_steps": 100},
@@ -39,19 +49,24 @@ def curve_text(rows: list[tuple]) -> str:
     return "\n".join([",".join(CURVE_COLUMNS), *(",".join(map(str, row)) for row in rows)]) + "\n"
 
 
-def write_run(directory: Path, summary_change=None, evaluation_change=None, curve: str | None = None) -> dict:
-    """One (cell, seed)'s files, consistent unless a change is given; returns their paths."""
+def write_run(directory: Path, summary_change=None, evaluation_change=None, curve: str | None = None,
+              config: TrainConfig = CONFIG) -> dict:
+    """One (cell, seed)'s files, consistent with each other and the study unless a change is
+    given; returns their paths."""
     directory.mkdir(parents=True, exist_ok=True)
-    summary = {"cell": CELL.label, "seed": 0, "env": "FetchReach-v4", "config": {"horizon": HORIZON},
-               "train_reward": -8.0, "train_success_rate": 0.5, "episodes": 40, "seconds": 0.5, "device": "cpu",
-               "stage_rewards": copy.deepcopy(STAGES), "replay_rewards": copy.deepcopy(REPLAY)}
+    summary = {"cell": CELL.label, "seed": 0, "env": "FetchReach-v4", "config": config.to_dict(),
+               "config_sha256": config.sha256(), "train_reward": -8.0, "train_success_rate": 0.5, "episodes": 40,
+               "updates": 20, "epochs": 2, "seconds": 0.5, "device": "cpu", "stage_rewards": copy.deepcopy(STAGES),
+               "replay_rewards": copy.deepcopy(REPLAY)}
     if summary_change:
         summary_change(summary)
     (directory / "train.json").write_text(json.dumps(summary))
     (directory / "curve.csv").write_text(curve_text(CURVE) if curve is None else curve)
+    (directory / "model.safetensors").write_bytes(MODEL_BYTES)
     evaluation = {"cell": CELL.label, "train_seed": 0, "seed": 1001, "env": "FetchReach-v4", "horizon": HORIZON,
                   "episodes": TEST_EPISODES, "returns": [-10.0, -3.0, -2.0, 0.0], "successes": [0, 1, 1, 1],
-                  "test_reward": -3.75, "test_success_rate": 0.75}
+                  "test_reward": -3.75, "test_success_rate": 0.75, "model_sha256": MODEL_SHA256,
+                  "config_sha256": config.sha256()}
     if evaluation_change:
         evaluation_change(evaluation)
     (directory / "eval.json").write_text(json.dumps(evaluation))
@@ -59,9 +74,8 @@ def write_run(directory: Path, summary_change=None, evaluation_change=None, curv
             "model": directory / "model.safetensors", "evaluations": {1001: directory / "eval.json"}}
 
 
-def record_of(paths: dict) -> dict:
-    return run_record(CELL, 0, paths["summary"], paths["curve"], paths["model"], paths["evaluations"],
-                      test_episodes=TEST_EPISODES)
+def record_of(paths: dict, plan: StudyPlan = PLAN) -> dict:
+    return run_record(CELL, 0, paths["summary"], paths["curve"], paths["model"], paths["evaluations"], plan)
 
 
 def test_consistent_files_give_a_record(tmp_path):
@@ -175,18 +189,22 @@ def test_a_forged_run_record_with_a_recomputed_checksum_is_refused(tmp_path, cha
     assert message in str(error.value) and "--forcerun" in str(error.value)
 
 
-def test_two_records_of_one_run_are_refused_naming_both_files(tmp_path):
-    record = record_of(write_run(tmp_path / "files"))
-    first, second = tmp_path / "a" / "run.json", tmp_path / "b" / "run.json"
-    for path in (first, second):
+def test_a_record_in_another_cells_folder_is_refused_naming_it_wherever_it_comes(tmp_path):
+    """A record relabelled to collide with another cell's: it is the file blamed, before or
+    after the genuine one, and rebuilding it from its folder's files mends the run."""
+    genuine, relabelled = tmp_path / "a" / "run.json", tmp_path / "b" / "run.json"
+    other = Cell.parse("100:0:REF")
+    for path in (genuine, relabelled):
         path.parent.mkdir()
-        write_run_record(record, path)
-    with pytest.raises(ResultFileError, match="second run record of cell 50:-1:B seed 0") as error:
-        check_run_records([first, second], tmp_path / "checked.json")
-    assert str(first) in str(error.value) and str(second) in str(error.value)
+        write_run_record(record_of(write_run(tmp_path / "files")), path)
+    for runs in ([(genuine, CELL, 0), (relabelled, other, 0)], [(relabelled, other, 0), (genuine, CELL, 0)]):
+        with pytest.raises(ResultFileError) as error:
+            check_run_records(runs, PLAN, tmp_path / "checked.json")
+        assert str(error.value) == (f"{relabelled} has 'cell' = '50:-1:B' where '100:0:REF' belongs (the cell of its "
+                                    f"folder); {REBUILD.format(path=relabelled)}")
     assert not (tmp_path / "checked.json").exists()
-    check_run_records([first], tmp_path / "checked.json")
-    assert json.loads((tmp_path / "checked.json").read_text())[0]["run"] == str(first)
+    check_run_records([(genuine, CELL, 0)], PLAN, tmp_path / "checked.json")
+    assert json.loads((tmp_path / "checked.json").read_text())[0]["run"] == str(genuine)
 
 
 # ---- the exact line each refusal prints: what is wrong, where in the file, and the command ----
@@ -344,15 +362,18 @@ def test_a_resumed_trainings_own_provenance_passes_every_check(tmp_path):
         provenance=copy.deepcopy(written))))
     write_run_record(record, tmp_path / "run.json")
     assert read_run_record(tmp_path / "run.json")["provenance"] == written
-    check_run_records([tmp_path / "run.json"], tmp_path / "runs.checked.json")
+    check_run_records([(tmp_path / "run.json", CELL, 0)], PLAN, tmp_path / "runs.checked.json")
     assert (tmp_path / "runs.checked.json").exists()
 
 
 def test_the_smallest_run_the_config_allows_is_accepted(tmp_path):
     """Horizon 1, one training and one test episode, every count at its total and rates at 0 and 1:
     each bound of the checks is inclusive."""
+    config = TrainConfig(env_id="FetchReach-v4", horizon=1, episodes=1, n_workers=1, rollouts_per_worker=1,
+                         n_cycles=1, n_batches=1, buffer_size=1)
+
     def smallest(summary):
-        summary.update(config={"horizon": 1}, episodes=1, train_reward=-1.0, train_success_rate=1.0, seconds=0.0)
+        summary.update(episodes=1, updates=1, epochs=1, train_reward=-1.0, train_success_rate=1.0, seconds=0.0)
         summary["stage_rewards"]["NG"].update(steps=1, reward_sum=-1.0, bonus_steps=1)
         for totals in summary["replay_rewards"].values():
             totals.update(bonus_transitions=10, drawn_transitions=10)
@@ -362,12 +383,13 @@ def test_the_smallest_run_the_config_allows_is_accepted(tmp_path):
                           test_success_rate=0.0)
 
     paths = write_run(tmp_path / "files", summary_change=smallest, evaluation_change=one_failure,
-                      curve=curve_text([(0, 1, 0, -1.0, 1.0, 0.0, 1.0)]))
-    record = run_record(CELL, 0, paths["summary"], paths["curve"], paths["model"], paths["evaluations"],
-                        test_episodes=1)
+                      curve=curve_text([(0, 1, 1, -1.0, 1.0, 0.0, 1.0)]), config=config)
+    plan = StudyPlan(config, (1001,), 1)
+    record = record_of(paths, plan)
     assert (record["horizon"], record["episodes"], record["evaluations"][0]["successes"]) == (1, 1, 0)
     write_run_record(record, tmp_path / "run.json")
     assert read_run_record(tmp_path / "run.json") == record
+    check_run_records([(tmp_path / "run.json", CELL, 0)], plan, tmp_path / "checked.json")
 
 
 @pytest.mark.parametrize(("change", "problem"), [
@@ -436,12 +458,161 @@ def test_the_checked_list_holds_each_record_with_its_own_checksum(tmp_path):
         record["seed"] = seed
         paths.append(tmp_path / f"run{seed}.json")
         write_run_record(record, paths[-1])
-    check_run_records(paths, tmp_path / "checked.json")
+    check_run_records([(path, CELL, seed) for seed, path in enumerate(paths)], PLAN, tmp_path / "checked.json")
     expected = [{"run": str(path), "sha256": json.loads(path.read_text())["sha256"]} for path in paths]
     assert json.loads((tmp_path / "checked.json").read_text()) == expected
     assert expected[0]["sha256"] != expected[1]["sha256"]
 
 
 def test_a_value_in_a_message_is_cut_to_sixty_characters():
-    assert _short("a" * 58) == repr("a" * 58)  # 60 characters with its quotes: kept
-    assert _short("a" * 59) == "'" + "a" * 56 + "..."  # 61: cut to 57 and an ellipsis
+    assert short("a" * 58) == repr("a" * 58)  # 60 characters with its quotes: kept
+    assert short("a" * 59) == "'" + "a" * 56 + "..."  # 61: cut to 57 and an ellipsis
+
+
+# ---- records that contradict their study or the other files of their run ------------------
+
+
+def scaled_curve(factor: int) -> str:
+    """The curve of a training of `factor` times the budget: the same rates, more episodes and updates."""
+    return curve_text([(epoch, episodes * factor, updates * factor, *rest)
+                       for epoch, episodes, updates, *rest in CURVE])
+
+
+def test_a_train_json_and_curve_that_agree_on_twice_the_budget_are_refused(tmp_path):
+    paths = write_run(tmp_path, summary_change=lambda summary: summary.update(episodes=80, updates=40),
+                      curve=scaled_curve(2))
+    assert refusal_of(paths) == (f"{paths['summary']} has 'episodes' = 80 where 40 belongs (the study's budget); "
+                                 f"{RETRAIN.format(model=paths['model'])}")
+
+
+@pytest.mark.parametrize(("summary_change", "problem"), [
+    (nested("config", "episodes", value=16), "has config.episodes = 16 where the study's training settings give 40"),
+    (nested("config", "actor_lr", value=0.002), "has config.actor_lr = 0.002 where the study's training settings give 0.001"),
+    (nested("config", "clip_target", value=1), "has config.clip_target = 1 where the study's training settings give True"),
+    (drop("config", "polyak"), "has config.polyak = None where the study's training settings give 0.95"),
+    (set_key("config_sha256", "0" * 64), f"has 'config_sha256' = '{'0' * 56}... where '{CONFIG.sha256()}' belongs (the "
+                                         "study's settings)"),
+    (set_key("env", "FetchPush-v4"), "has 'env' = 'FetchPush-v4' where 'FetchReach-v4' belongs (the study's env)"),
+    (set_key("updates", 21), "has 'updates' = 21 where 20 belongs (the study's budget)"),
+    (set_key("epochs", 3), "has 'epochs' = 3 where 2 belongs (the study's budget)"),
+], ids=["budget-setting", "another-setting", "integer-for-a-boolean", "missing-setting", "settings-hash", "env", "updates",
+        "epochs"])
+def test_a_train_json_of_other_settings_than_the_studys_is_refused(tmp_path, summary_change, problem):
+    paths = write_run(tmp_path, summary_change=summary_change)
+    assert refusal_of(paths) == f"{paths['summary']} {problem}; {RETRAIN.format(model=paths['model'])}"
+
+
+@pytest.mark.parametrize(("rows", "problem"), [
+    ([CURVE[0], (1, 40, 20, -7.0, 0.75, 5.0, 0.75)],
+     "has a test_reward of 5.0 in epoch row 1, outside [-10, 0] (an unmodified episode's range)"),
+    ([(0, 20, 10, -9.0, 0.25, -10.5, 0.5), CURVE[1]],
+     "has a test_reward of -10.5 in epoch row 0, outside [-10, 0] (an unmodified episode's range)"),
+    ([(0, 40, 20, -8.0, 0.5, -6.0, 0.75)],
+     "has 1 epochs ending at 20 updates where the study's budget gives 2 ending at 20"),
+    ([CURVE[0], (1, 40, 19, -7.0, 0.75, -6.0, 0.75)],
+     "has 2 epochs ending at 19 updates where the study's budget gives 2 ending at 20"),
+], ids=["test-reward-positive", "test-reward-below-horizon", "one-epoch", "updates-short"])
+def test_a_curve_that_no_training_of_the_study_gives_is_refused(tmp_path, rows, problem):
+    paths = write_run(tmp_path, curve=curve_text(rows))
+    assert refusal_of(paths) == f"{paths['curve']} {problem}; {RETRAIN.format(model=paths['model'])}"
+
+
+def test_an_evaluation_of_another_model_than_the_folders_is_refused_naming_the_evaluation(tmp_path):
+    """An evaluation copied from another training of the same cell and seed: re-evaluating
+    the folder's model mends it."""
+    other = hashlib.sha256(b"another training's model").hexdigest()
+    paths = write_run(tmp_path, evaluation_change=set_key("model_sha256", other))
+    path = paths["evaluations"][1001]
+    assert refusal_of(paths) == (f"{path} is the evaluation of another model (sha256 {other[:12]}) than "
+                                 f"{paths['model']} ({MODEL_SHA256[:12]}); {REBUILD.format(path=path)}")
+
+
+@pytest.mark.parametrize(("value", "shown"), [(None, "None"), ("abc", "'abc'"), ("A" * 64, "'" + "A" * 56 + "...")],
+                         ids=["null", "short", "upper-case"])
+def test_an_evaluation_that_does_not_name_its_model_is_refused(tmp_path, value, shown):
+    paths = write_run(tmp_path, evaluation_change=set_key("model_sha256", value))
+    path = paths["evaluations"][1001]
+    assert refusal_of(paths) == (f"{path} has 'model_sha256' = {shown}, not the sha256 of the model it evaluated; "
+                                 f"{REBUILD.format(path=path)}")
+
+
+def test_an_evaluation_from_before_the_model_was_recorded_is_refused(tmp_path):
+    paths = write_run(tmp_path, evaluation_change=drop("model_sha256"))
+    path = paths["evaluations"][1001]
+    assert refusal_of(paths) == f"{path} has no 'model_sha256'; {REBUILD.format(path=path)}"
+
+
+@pytest.mark.parametrize(("evaluation_change", "problem"), [
+    (set_key("cell", "0:+1:B"), "is a model of cell '0:+1:B' (its evaluation eval.json found) where '50:-1:B' belongs "
+                                "(the cell of its folder)"),
+    (set_key("train_seed", 3), "is a model of train_seed 3 (its evaluation eval.json found) where 0 belongs (the "
+                               "training seed of its folder)"),
+    (set_key("config_sha256", "f" * 64), f"is a model of config_sha256 '{'f' * 56}... (its evaluation eval.json found) "
+                                         f"where '{CONFIG.sha256()}' belongs (the study's settings)"),
+], ids=["another-cells-model", "another-seeds-model", "a-model-of-other-settings"])
+def test_a_model_of_another_training_is_blamed_and_retrained_not_its_evaluation(tmp_path, evaluation_change, problem):
+    """The evaluation evaluated the folder's model (their sha256 agree), so what it found of
+    that model is the model's: re-evaluating would fail again, retraining mends it."""
+    paths = write_run(tmp_path, evaluation_change=evaluation_change)
+    assert refusal_of(paths) == f"{paths['model']} {problem}; {RETRAIN.format(model=paths['model'])}"
+
+
+def test_a_model_that_is_not_the_one_its_train_json_describes_is_refused(tmp_path):
+    """Another training's model of the same cell, seed and settings, with this training's
+    files: train.json records the model it wrote."""
+    other = hashlib.sha256(b"this training's model").hexdigest()
+    paths = write_run(tmp_path, summary_change=set_key("model_sha256", other))
+    assert refusal_of(paths) == (f"{paths['model']} is not the model its train.json describes (sha256 "
+                                 f"{MODEL_SHA256[:12]}, train.json's '{other[:56]}...); "
+                                 f"{RETRAIN.format(model=paths['model'])}")
+
+
+def test_a_missing_model_is_refused_with_the_retrain_command(tmp_path):
+    paths = write_run(tmp_path)
+    paths["model"].unlink()
+    assert refusal_of(paths) == f"{paths['model']} does not exist; {RETRAIN.format(model=paths['model'])}"
+
+
+def scale_record(factor: int):
+    """A record of `factor` times the budget, consistent in itself (its curve, its totals)."""
+    def change(record):
+        record["episodes"] *= factor
+        for point in record["curve"]:
+            point.update(episodes=point["episodes"] * factor, updates=point["updates"] * factor)
+    return change
+
+
+def many_test_episodes(record):
+    evaluation_of(record).update(episodes=200, successes=150, test_success_rate=0.75)
+
+
+def relabel(env: str, horizon: int):
+    def change(record):
+        record.update(env=env, horizon=horizon)
+    return change
+
+
+@pytest.mark.parametrize(("change", "problem"), [
+    (scale_record(200), "has 'episodes' = 8000 where 40 belongs (the study's budget)"),
+    (lambda r: evaluation_of(r).update(test_seed=4242), "has evaluations of the test seeds [4242] where the study's are "
+                                                        "[1001]"),
+    (many_test_episodes, "has evaluations[0].'episodes' = 200 where the study's test_episodes give 4"),
+    (relabel("FetchPush-v4", 50), "has 'env' = 'FetchPush-v4' where 'FetchReach-v4' belongs (the study's env)"),
+    (relabel("FetchReach-v4", 50), "has 'horizon' = 50 where 10 belongs (the study's horizon)"),
+    (lambda r: r["curve"][1].update(test_reward=5.0), "has a test_reward of 5.0 in curve point 1, outside [-10, 0] (an "
+                                                      "unmodified episode's range)"),
+    (lambda r: r.update(seed=1), "has 'seed' = 1 where 0 belongs (the training seed of its folder)"),
+    (lambda r: r.update(cell="50:+1:B"), "has 'cell' = '50:+1:B' where '50:-1:B' belongs (the cell of its folder)"),
+], ids=["8000-episodes", "test-seed-4242", "200-test-episodes", "fetch-push-horizon-50", "horizon-50",
+        "curve-test-reward-positive", "another-seed", "another-cell"])
+def test_a_run_record_that_contradicts_its_study_or_folder_stops_check_runs(tmp_path, change, problem):
+    """Each is consistent in itself, with its checksum recomputed: only the study and the
+    record's folder tell that it does not belong."""
+    path = tmp_path / "run.json"
+    write_run_record(record_of(write_run(tmp_path / "files")), path)
+    forge_record(path, change)
+    read_run_record(path)  # sensible on its own
+    with pytest.raises(ResultFileError) as error:
+        check_run_records([(path, CELL, 0)], PLAN, tmp_path / "checked.json")
+    assert str(error.value) == f"{path} {problem}; {REBUILD.format(path=path)}"
+    assert not (tmp_path / "checked.json").exists()

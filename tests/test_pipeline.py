@@ -120,6 +120,8 @@ CODE_EDITS = {
     "analysis.aggregate": AFTER_CHECK,
     "analysis.stats": AFTER_CHECK,
     "analysis.results": {"collect_run": 3, **DOWNSTREAM},
+    "analysis.expected": {"collect_run": 3, **DOWNSTREAM},
+    "analysis.checker": {"collect_run": 3, **DOWNSTREAM},
     "analysis.claims": AFTER_ANALYSIS,
     "analysis.claim_tests": AFTER_ANALYSIS,
     "analysis.compare": AFTER_ANALYSIS,

@@ -9,6 +9,7 @@ statistic or the wrong std convention differs by far more than the CSV's roundin
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -19,9 +20,11 @@ import pytest
 from scipy import stats as scipy_stats
 
 from bonus_her.analysis import aggregate
+from bonus_her.analysis.expected import StudyPlan
 from bonus_her.analysis.results import run_record, write_run_record
 from bonus_her.files.run_files import CURVE_COLUMNS
 from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
 from bonus_her.study.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
 
 CELLS = ("0:-5:NG", "100:0:REF", "30:+1:G")
@@ -29,6 +32,9 @@ CELLS = ("0:-5:NG", "100:0:REF", "30:+1:G")
 SEEDS = (0, 1, 3, 4, 6, 7)
 TEST_EPISODES = {1001: 8, 1002: 12}
 EPOCHS, EPISODES_PER_EPOCH, HORIZON = 12, 100, 50
+# 5 episodes and 2 updates per cycle, 20 cycles per epoch: epochs of 100 episodes and 40 updates.
+CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=HORIZON, episodes=EPOCHS * EPISODES_PER_EPOCH, n_workers=5,
+                     rollouts_per_worker=1, n_cycles=20, n_batches=2, buffer_size=HORIZON)
 CSV_ROUNDING = 1e-6
 
 
@@ -97,10 +103,13 @@ def write_files(results: Path, study: dict) -> list[Path]:
             return target
 
         path(SUMMARY).write_text(json.dumps({
-            "cell": label, "seed": train_seed, "env": "FetchReach-v4", "config": {"horizon": HORIZON},
-            "train_reward": run["train_reward"], "train_success_rate": run["train_success"],
-            "episodes": EPOCHS * EPISODES_PER_EPOCH, "seconds": run["seconds"], "device": "cpu",
+            "cell": label, "seed": train_seed, "env": "FetchReach-v4", "config": CONFIG.to_dict(),
+            "config_sha256": CONFIG.sha256(), "train_reward": run["train_reward"],
+            "train_success_rate": run["train_success"], "episodes": EPOCHS * EPISODES_PER_EPOCH,
+            "updates": EPOCHS * 40, "epochs": EPOCHS, "seconds": run["seconds"], "device": "cpu",
             "stage_rewards": run["stages"], "replay_rewards": REPLAY, "provenance": provenance_of(label, train_seed)}))
+        model = f"the model of {label} seed {train_seed}".encode()
+        path(MODEL).write_bytes(model)
         lines = [",".join(CURVE_COLUMNS)] + [",".join(repr(point[name]) for name in CURVE_COLUMNS)
                                              for point in run["curve"]]
         path(CURVE).write_text("\n".join(lines) + "\n")
@@ -111,10 +120,17 @@ def write_files(results: Path, study: dict) -> list[Path]:
                 "cell": label, "train_seed": train_seed, "seed": test_seed, "returns": returns,
                 "episodes": len(returns), "env": "FetchReach-v4", "horizon": HORIZON,
                 "successes": successes, "test_reward": sum(returns) / len(returns),
-                "test_success_rate": sum(successes) / len(successes)}))
+                "test_success_rate": sum(successes) / len(successes),
+                "model_sha256": hashlib.sha256(model).hexdigest(), "config_sha256": CONFIG.sha256()}))
+        # A study gives every test seed the same episodes; test seeds of different sizes (which
+        # tell pooling from averaging) are checked one at a time, against a study of that
+        # seed alone, and their evaluations joined into one record, which aggregate reads
+        # like any other.
+        parts = [run_record(cell, train_seed, path(SUMMARY), path(CURVE), path(MODEL), {test_seed: evaluation},
+                            StudyPlan(CONFIG, (test_seed,), TEST_EPISODES[test_seed]))
+                 for test_seed, evaluation in evaluation_paths.items()]
         record_path = results / f"{cell.dirname}-{train_seed}.run.json"
-        write_run_record(run_record(cell, train_seed, path(SUMMARY), path(CURVE), path(MODEL), evaluation_paths),
-                         record_path)
+        write_run_record({**parts[0], "evaluations": [part["evaluations"][0] for part in parts]}, record_path)
         records.append(record_path)
     return records
 

@@ -6,6 +6,7 @@ record that the results check accepts."""
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import re
@@ -13,6 +14,7 @@ import re
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from bonus_her.analysis.expected import StudyPlan
 from bonus_her.analysis.results import check_run_records, read_run_record, run_record, write_run_record
 from bonus_her.files.run_files import TrainOutputs
 from bonus_her.study.cells import Cell
@@ -176,12 +178,16 @@ def test_a_resumed_trainings_files_make_a_run_record_that_passes_every_check(tmp
     checkpoint, out = tmp_path / "run.ckpt", tmp_path / "cell"
     crash_at_the_second_checkpoint(monkeypatch, out, checkpoint)
     train_cell(CELL, CONFIG, seed=0, outputs=TrainOutputs.in_directory(out), checkpoint=checkpoint, log=io.StringIO())
-    evaluate_to_file(out / "model.safetensors", seed=1001, episodes=2, out=out / "eval.json")
+    evaluation = evaluate_to_file(out / "model.safetensors", seed=1001, episodes=2, out=out / "eval.json")
+    model_sha256 = hashlib.sha256((out / "model.safetensors").read_bytes()).hexdigest()
+    assert evaluation["model_sha256"] == json.loads((out / "train.json").read_text())["model_sha256"] == model_sha256
+    assert evaluation["config_sha256"] == CONFIG.sha256()
+    plan = StudyPlan(CONFIG, (1001,), 2)
     record = run_record(CELL, 0, out / "train.json", out / "curve.csv", out / "model.safetensors",
-                        {1001: out / "eval.json"}, test_episodes=2)
+                        {1001: out / "eval.json"}, plan)
     assert [part["from_episode"] for part in record["provenance"]["code_parts"]] == [0, 8]
     write_run_record(record, tmp_path / "run.json")
-    check_run_records([tmp_path / "run.json"], tmp_path / "runs.checked.json")
+    check_run_records([(tmp_path / "run.json", CELL, 0)], plan, tmp_path / "runs.checked.json")
     assert read_run_record(tmp_path / "run.json") == json.loads(json.dumps(record))
 
 
@@ -191,7 +197,7 @@ def test_train_json_is_the_returned_summary_with_every_field(run):
     assert on_disk == json.loads(json.dumps(summary))
     assert set(on_disk) == {"cell", "seed", "env", "train_reward", "train_success_rate", "episodes", "updates",
                             "epochs", "stage_rewards", "replay_rewards", "seconds", "device", "threads", "config",
-                            "config_sha256", "provenance"}
+                            "config_sha256", "model_sha256", "provenance"}
     assert (on_disk["cell"], on_disk["seed"], on_disk["env"], on_disk["threads"]) == ("50:-1:B", 0, "FetchReach-v4", [1])
     assert on_disk["config"] == CONFIG.to_dict() and on_disk["config_sha256"] == CONFIG.sha256()
     assert on_disk["device"] == "cpu" and on_disk["provenance"]["device"] == "cpu"

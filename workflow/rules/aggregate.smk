@@ -3,7 +3,7 @@
 rule check_runs:
     input:
         runs=run_records(),
-        code=module_files("analysis.results"),
+        code=module_files("analysis.results", "analysis.expected", "analysis.checker"),
     output:
         result("runs.checked.json"),
     log:
@@ -14,6 +14,12 @@ rule check_runs:
     resources:
         mem_mb=1000,
         runtime=10,
+    params:
+        # The (cell, training seed) of each run record, in run_records() order.
+        runs=[[cell.label, seed] for cell in STUDY.cells for seed in STUDY.train_seeds],
+        training=STUDY.training.to_dict(),
+        test_seeds=STUDY.test_seeds,
+        test_episodes=STUDY.test_episodes,
     script:
         "../scripts/check_runs.py"
 
@@ -26,6 +32,7 @@ rule aggregate:
             "analysis.aggregate",
             "analysis.stats",
             "analysis.results",
+            "analysis.checker",
             "analysis.reward_check",
         ),
     output:

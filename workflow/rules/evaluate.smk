@@ -17,6 +17,7 @@ rule evaluate:
         runtime=STUDY.resources.evaluate_runtime,
     params:
         episodes=STUDY.test_episodes,
+        settings_sha256=STUDY.training.sha256(),
     script:
         "../scripts/evaluate.py"
 
@@ -29,7 +30,7 @@ rule collect_run:
         curve=result(layout.CURVE),
         model=result(layout.MODEL),
         evaluations=evaluations_of_run,
-        code=module_files("analysis.results"),
+        code=module_files("analysis.results", "analysis.expected", "analysis.checker"),
     output:
         result(layout.RUN_RECORD),
     log:
@@ -39,6 +40,7 @@ rule collect_run:
     conda:
         "../../envs/bonus-her.yaml"
     params:
+        training=STUDY.training.to_dict(),
         test_seeds=STUDY.test_seeds,
         test_episodes=STUDY.test_episodes,
     script:

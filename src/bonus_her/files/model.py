@@ -120,6 +120,25 @@ def load_model(path: Path) -> SavedModel:
     return model
 
 
+@dataclass(frozen=True)
+class ModelIdentity:
+    """The training a model file must come from: its cell, training seed and settings' hash."""
+
+    cell: Cell
+    seed: int
+    settings_sha256: str
+
+
+def check_model_identity(model: SavedModel, path: Path, identity: ModelIdentity) -> None:
+    """Refuse the model of another training (another cell's model dropped into a cell folder,
+    or one trained with other settings) before it is evaluated as this one."""
+    settings = model.config.sha256()
+    if (model.cell, model.seed, settings) != (identity.cell, identity.seed, identity.settings_sha256):
+        raise ModelFileError(path, f"is the model of cell {model.cell.label} seed {model.seed}, settings {settings[:12]}, "
+                                   f"where cell {identity.cell.label} seed {identity.seed}, settings "
+                                   f"{identity.settings_sha256[:12]} belongs (another training's model)")
+
+
 def check_model_fits(model: SavedModel, path: Path, obs_dim: int, goal_dim: int, action_dim: int) -> None:
     """Refuse, before any network is built, weights whose shapes are not those that the model's
     own settings give on its env. A file cannot hold more weights than its size allows, so

@@ -15,7 +15,15 @@ import torch
 from bonus_her.agent.ddpg import DDPG
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.common.errors import UserError
-from bonus_her.files.model import ModelFileError, SavedModel, check_model_fits, load_model
+from bonus_her.files.model import (
+    ModelFileError,
+    ModelIdentity,
+    SavedModel,
+    check_model_fits,
+    check_model_identity,
+    load_model,
+)
+from bonus_her.files.run_files import file_sha256
 from bonus_her.study.tasks import check_env_id
 from bonus_her.training.envs import EVALUATION_STREAM, env_dimensions, episode_seed, make_env
 from bonus_her.training.provenance import code_version, provenance
@@ -64,12 +72,19 @@ def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes:
     }
 
 
-def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | None = None, threads: int = 1) -> dict:
+def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | None = None, threads: int = 1,
+                   trained_as: ModelIdentity | None = None) -> dict:
+    """The evaluation of a model file, with the sha256 of the file and the cell, training seed
+    and settings' hash of the model in it; `trained_as`, when given, is the training the
+    model must come from (the pipeline's cell folder and study)."""
     if not 0 < episodes <= MAX_TEST_EPISODES:
         raise UserError(f"episodes = {episodes} is not allowed; it must be an integer in 1..{MAX_TEST_EPISODES}")
     if env_id is not None:
         check_env_id(env_id)
     agent, model = load_policy(model_path, threads)
+    if trained_as is not None:
+        check_model_identity(model, model_path, trained_as)
+    model_sha256 = file_sha256(model_path)
     env_id = env_id or agent.config.env_id
     trained_on = agent.config.env_id
     if env_id != trained_on and env_dimensions(make_env(env_id)) != env_dimensions(make_env(trained_on)):
@@ -77,17 +92,19 @@ def evaluate_model(model_path: Path, seed: int, episodes: int, env_id: str | Non
     result = evaluate_policy(agent, env_id, agent.config.horizon, seed, episodes)
     result["cell"] = model.cell.label
     result["train_seed"] = model.seed
+    result["config_sha256"] = model.config.sha256()
+    result["model_sha256"] = model_sha256
     return result
 
 
 # Not mutated: writing the result file and its provenance (the CLI and pipeline tests).
 # pragma: no mutate start
 def evaluate_to_file(model_path: Path, seed: int, episodes: int, out: Path, threads: int = 1,
-                     env_id: str | None = None) -> dict:
+                     env_id: str | None = None, trained_as: ModelIdentity | None = None) -> dict:
     """Evaluate and write the result JSON (atomically), with where it was computed: the code
     version taken when the evaluation starts, as a training's is, not when it ends."""
     code = code_version()
-    result = evaluate_model(model_path, seed, episodes, env_id, threads)
+    result = evaluate_model(model_path, seed, episodes, env_id, threads, trained_as)
     result["provenance"] = provenance("cpu", code=code)
     write_json_atomic(out, result)
     return result

@@ -12,7 +12,7 @@ from bonus_her.agent.ddpg import DDPG
 from bonus_her.common.atomic import write_json_atomic, write_text_atomic
 from bonus_her.common.errors import UserError
 from bonus_her.files.model import SavedModel, save_model
-from bonus_her.files.run_files import CURVE_COLUMNS, TrainOutputs
+from bonus_her.files.run_files import CURVE_COLUMNS, TrainOutputs, file_sha256
 from bonus_her.study.cells import Cell
 from bonus_her.study.config import TrainConfig
 from bonus_her.training.progress import Progress
@@ -49,6 +49,8 @@ def write_outputs(outputs: TrainOutputs, cell: Cell, seed: int, config: TrainCon
         "threads": progress.threads,
         "config": config.to_dict(),
         "config_sha256": config.sha256(),
+        # The model file this training wrote, which its evaluations name too (collect_run checks both).
+        "model_sha256": file_sha256(outputs.model),
         "provenance": {**provenance(str(agent.device), code=first_code_version(progress.code_parts)),
                        "code_parts": progress.code_parts},
     }
