@@ -31,10 +31,7 @@ rule all:
 onstart:
     # Checked when jobs are about to run (not in a dry run), before any of them fails on it.
     if blocked := unwritable_results():
-        sys.exit(
-            f"bonus-her: cannot write the results: {blocked!r} is read-only; "
-            "run where it can be written, or set run: to a new name"
-        )
+        sys.exit(f"bonus-her: {unwritable_line(blocked)}")
 
 
 onsuccess:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import re
 import shutil
 import subprocess
@@ -59,3 +60,43 @@ def tiny_override(cwd: Path, name: str, change) -> str:
     path = cwd / f"{name}.yaml"
     path.write_text(yaml.safe_dump(config, sort_keys=False))
     return str(path)
+
+
+def job_process(cwd: Path, script: str, started: subprocess.Popen, timeout: float = 300) -> int:
+    """The process id of the job running workflow/scripts/`script` for the snakemake call
+    `started` in `cwd` (Snakemake runs a copy of the script as a child process), once it runs."""
+    import os
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and started.poll() is None:
+        for entry in Path("/proc").iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                arguments = (entry / "cmdline").read_bytes().split(b"\0")
+                in_cwd = os.readlink(entry / "cwd") == str(cwd)
+            except OSError:  # the process ended while it was looked at
+                continue
+            if in_cwd and any(argument.endswith(f".{script}".encode()) for argument in arguments):
+                return int(entry.name)
+        time.sleep(0.01)
+    raise AssertionError(f"no {script} job started in {cwd} (snakemake exited {started.returncode})")
+
+
+@contextlib.contextmanager
+def read_only(path: Path):
+    """`path` (an existing folder, its files kept) bind-mounted read-only over itself, as a
+    read-only mount or share would give it; skips where a mount is not allowed."""
+    import pytest
+
+    done = subprocess.run(["mount", "--bind", str(path), str(path)], capture_output=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot bind-mount here: {done.stderr.decode().strip()}")
+    try:
+        remount = subprocess.run(["mount", "-o", "remount,bind,ro", str(path)], capture_output=True)
+        if remount.returncode != 0:
+            pytest.skip(f"cannot remount read-only here: {remount.stderr.decode().strip()}")
+        yield path
+    finally:
+        subprocess.run(["umount", str(path)], check=True)

@@ -30,6 +30,11 @@ TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_
         "hidden_units": 16, "buffer_size": 600, "env_id": "FetchReach-v4", "horizon": 10}
 
 
+# Nine levels of nine aliases: 9**9 (387 million) strings once expanded, a few hundred bytes as YAML.
+ALIAS_BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{name}: &{name} [{', '.join([f'*{previous}'] * 9)}]\n" for previous, name in zip("abcdefgh", "bcdefghi"))
+
+
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory) -> Path:
     """A finished training of 50:-1:B, seed 3: the files no bad input may touch."""
@@ -284,10 +289,13 @@ STATUS_FILES = [
     ("- a list\n", ("must hold a mapping",)),
     ("training:\n  norm_clip: .nan\n", ("norm_clip = nan",)),
     ("run: ../elsewhere\n", ("config.run = '../elsewhere'",)),
+    ("training:\n  horizon:\n" + "".join(f"    {line}\n" for line in ALIAS_BOMB.splitlines()),
+     ("config holds more than 100,000 values",)),
 ]
 
 
-@pytest.mark.parametrize(("text", "fragments"), STATUS_FILES, ids=["missing", "yaml", "list", "nan", "run-name"])
+@pytest.mark.parametrize(("text", "fragments"), STATUS_FILES,
+                         ids=["missing", "yaml", "list", "nan", "run-name", "yaml-alias-bomb"])
 def test_bad_status_configfile(tmp_path, capsys, text, fragments):
     configfile = tmp_path / "missing.yaml"
     if text is not None:
@@ -346,11 +354,6 @@ def test_bad_study_values(path, value, fragments):
     assert "\n" not in message and len(message) < 300
     for fragment in fragments:
         assert fragment in message, message
-
-
-# Nine levels of nine aliases: 9**9 (387 million) strings once expanded, a few hundred bytes as YAML.
-ALIAS_BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
-    f"{name}: &{name} [{', '.join([f'*{previous}'] * 9)}]\n" for previous, name in zip("abcdefgh", "bcdefghi"))
 
 
 @pytest.mark.parametrize("path", [("training", "horizon"), ("series",), ("extra",)],

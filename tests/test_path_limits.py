@@ -1,5 +1,6 @@
-"""The paths of a run's results against the system's limits on a file name and a path: a run
-whose files the system cannot name is refused in one line before any job starts."""
+"""The paths of a run's results against the system: a run whose files the system cannot name,
+or whose results tree holds a folder that cannot be written, is refused in one line before
+any job starts."""
 
 from __future__ import annotations
 
@@ -7,7 +8,13 @@ import os
 from pathlib import Path
 
 from bonus_her.study.cells import Cell
-from bonus_her.study.layout import MAX_FILE_NAME, deepest_folder, path_limit_problem, system_path_limits
+from bonus_her.study.layout import (
+    MAX_FILE_NAME,
+    deepest_folder,
+    path_limit_problem,
+    system_path_limits,
+    unwritable_folder,
+)
 
 CELLS = (Cell.parse("100:0:REF"), Cell.parse("90:-1000:NG"))
 
@@ -54,3 +61,26 @@ def test_the_longest_run_name_the_schema_allows_is_a_file_name_here(tmp_path):
 
     name_max, _ = system_path_limits(tmp_path)
     assert study_schema()["properties"]["run"]["maxLength"] == 100 <= name_max
+
+
+def test_the_first_read_only_folder_of_a_results_tree_is_found(tmp_path):
+    from pipeline_helpers import read_only
+
+    results = tmp_path / "results" / "run"
+    evaluations = results / "cells" / "P0_B1_B" / "seed0" / "eval"
+    evaluations.mkdir(parents=True)
+    (results / "cells" / "P100_B0_REF" / "seed0").mkdir(parents=True)
+    assert unwritable_folder(results) is None
+    with read_only(evaluations):
+        assert unwritable_folder(results) == evaluations
+    with read_only(results):
+        assert unwritable_folder(results) == results
+        assert unwritable_folder(results / "not" / "made") == results
+
+
+def test_a_tree_not_made_yet_is_checked_at_its_nearest_folder(tmp_path):
+    from pipeline_helpers import read_only
+
+    assert unwritable_folder(tmp_path / "results" / "run") is None
+    with read_only(tmp_path):
+        assert unwritable_folder(tmp_path / "results" / "run") == tmp_path

@@ -18,7 +18,9 @@ from pipeline_helpers import (
     DETERMINISTIC_OUTPUTS,
     REPO,
     SNAKEMAKE,
+    job_process,
     planned_jobs,
+    read_only,
     snakemake,
     tiny_override,
     workdir,
@@ -299,6 +301,122 @@ def test_a_forged_run_record_stops_check_runs_and_keeps_the_tables(tiny_run, tmp
     assert len(errors) == 1 and "evaluations[0].'successes'" in errors[0] and "--forcerun" in errors[0], errors
     for name, content in before.items():
         assert (results / name).read_bytes() == content, f"{name} was lost or changed"
+
+
+def test_every_file_the_pipeline_writes_is_kept_until_its_job_replaces_it():
+    """Snakemake deletes a job's outputs before it starts, and a rerun does not rebuild a
+    missing file whose consumers are up to date: every output is flagged update() instead, so
+    it stays until its job replaces it and is restored if the job fails."""
+    result = subprocess.run([*SNAKEMAKE, "-n", "--forceall", "--cores", "1", "--configfile", "config/tiny.yaml"],
+                            cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    outputs = [path for line in result.stdout.splitlines() if line.startswith("    output: ")
+               for path in line[len("    output: "):].split(", ")]
+    assert len(outputs) > 20 and "results/tiny/runs.checked.json (update)" in outputs
+    assert [path for path in outputs if not path.endswith(" (update)")] == []
+
+
+@pytest.mark.parametrize(("rule", "kept"), [
+    ("check_runs", ("runs.checked.json", "table.csv", "seeds.csv", "paper.pdf")),
+    ("aggregate", ("table.csv", "seeds.csv", "curves.csv", "provenance.csv", "table.tex", "paper.pdf")),
+])
+def test_a_job_killed_by_sigkill_leaves_its_last_outputs_and_a_rerun_that_passes(tiny_run, tmp_path, rule, kept):
+    """A forced job killed half-way: its previous outputs are back in place (Snakemake deleted
+    them before the job started, and the plain rerun said "Nothing to be done")."""
+    cwd = damaged_copy(tiny_run, tmp_path)
+    results = cwd / "results" / "tiny"
+    before = {name: (results / name).read_bytes() for name in kept}
+    started = subprocess.Popen([*SNAKEMAKE, "--cores", "2", "--configfile", "config/tiny.yaml", "--forcerun", rule],
+                               cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    os.kill(job_process(cwd, f"{rule}.py", started), signal.SIGKILL)
+    _, stderr = started.communicate(timeout=600)
+    assert started.returncode != 0, stderr[-2000:]
+    for name, content in before.items():
+        assert (results / name).exists() and (results / name).read_bytes() == content, f"{name} was lost or changed"
+    rerun = snakemake(cwd, "--configfile", "config/tiny.yaml")
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    assert all((results / name).exists() for name in kept)
+
+
+TABLES = ("table.csv", "seeds.csv", "table.tex", "paper.pdf")
+
+
+def suggested_arguments(error: str) -> list[str]:
+    """The snakemake arguments that an error line says to add."""
+    return error.split("rerun your snakemake command with ", 1)[1].split()
+
+
+def test_another_cells_model_in_a_cell_folder_is_blamed_and_the_suggested_retraining_mends_it(tiny_run, tmp_path):
+    """Its evaluations would name the cell it came from: the evaluate job blames the model,
+    and the command it suggests retrains the cell (re-evaluating it would fail again)."""
+    cwd = damaged_copy(tiny_run, tmp_path)
+    results = cwd / "results" / "tiny"
+    shutil.copy(results / "cells" / "P0_B1_B" / "seed0" / "model.safetensors",
+                results / "cells" / "P100_B0_REF" / "seed0" / "model.safetensors")
+    before = {name: (results / name).read_bytes() for name in TABLES}
+    result = snakemake(cwd, "--configfile", "config/tiny.yaml", "--keep-going")
+    assert result.returncode != 0
+    errors = failed_job_log(cwd, "evaluate")
+    assert len(errors) == 2, errors
+    from bonus_her.study.preset import read_study
+
+    model = "results/tiny/cells/P100_B0_REF/seed0/model.safetensors"
+    settings = read_study(cwd, [cwd / "config" / "tiny.yaml"]).training.sha256()[:12]
+    assert errors == 2 * [
+        f"error: model file '{model}' is the model of cell 0:+1:B seed 0, settings {settings}, where cell 100:0:REF "
+        f"seed 0, settings {settings} belongs (another training's model); retrain that cell: rerun your snakemake "
+        f"command with --forcerun {model}"]
+    for name, content in before.items():
+        assert (results / name).read_bytes() == content, f"{name} was lost or changed"
+    mended = snakemake(cwd, "--configfile", "config/tiny.yaml", *suggested_arguments(errors[0]))
+    assert mended.returncode == 0, mended.stderr[-3000:]
+    evaluation = json.loads((results / "cells" / "P100_B0_REF" / "seed0" / "eval" / "test-seed1001.json").read_text())
+    assert evaluation["cell"] == "100:0:REF"
+    settled = snakemake(cwd, "--configfile", "config/tiny.yaml", "-n")
+    assert "Nothing to be done" in settled.stdout + settled.stderr
+
+
+def test_a_record_relabelled_as_another_cell_is_blamed_and_the_suggested_rebuild_mends_it(tiny_run, tmp_path):
+    """Relabelled to collide with 100:0:REF's genuine record, which check_runs reads after it:
+    the relabelled file is named (it is in another cell's folder, where the genuine one was
+    blamed as the second record of its cell), and rebuilding it from its folder's files mends it."""
+    from bonus_her.analysis.results import _record_digest
+
+    cwd = damaged_copy(tiny_run, tmp_path)
+    results = cwd / "results" / "tiny"
+    path = results / "cells" / "P50_B-1_B" / "seed0" / "run.json"
+    record = json.loads(path.read_text())
+    record.pop("sha256")
+    record["cell"] = "100:0:REF"
+    path.write_text(json.dumps({**record, "sha256": _record_digest(record)}))
+    before = {name: (results / name).read_bytes() for name in TABLES}
+    result = snakemake(cwd, "--configfile", "config/tiny.yaml")
+    assert result.returncode != 0
+    relative = "results/tiny/cells/P50_B-1_B/seed0/run.json"
+    assert failed_job_log(cwd, "check_runs") == [
+        f"error: {relative} has 'cell' = '100:0:REF' where '50:-1:B' belongs (the cell of its folder); rebuild it: "
+        f"rerun your snakemake command with --forcerun {relative}"]
+    for name, content in before.items():
+        assert (results / name).read_bytes() == content, f"{name} was lost or changed"
+    mended = snakemake(cwd, "--configfile", "config/tiny.yaml", *suggested_arguments(failed_job_log(cwd, "check_runs")[0]))
+    assert mended.returncode == 0, mended.stderr[-3000:]
+    assert json.loads(path.read_text())["cell"] == "50:-1:B"
+
+
+@pytest.mark.parametrize("folder", ["cells/P0_B1_B/seed0/eval", "."], ids=["evaluation-folder", "results-folder"])
+def test_a_read_only_folder_of_the_results_stops_the_pipeline_with_one_line_naming_it(tiny_run, tmp_path, folder):
+    """A job would write there: Snakemake gave a traceback ending in a read-only file system
+    error (the folder of one cell's evaluations) or its 29-line ProtectedOutputException."""
+    cwd = damaged_copy(tiny_run, tmp_path)
+    blocked = (cwd / "results" / "tiny" / folder).resolve()
+    with read_only(blocked):
+        result = snakemake(cwd, "--configfile", "config/tiny.yaml", "--forcerun",
+                           "results/tiny/cells/P0_B1_B/seed0/eval/test-seed1001.json", timeout=300)
+    # Besides Snakemake's notice that a --configfile extends config.yaml.
+    lines = [line for line in result.stderr.splitlines() if line.strip() and not line.startswith("Config file ")]
+    assert result.returncode != 0 and lines == [
+        f"bonus-her: cannot write the results: {str(blocked)!r} is read-only; run where it can be written, or set run: "
+        "to a new name"], result.stderr[-3000:]
 
 
 def test_a_damaged_model_names_the_retrain_command_in_the_evaluate_log(tiny_run, tmp_path):

@@ -5,7 +5,7 @@ rule check_runs:
         runs=run_records(),
         code=module_files("analysis.results", "analysis.expected", "analysis.checker"),
     output:
-        result("runs.checked.json"),
+        update(result("runs.checked.json")),
     log:
         result("logs/check_runs.log"),
     conda:
@@ -37,20 +37,20 @@ rule aggregate:
         ),
     output:
         table=report(
-            result("table.csv"),
+            update(result("table.csv")),
             caption="../report/table.rst",
             category="Results",
         ),
-        curves=result("curves.csv"),
-        evaluations=result("evaluations.csv"),
+        curves=update(result("curves.csv")),
+        evaluations=update(result("evaluations.csv")),
         seeds=report(
-            result("seeds.csv"),
+            update(result("seeds.csv")),
             caption="../report/seeds.rst",
             category="Results",
         ),
-        stage_rewards=result("stage_rewards.csv"),
-        timing=result("timing.csv"),
-        provenance=result("provenance.csv"),
+        stage_rewards=update(result("stage_rewards.csv")),
+        timing=update(result("timing.csv")),
+        provenance=update(result("provenance.csv")),
     log:
         result("logs/aggregate.log"),
     benchmark:
@@ -70,7 +70,7 @@ rule episode_example:
         model=example_model(),
         code=module_files("training.example"),
     output:
-        result("episode_example.csv"),
+        update(result("episode_example.csv")),
     log:
         result("logs/episode_example.log"),
     benchmark:
@@ -93,7 +93,7 @@ rule benchmark:
         code=module_files("analysis.benchmark"),
     output:
         report(
-            result("benchmark.csv"),
+            update(result("benchmark.csv")),
             caption="../report/benchmark.rst",
             category="Results",
         ),

@@ -16,23 +16,23 @@ rule analysis:
         ),
     output:
         comparison=report(
-            result("comparison.csv"),
+            update(result("comparison.csv")),
             caption="../report/comparison.rst",
             category="Analysis",
         ),
-        comparison_tex=result("comparison.tex"),
+        comparison_tex=update(result("comparison.tex")),
         claims=report(
-            result("claims.csv"),
+            update(result("claims.csv")),
             caption="../report/claims.rst",
             category="Analysis",
         ),
-        claims_tex=result("claims.tex"),
+        claims_tex=update(result("claims.tex")),
         reward_check=report(
-            result("reward_check.csv"),
+            update(result("reward_check.csv")),
             caption="../report/reward_check.rst",
             category="Analysis",
         ),
-        reward_check_tex=result("reward_check.tex"),
+        reward_check_tex=update(result("reward_check.tex")),
     log:
         result("logs/analysis.log"),
     benchmark:

@@ -66,6 +66,10 @@ wildcard_constraints:
     test_seed=r"\d+",
 
 
+# Every rule's outputs are flagged update(): Snakemake then keeps a job's previous outputs
+# until the job replaces them (each is written atomically) and restores them if the job
+# fails, so a job killed half-way never leaves a file deleted that a plain rerun would not
+# rebuild (Snakemake does not rebuild a missing file whose consumers are up to date).
 def result(pattern):
     """A path pattern of bonus_her.study.layout, under this run's results directory."""
     return f"{RESULTS}/{pattern}"
@@ -116,12 +120,17 @@ def finished_line():
 
 
 def unwritable_results():
-    """The nearest existing folder on the way to this run's results if it cannot be written
-    (a read-only mount, or a folder without write permission), else None."""
-    folder = os.path.abspath(RESULTS)
-    while not os.path.exists(folder):
-        folder = os.path.dirname(folder)
-    return None if os.access(folder, os.W_OK) else folder
+    """A folder of this run's results tree, or the nearest existing one on the way to it,
+    that cannot be written, else None (bonus_her.study.layout.unwritable_folder)."""
+    blocked = layout.unwritable_folder(RESULTS)
+    return None if blocked is None else str(blocked)
+
+
+def unwritable_line(folder):
+    return (
+        f"cannot write the results: {folder!r} is read-only; "
+        "run where it can be written, or set run: to a new name"
+    )
 
 
 def train_gpus():
@@ -140,7 +149,7 @@ def train_disk_mb():
 def figure_outputs():
     return {
         spec.stem: report(
-            result(f"figures/{spec.name}"),
+            update(result(f"figures/{spec.name}")),
             caption=f"../report/figures/{spec.stem}.rst",
             category="Figures",
         )
@@ -170,3 +179,10 @@ def final_outputs():
         *([result("benchmark.csv")] if STUDY.published_curve is not None else []),
         *([result("paper.pdf")] if TEX else []),
     ]
+
+
+# A read-only part of an existing results tree stops every call now: Snakemake would refuse
+# the write-protected outputs of a job in 29 lines before any hook runs (onstart checks a tree
+# that does not exist yet, so that a dry run of a new run still plans).
+if os.path.exists(RESULTS) and (_blocked := unwritable_results()):
+    sys.exit(f"bonus-her: {unwritable_line(_blocked)}")

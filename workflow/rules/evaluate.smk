@@ -2,7 +2,7 @@ rule evaluate:
     input:
         model=result(layout.MODEL),
     output:
-        result(layout.EVALUATION),
+        update(result(layout.EVALUATION)),
     log:
         result("logs/evaluate/{cell}/seed{seed}-test{test_seed}.log"),
     benchmark:
@@ -32,7 +32,7 @@ rule collect_run:
         evaluations=evaluations_of_run,
         code=module_files("analysis.results", "analysis.expected", "analysis.checker"),
     output:
-        result(layout.RUN_RECORD),
+        update(result(layout.RUN_RECORD)),
     log:
         result("logs/collect_run/{cell}/seed{seed}.log"),
     group:

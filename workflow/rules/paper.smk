@@ -5,13 +5,13 @@ rule tables:
         code=module_files("report.latex", "report.pdf"),
     output:
         table=report(
-            result("table.tex"),
+            update(result("table.tex")),
             caption="../report/table_tex.rst",
             category="Results",
         ),
-        experiments=result("experiments.tex"),
-        run=result("run.tex"),
-        provenance=result("provenance.tex"),
+        experiments=update(result("experiments.tex")),
+        run=update(result("run.tex")),
+        provenance=update(result("provenance.tex")),
     log:
         result("logs/tables.log"),
     benchmark:
@@ -46,7 +46,11 @@ rule paper:
         figures=[result(f"figures/{spec.name}") for spec in FIGURES],
         code=module_files("report.pdf"),
     output:
-        report(result("paper.pdf"), caption="../report/paper.rst", category="Report"),
+        report(
+            update(result("paper.pdf")),
+            caption="../report/paper.rst",
+            category="Report",
+        ),
     log:
         result("logs/paper.log"),
     benchmark:

@@ -1,9 +1,9 @@
 rule train:
     output:
-        model=result(layout.MODEL),
-        curve=result(layout.CURVE),
-        summary=result(layout.SUMMARY),
-        timing=result(layout.TIMING),
+        model=update(result(layout.MODEL)),
+        curve=update(result(layout.CURVE)),
+        summary=update(result(layout.SUMMARY)),
+        timing=update(result(layout.TIMING)),
     log:
         result("logs/train/{cell}/seed{seed}.log"),
     benchmark:

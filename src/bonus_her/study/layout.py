@@ -92,3 +92,20 @@ def system_path_limits(path: Path) -> tuple[int, int]:
     while not existing.exists():
         existing = existing.parent
     return os.pathconf(existing, "PC_NAME_MAX"), os.pathconf(existing, "PC_PATH_MAX")
+
+
+def unwritable_folder(results: Path) -> Path | None:
+    """The first folder of a run's results tree (the tree's root first, then its folders in
+    name order) that cannot be written (a read-only mount, or a folder without write
+    permission); the nearest existing folder above the tree if the tree does not exist yet
+    and that one cannot be written; else None."""
+    folder = Path(os.path.abspath(results))
+    if not folder.exists():
+        while not folder.exists():
+            folder = folder.parent
+        return None if os.access(folder, os.W_OK) else folder
+    for directory, subdirectories, _ in os.walk(folder):
+        subdirectories.sort()
+        if not os.access(directory, os.W_OK):
+            return Path(directory)
+    return None
