@@ -12,6 +12,8 @@ on (test seed, index) alone, not on how many envs run side by side.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -207,8 +209,11 @@ def test_evaluation_is_deterministic_and_steps_with_the_policys_own_actions(bonu
 def test_the_evaluation_record_names_its_model_env_and_episodes(bonus_model):
     result = evaluate_model(bonus_model, seed=5, episodes=3)
     assert set(result) == {"test_reward", "test_success_rate", "episodes", "seed", "env", "horizon", "returns",
-                           "successes", "cell", "train_seed", "policy_block_rows"}
+                           "successes", "cell", "train_seed", "config_sha256", "model_sha256", "policy_block_rows"}
     assert result["policy_block_rows"] == POLICY_BLOCK_ROWS
+    # The model it evaluated: the file's bytes, and the settings of the training in it.
+    assert result["model_sha256"] == hashlib.sha256(Path(bonus_model).read_bytes()).hexdigest()
+    assert result["config_sha256"] == load_model(bonus_model).config.sha256()
     assert (result["cell"], result["train_seed"], result["seed"], result["episodes"]) == ("0:+10:B", 1, 5, 3)
     assert (result["env"], result["horizon"]) == ("FetchReach-v4", 20)
     assert len(result["returns"]) == len(result["successes"]) == 3
