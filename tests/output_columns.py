@@ -38,6 +38,7 @@ STAGE_REWARDS = (
 TIMING = ("cell", "train_seed", "episodes", "seconds", "device")
 PROVENANCE = (
     "cell", "train_seed", "git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "device_name", "platform",
+    "code_parts",
 )
 # ---- the analysis step ----
 COMPARISON = (

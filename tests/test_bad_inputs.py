@@ -15,6 +15,7 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -27,6 +28,11 @@ from bonus_her.study.preset import load_study
 REPO = Path(__file__).resolve().parents[1]
 TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_rollouts": 1,
         "hidden_units": 16, "buffer_size": 600, "env_id": "FetchReach-v4", "horizon": 10}
+
+
+# Nine levels of nine aliases: 9**9 (387 million) strings once expanded, a few hundred bytes as YAML.
+ALIAS_BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{name}: &{name} [{', '.join([f'*{previous}'] * 9)}]\n" for previous, name in zip("abcdefgh", "bcdefghi"))
 
 
 @pytest.fixture(scope="module")
@@ -116,6 +122,9 @@ TRAIN_SETTINGS = [
     ("- actor_lr\n", ("must hold a mapping",)),
     ("actor_lr: [0.1\n", ("not valid YAML",)),
     ("actor_lr:\t0.1\n  : x\n", ("not valid YAML",)),
+    # A pipeline config with a training setting beside its training: block: which one was meant?
+    ("run: mine\nepisodes: 12\ntraining:\n  episodes: 8\n",
+     ("'episodes'", "beside its training: block", "settings.yaml", "put every training setting in the block")),
 ]
 
 
@@ -280,10 +289,13 @@ STATUS_FILES = [
     ("- a list\n", ("must hold a mapping",)),
     ("training:\n  norm_clip: .nan\n", ("norm_clip = nan",)),
     ("run: ../elsewhere\n", ("config.run = '../elsewhere'",)),
+    ("training:\n  horizon:\n" + "".join(f"    {line}\n" for line in ALIAS_BOMB.splitlines()),
+     ("config holds more than 100,000 values",)),
 ]
 
 
-@pytest.mark.parametrize(("text", "fragments"), STATUS_FILES, ids=["missing", "yaml", "list", "nan", "run-name"])
+@pytest.mark.parametrize(("text", "fragments"), STATUS_FILES,
+                         ids=["missing", "yaml", "list", "nan", "run-name", "yaml-alias-bomb"])
 def test_bad_status_configfile(tmp_path, capsys, text, fragments):
     configfile = tmp_path / "missing.yaml"
     if text is not None:
@@ -328,6 +340,7 @@ STUDY_VALUES = [
     (("series", 0, "bonus"), 5000, ("config.series[0]: bonus 5000 is out of range",)),
     (("series",), [], ("config.series = []",)),
     (("run",), "../elsewhere", ("config.run = '../elsewhere'",)),
+    (("run",), "r" * 300, (f"config.run = '{'r' * 17}...{'r' * 18}' is not allowed: it is longer than 100 characters",)),
     (("resources", "train_mem_mb"), 10**15, ("config.resources.train_mem_mb",)),
 ]
 
@@ -338,9 +351,31 @@ def test_bad_study_values(path, value, fragments):
     with pytest.raises(UserError) as raised:
         load_study(changed(path, value))
     message = str(raised.value)
-    assert "\n" not in message
+    assert "\n" not in message and len(message) < 300
     for fragment in fragments:
         assert fragment in message, message
+
+
+@pytest.mark.parametrize("path", [("training", "horizon"), ("series",), ("extra",)],
+                         ids=["a-setting", "the-series", "an-unknown-key"])
+def test_a_yaml_alias_bomb_in_a_study_config_is_refused_before_it_is_expanded(path):
+    """Its values are counted in a bounded walk before the schema's validation, which walks
+    (and prints) every expanded copy: 53 s and 3.2 GB, then a MemoryError."""
+    started = time.perf_counter()
+    with pytest.raises(UserError) as raised:
+        load_study(changed(path, yaml.safe_load(ALIAS_BOMB)))
+    assert str(raised.value) == ("config holds more than 100,000 values (a YAML alias repeated inside itself, or a list "
+                                 "far longer than a study needs); the paper's grid holds 139")
+    assert time.perf_counter() - started < 5
+
+
+def test_every_preset_is_far_below_the_bound_on_a_configs_values():
+    from bonus_her.study.preset import config_values, merged
+
+    presets = sorted((REPO / "config").glob("*.yaml"))
+    assert len(presets) >= 3
+    for preset in presets:
+        assert config_values(merged(paper_config(), yaml.safe_load(preset.read_text())), limit=100_000) < 1_000, preset
 
 
 # ---- through the real programs -----------------------------------------------------------
@@ -353,8 +388,11 @@ def test_bad_study_values(path, value, fragments):
         ("training:\n  actor_lr: .inf\n", "config.training.actor_lr = inf is not allowed"),
         ("training:\n  env_id: CartPole-v1\n", "config.training: env id 'CartPole-v1' is not a supported sparse-reward"),
         ("train_seeds: [99999999999999999999]\n", "config.train_seeds[0] = 99999999999999999999"),
+        ("training:\n  horizon:\n" + "".join(f"    {line}\n" for line in ALIAS_BOMB.splitlines()),
+         "config holds more than 100,000 values"),
+        (f"run: {'r' * 300}\n", "is not allowed: it is longer than 100 characters"),
     ],
-    ids=["inf", "not-a-goal-env", "huge-seed"],
+    ids=["inf", "not-a-goal-env", "huge-seed", "yaml-alias-bomb", "300-character-run-name"],
 )
 def test_snakemake_dry_run_refuses_in_one_line(tmp_path, text, fragment):
     configfile = tmp_path / "bad.yaml"

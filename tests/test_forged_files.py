@@ -105,6 +105,16 @@ def set_normaliser_sum(value: float):
     return change
 
 
+def set_normaliser_sumsq(value: float):
+    def change(tree):
+        tree["goal_normalizer"]["sumsq"] = np.full_like(tree["goal_normalizer"]["sumsq"], value)
+    return change
+
+
+def zero_normaliser_count(tree):
+    tree["obs_normalizer"]["count"] = 0  # beside the sums of a trained run's thousands of rows
+
+
 def set_seed(value):
     def change(tree):
         tree["seed"] = value
@@ -120,10 +130,13 @@ def oversize_network(tree):
     (set_first_actor_weight(float("nan")), "actor weights that are not finite"),
     (set_first_actor_weight(float("inf")), "actor weights that are not finite"),
     (set_normaliser_sum(float("nan")), "normaliser statistics that are not finite"),
+    (set_normaliser_sumsq(-1.0), "goal normaliser statistics with a negative sum of squares"),
+    (zero_normaliser_count, "observation normaliser statistics with a count of 0 beside non-zero sums"),
     (set_seed(2**70), "training seed"),
     (set_seed(-1), "training seed"),
     (oversize_network, "do not fit its own settings"),
-], ids=["nan-actor", "inf-actor", "nan-normaliser", "70-bit-seed", "negative-seed", "65536x64-network"])
+], ids=["nan-actor", "inf-actor", "nan-normaliser", "negative-sumsq", "count-0-with-sums", "70-bit-seed",
+        "negative-seed", "65536x64-network"])
 def test_a_forged_model_is_refused_in_one_line(tmp_path, capsys, change, message):
     forged = forge_model(tiny_model(tmp_path), change)
     started = time.perf_counter()
@@ -131,6 +144,26 @@ def test_a_forged_model_is_refused_in_one_line(tmp_path, capsys, change, message
     assert message in line and str(forged) in line
     # Refused before building anything: a 65,536 x 64 network would take minutes and a terabyte.
     assert time.perf_counter() - started < 30
+
+
+def test_the_pipelines_evaluation_refuses_the_model_of_another_training(tmp_path):
+    """Another cell's model dropped into a cell folder, another seed's, or one of other
+    settings: the evaluate job names the model, and retraining the cell mends it."""
+    from bonus_her.files.model import ModelFileError, ModelIdentity
+    from bonus_her.training.evaluate import evaluate_to_file
+
+    model, out = tiny_model(tmp_path), tmp_path / "eval.json"
+    settings = TrainConfig(**TINY).sha256()
+    for belongs, where in [(ModelIdentity(Cell.parse("0:+1:B"), 0, settings), f"cell 0:+1:B seed 0, settings {settings[:12]}"),
+                           (ModelIdentity(CELL, 1, settings), f"cell 100:0:REF seed 1, settings {settings[:12]}"),
+                           (ModelIdentity(CELL, 0, "0" * 64), "cell 100:0:REF seed 0, settings 000000000000")]:
+        with pytest.raises(ModelFileError) as error:
+            evaluate_to_file(model, seed=1001, episodes=1, out=out, trained_as=belongs)
+        assert str(error.value) == (f"model file '{model}' is the model of cell 100:0:REF seed 0, settings "
+                                    f"{settings[:12]}, where {where} belongs (another training's model); retrain its cell")
+        assert not out.exists()
+    result = evaluate_to_file(model, seed=1001, episodes=1, out=out, trained_as=ModelIdentity(CELL, 0, settings))
+    assert (result["cell"], result["train_seed"], result["config_sha256"]) == (CELL.label, 0, settings)
 
 
 def test_weights_of_the_wrong_shape_for_the_env_are_refused(tmp_path, capsys):
@@ -214,6 +247,37 @@ def test_a_second_training_on_the_same_out_stops_in_one_line(tmp_path, capsys):
         assert not (out / "train.json").exists()
     assert cli.main(["train", "--cell", CELL.label, "--config", str(config_path), "--out", str(out)]) == 0
     assert (out / "train.json").exists()
+
+
+class CliTrainingOnEpoch(io.StringIO):
+    """The log of a pipeline job's training that, when the training reports its first epoch,
+    starts a CLI training of the same cell on the job's output folder (the two writers)."""
+
+    def __init__(self, argv: list[str]) -> None:
+        super().__init__()
+        self.argv, self.code = argv, None
+
+    def write(self, text: str) -> int:
+        if self.code is None and "epoch 1/" in text:
+            self.code = cli.main(self.argv)
+        return super().write(text)
+
+
+def test_a_cli_training_into_a_folder_the_pipeline_is_training_stops_in_one_line(tmp_path, capsys):
+    """The pipeline's train job (train_cell as workflow/scripts/train.py calls it) holds the
+    same lock on its cell folder as the CLI: the CLI is refused, the job's files are its own."""
+    config = TrainConfig(**TINY)
+    config_path = tmp_path / "tiny.yaml"
+    config_path.write_text(yaml.safe_dump(TINY))
+    folder = tmp_path / "results" / "cells" / CELL.dirname / "seed0"
+    log = CliTrainingOnEpoch(["train", "--cell", CELL.label, "--seed", "1", "--config", str(config_path),
+                              "--out", str(folder), "--force"])
+    summary = train_cell(CELL, config, seed=0, outputs=TrainOutputs.in_directory(folder),
+                         checkpoint=tmp_path / "results" / "checkpoints" / "run.ckpt", log=log)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert log.code == 2 and len(lines) == 1 and "is in use by another training" in lines[0], lines
+    assert json.loads((folder / "train.json").read_text()) == json.loads(json.dumps(summary))
+    assert summary["seed"] == 0
 
 
 # Nine levels of nine aliases: 9**9 (387 million) strings once expanded, a few hundred bytes as YAML.

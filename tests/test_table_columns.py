@@ -9,6 +9,7 @@ statistic or the wrong std convention differs by far more than the CSV's roundin
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -20,9 +21,11 @@ import pytest
 from scipy import stats as scipy_stats
 
 from bonus_her.analysis import aggregate
+from bonus_her.analysis.expected import StudyPlan
 from bonus_her.analysis.results import run_record, write_run_record
 from bonus_her.files.run_files import CURVE_COLUMNS
 from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
 from bonus_her.study.layout import CURVE, EVALUATION, MODEL, SUMMARY, cell_path
 
 CELLS = ("0:-5:NG", "100:0:REF", "30:+1:G")
@@ -30,6 +33,9 @@ CELLS = ("0:-5:NG", "100:0:REF", "30:+1:G")
 SEEDS = (0, 1, 3, 4, 6, 7)
 TEST_EPISODES = {1001: 8, 1002: 12}
 EPOCHS, EPISODES_PER_EPOCH, HORIZON = 12, 100, 50
+# 5 episodes and 2 updates per cycle, 20 cycles per epoch: epochs of 100 episodes and 40 updates.
+CONFIG = TrainConfig(env_id="FetchReach-v4", horizon=HORIZON, episodes=EPOCHS * EPISODES_PER_EPOCH, n_workers=5,
+                     rollouts_per_worker=1, n_cycles=20, n_batches=2, buffer_size=HORIZON)
 CSV_ROUNDING = 1e-6
 
 
@@ -72,9 +78,18 @@ REPLAY = {key: {"transitions": 10 + index, "reward_sum": -5.0 - index, "bonus_tr
 
 
 def provenance_of(label: str, train_seed: int) -> dict:
+    """Odd seeds ran from a modified checkout; seeds 0, 3 and 6 were resumed under other code at episode 300."""
+    parts = [{"from_episode": 0, "git_commit": f"{train_seed:040d}", "git_dirty": train_seed % 2 == 1, "package": "0.1"}]
+    if train_seed % 3 == 0:
+        parts.append({"from_episode": 300, "git_commit": "f" * 40, "git_dirty": False, "package": "0.1"})
     return {"git_commit": f"{train_seed:040d}", "git_dirty": train_seed % 2 == 1, "hostname": f"node-{label}",
             "cpu": "a CPU", "torch_threads": 1 + train_seed, "device_name": "a CPU", "platform": "Linux",
-            "device": "cpu"}
+            "device": "cpu", "code_parts": parts}
+
+
+def code_parts_by_hand(train_seed: int) -> str:
+    first = f"from episode 0: {train_seed:040d}{' (modified)' if train_seed % 2 == 1 else ''}"
+    return first + (f"; from episode 300: {'f' * 40}" if train_seed % 3 == 0 else "")
 
 
 def write_files(results: Path, study: dict) -> list[Path]:
@@ -89,10 +104,13 @@ def write_files(results: Path, study: dict) -> list[Path]:
             return target
 
         path(SUMMARY).write_text(json.dumps({
-            "cell": label, "seed": train_seed, "env": "FetchReach-v4", "config": {"horizon": HORIZON},
-            "train_reward": run["train_reward"], "train_success_rate": run["train_success"],
-            "episodes": EPOCHS * EPISODES_PER_EPOCH, "seconds": run["seconds"], "device": "cpu",
+            "cell": label, "seed": train_seed, "env": "FetchReach-v4", "config": CONFIG.to_dict(),
+            "config_sha256": CONFIG.sha256(), "train_reward": run["train_reward"],
+            "train_success_rate": run["train_success"], "episodes": EPOCHS * EPISODES_PER_EPOCH,
+            "updates": EPOCHS * 40, "epochs": EPOCHS, "seconds": run["seconds"], "device": "cpu",
             "stage_rewards": run["stages"], "replay_rewards": REPLAY, "provenance": provenance_of(label, train_seed)}))
+        model = f"the model of {label} seed {train_seed}".encode()
+        path(MODEL).write_bytes(model)
         lines = [",".join(CURVE_COLUMNS)] + [",".join(repr(point[name]) for name in CURVE_COLUMNS)
                                              for point in run["curve"]]
         path(CURVE).write_text("\n".join(lines) + "\n")
@@ -103,10 +121,17 @@ def write_files(results: Path, study: dict) -> list[Path]:
                 "cell": label, "train_seed": train_seed, "seed": test_seed, "returns": returns,
                 "episodes": len(returns), "env": "FetchReach-v4", "horizon": HORIZON,
                 "successes": successes, "test_reward": sum(returns) / len(returns),
-                "test_success_rate": sum(successes) / len(successes)}))
+                "test_success_rate": sum(successes) / len(successes),
+                "model_sha256": hashlib.sha256(model).hexdigest(), "config_sha256": CONFIG.sha256()}))
+        # A study gives every test seed the same episodes; test seeds of different sizes (which
+        # tell pooling from averaging) are checked one at a time, against a study of that
+        # seed alone, and their evaluations joined into one record, which aggregate reads
+        # like any other.
+        parts = [run_record(cell, train_seed, path(SUMMARY), path(CURVE), path(MODEL), {test_seed: evaluation},
+                            StudyPlan(CONFIG, (test_seed,), TEST_EPISODES[test_seed]))
+                 for test_seed, evaluation in evaluation_paths.items()]
         record_path = results / f"{cell.dirname}-{train_seed}.run.json"
-        write_run_record(run_record(cell, train_seed, path(SUMMARY), path(CURVE), path(MODEL), evaluation_paths),
-                         record_path)
+        write_run_record({**parts[0], "evaluations": [part["evaluations"][0] for part in parts]}, record_path)
         records.append(record_path)
     return records
 
@@ -331,7 +356,8 @@ def test_timing_and_provenance_csv_hold_each_runs_record(tables):
     assert_frame_matches(found["timing"], pd.DataFrame(timing))
     names = ("git_commit", "git_dirty", "hostname", "cpu", "torch_threads", "device_name", "platform")
     provenance = [{"cell": label, "train_seed": train_seed, **{name: provenance_of(label, train_seed)[name]
-                                                               for name in names}}
+                                                               for name in names},
+                   "code_parts": code_parts_by_hand(train_seed)}
                   for label, train_seed in study]
     expected = pd.DataFrame(provenance)
     got = found["provenance"]

@@ -3,9 +3,9 @@
 rule check_runs:
     input:
         runs=run_records(),
-        code=module_files("analysis.results"),
+        code=module_files("analysis.results", "analysis.expected", "analysis.checker"),
     output:
-        result("runs.checked.json"),
+        update(result("runs.checked.json")),
     log:
         result("logs/check_runs.log"),
     conda:
@@ -14,6 +14,12 @@ rule check_runs:
     resources:
         mem_mb=1000,
         runtime=10,
+    params:
+        # The (cell, training seed) of each run record, in run_records() order.
+        runs=[[cell.label, seed] for cell in STUDY.cells for seed in STUDY.train_seeds],
+        training=STUDY.training.to_dict(),
+        test_seeds=STUDY.test_seeds,
+        test_episodes=STUDY.test_episodes,
     script:
         "../scripts/check_runs.py"
 
@@ -26,24 +32,25 @@ rule aggregate:
             "analysis.aggregate",
             "analysis.stats",
             "analysis.results",
+            "analysis.checker",
             "analysis.reward_check",
         ),
     output:
         table=report(
-            result("table.csv"),
+            update(result("table.csv")),
             caption="../report/table.rst",
             category="Results",
         ),
-        curves=result("curves.csv"),
-        evaluations=result("evaluations.csv"),
+        curves=update(result("curves.csv")),
+        evaluations=update(result("evaluations.csv")),
         seeds=report(
-            result("seeds.csv"),
+            update(result("seeds.csv")),
             caption="../report/seeds.rst",
             category="Results",
         ),
-        stage_rewards=result("stage_rewards.csv"),
-        timing=result("timing.csv"),
-        provenance=result("provenance.csv"),
+        stage_rewards=update(result("stage_rewards.csv")),
+        timing=update(result("timing.csv")),
+        provenance=update(result("provenance.csv")),
     log:
         result("logs/aggregate.log"),
     benchmark:
@@ -63,7 +70,7 @@ rule episode_example:
         model=example_model(),
         code=module_files("training.example"),
     output:
-        result("episode_example.csv"),
+        update(result("episode_example.csv")),
     log:
         result("logs/episode_example.log"),
     benchmark:
@@ -86,7 +93,7 @@ rule benchmark:
         code=module_files("analysis.benchmark"),
     output:
         report(
-            result("benchmark.csv"),
+            update(result("benchmark.csv")),
             caption="../report/benchmark.rst",
             category="Results",
         ),

@@ -2,7 +2,7 @@ rule evaluate:
     input:
         model=result(layout.MODEL),
     output:
-        result(layout.EVALUATION),
+        update(result(layout.EVALUATION)),
     log:
         result("logs/evaluate/{cell}/seed{seed}-test{test_seed}.log"),
     benchmark:
@@ -17,6 +17,7 @@ rule evaluate:
         runtime=STUDY.resources.evaluate_runtime,
     params:
         episodes=STUDY.test_episodes,
+        settings_sha256=STUDY.training.sha256(),
     script:
         "../scripts/evaluate.py"
 
@@ -29,9 +30,9 @@ rule collect_run:
         curve=result(layout.CURVE),
         model=result(layout.MODEL),
         evaluations=evaluations_of_run,
-        code=module_files("analysis.results"),
+        code=module_files("analysis.results", "analysis.expected", "analysis.checker"),
     output:
-        result(layout.RUN_RECORD),
+        update(result(layout.RUN_RECORD)),
     log:
         result("logs/collect_run/{cell}/seed{seed}.log"),
     group:
@@ -44,6 +45,7 @@ rule collect_run:
         mem_mb=500,
         runtime=5,
     params:
+        training=STUDY.training.to_dict(),
         test_seeds=STUDY.test_seeds,
         test_episodes=STUDY.test_episodes,
     script:

@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 from bonus_her.agent.networks import Actor, Critic
+from bonus_her.agent.normalizer import statistics_problem
 from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.files.run_files import MODEL_FILENAME
 from bonus_her.files.tensorfile import TensorFileError, load_tree, save_tree
@@ -109,7 +110,33 @@ def load_model(path: Path) -> SavedModel:
             raise ModelFileError(path, f"has {network} weights that are not arrays")
         if not all(bool(torch.isfinite(value).all()) for value in weights.values()):
             raise ModelFileError(path, f"has {network} weights that are not finite (NaN or infinite)")
+    for name, inputs in (("obs_normalizer", "observation"), ("goal_normalizer", "goal")):
+        try:
+            problem = statistics_problem(getattr(model, name))
+        except (KeyError, TypeError, ValueError):
+            problem = "normaliser statistics that are not arrays of numbers"
+        if problem is not None:
+            raise ModelFileError(path, f"has {inputs} {problem}")
     return model
+
+
+@dataclass(frozen=True)
+class ModelIdentity:
+    """The training a model file must come from: its cell, training seed and settings' hash."""
+
+    cell: Cell
+    seed: int
+    settings_sha256: str
+
+
+def check_model_identity(model: SavedModel, path: Path, identity: ModelIdentity) -> None:
+    """Refuse the model of another training (another cell's model dropped into a cell folder,
+    or one trained with other settings) before it is evaluated as this one."""
+    settings = model.config.sha256()
+    if (model.cell, model.seed, settings) != (identity.cell, identity.seed, identity.settings_sha256):
+        raise ModelFileError(path, f"is the model of cell {model.cell.label} seed {model.seed}, settings {settings[:12]}, "
+                                   f"where cell {identity.cell.label} seed {identity.seed}, settings "
+                                   f"{identity.settings_sha256[:12]} belongs (another training's model)")
 
 
 def check_model_fits(model: SavedModel, path: Path, obs_dim: int, goal_dim: int, action_dim: int) -> None:

@@ -24,7 +24,7 @@ import yaml
 from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.common.yamlfile import read_mapping
 from bonus_her.study.cells import Cell
-from bonus_her.study.config import TrainConfig, config_from_mapping, numbers_read, training_schema
+from bonus_her.study.config import TrainConfig, config_from_mapping, numbers_read, shown, training_schema
 from bonus_her.study.design import Design, design_from_config
 from bonus_her.study.tasks import check_env_id
 
@@ -98,6 +98,9 @@ def schema_error_line(error: jsonschema.ValidationError) -> str:
     if error.validator == "type" and error.validator_value == "boolean":
         spellings = ", ".join(COMMAND_LINE_BOOLEANS)
         return f"{where} = {error.instance!r} is not allowed; allowed: true or false (on the command line {spellings})"
+    if error.validator == "maxLength":
+        # jsonschema's own message repeats the whole value.
+        return f"{where} = {shown(error.instance)} is not allowed: it is longer than {error.validator_value} characters"
     return f"{where} = {error.instance!r} is not allowed: {error.message}"
 
 
@@ -210,6 +213,26 @@ def _published_curve_name(config: dict[str, Any]) -> str | None:
     return published
 
 
+# A study config holds a few hundred values at most (the paper's grid 139). The bound is counted
+# before anything else walks the config: a YAML alias repeated inside itself is a few hundred
+# bytes that expand to billions of values, which the schema's validation would walk and print.
+MAX_CONFIG_VALUES = 100_000
+
+
+def config_values(config: Any, limit: int) -> int:
+    """How many values (mappings, lists and scalars, each alias counted at every place it
+    appears) `config` holds, counted up to one past `limit` and no further."""
+    count, pending = 0, [config]
+    while pending and count <= limit:
+        value = pending.pop()
+        count += 1
+        if isinstance(value, dict):
+            pending.extend(value.values())
+        elif isinstance(value, list):
+            pending.extend(value)
+    return count
+
+
 def _design(config: dict[str, Any], train_seeds: tuple[int, ...]) -> Design | None:
     if "design" not in config:
         return None
@@ -228,6 +251,9 @@ def _design(config: dict[str, Any], train_seeds: tuple[int, ...]) -> Design | No
 
 
 def load_study(config: dict[str, Any]) -> Study:
+    if config_values(config, MAX_CONFIG_VALUES) > MAX_CONFIG_VALUES:
+        raise UserError(f"config holds more than {MAX_CONFIG_VALUES:,} values (a YAML alias repeated inside itself, or "
+                        "a list far longer than a study needs); the paper's grid holds 139")
     if "training" in config:
         config = {**config, "training": numbers_read(config["training"])}
     validate_schema(config)
