@@ -32,13 +32,22 @@ def test_a_restored_run_plans_no_training_and_rebuilds_the_same_tables(tiny_run,
     fresh = workdir(tmp_path / "fresh")  # a clone: the workflow and the archive, no results
     shutil.copytree(kept, fresh / ARCHIVE / "tiny")
     assert restore(fresh, "tiny") == 3 * 7
+    before = (fresh / results_dir("tiny") / "cells/P0_B1_B/seed0/eval/test-seed1001.json").read_bytes()
     planned = planned_jobs(fresh, "config/tiny.yaml")
     assert not {"train", "evaluate", "collect_run"} & set(planned), planned
+    # A run of one target builds no report, and does not say it did.
+    one = "results/tiny/cells/P0_B1_B/seed0/eval/test-seed1001.json"
+    result = snakemake(fresh, one, "--forcerun", one, "--configfile", "config/tiny.yaml")
+    assert result.returncode == 0 and (
+        "bonus-her: finished the jobs asked for; the tables and the report under results/tiny are not built yet\n"
+        in result.stderr)
     result = snakemake(fresh, "--configfile", "config/tiny.yaml")
     assert result.returncode == 0, result.stderr[-3000:]
     for name in ("table.csv", "seeds.csv", "claims.csv"):
         assert (fresh / results_dir("tiny") / name).read_bytes() == (tiny_run / results_dir("tiny") / name).read_bytes()
     assert restore(fresh, "tiny") == 0  # a second restore finds everything in place
+    # The forced evaluation rebuilt the same bytes: the restored files are the run's own.
+    assert (fresh / results_dir("tiny") / "cells/P0_B1_B/seed0/eval/test-seed1001.json").read_bytes() == before
 
 
 def test_a_restore_refuses_to_overwrite_a_different_result_and_copies_nothing(tiny_run, tmp_path) -> None:

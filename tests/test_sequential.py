@@ -179,3 +179,19 @@ def test_status_says_the_look_and_what_comes_next(tmp_path) -> None:
                                                "the study stops here")
     claims_csv.write_text("not a claims table")
     assert look_line(tmp_path, study).endswith("its claims are tested when every training of this look is evaluated")
+
+
+@pytest.mark.slow  # 72 candidate scenarios of 200 studies each
+def test_a_fitted_scenario_takes_the_measured_spread_and_recovers_the_curves_time_and_speed() -> None:
+    shape = simulate.SHAPES["study"]
+    truth = simulate.Scenario("truth", success=0.3, seed_sd=0.9, curve="logistic", time_constant=0.4, speed_sd=0.3)
+    data = simulate.draw_studies(shape, truth, 400, np.random.default_rng(7))
+    pooled, fraction = design_calibration._log_time_summary(data, shape)
+    measured = {"seeds": 4, "spreads": [{"cell": "100:0:REF", "quantity": "logit success", "mean": float(np.log(0.3 / 0.7))}],
+                "pooled_sd": {"logit success": 0.9, "log episodes to 50%": pooled},
+                "mean_correlation": {"logit success": -0.2}, "test_seeds": {"logit_sd": 0.15},
+                "reference_log_time_fraction": fraction}
+    fitted = design_calibration.fitted_scenario(measured, shape)
+    assert (fitted.success, fitted.seed_sd, fitted.shared, fitted.test_seed_sd) == (pytest.approx(0.3), 0.9, 0.0, 0.15)
+    assert fitted.curve == "logistic" and fitted.name == "the pilot's spread (4 seeds)"
+    assert (fitted.time_constant, fitted.speed_sd) == (0.4, 0.3)

@@ -131,7 +131,10 @@ def checkpoint_of(wildcards):
 
 
 def finished_line():
-    """Where a finished run's report is, said at the end of the run."""
+    """Where a finished run's report is, said at the end of the run; a run of some targets
+    only (a few trainings, say) has not built the report, and says so."""
+    if not os.path.exists(result("table.csv")):
+        return f"finished the jobs asked for; the tables and the report under {RESULTS} are not built yet"
     if TEX:
         return f"finished: {result('paper.pdf')} (its tables and figures beside it)"
     return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
