@@ -1,4 +1,4 @@
-"""The run beside the paper: outer join on cells, statuses found from the data, differences."""
+"""The run beside the paper: the run's cells matched to the paper's, statuses found from the data, differences."""
 
 from __future__ import annotations
 
@@ -102,17 +102,17 @@ def test_differences_are_reproduced_minus_paper() -> None:
     assert comparison.loc[comparison["cell"] == "90:-1:B", "test_success_difference"].isna().all()
 
 
-def test_a_partial_run_leaves_the_other_paper_cells_not_reproduced() -> None:
+def test_a_partial_run_compares_the_cells_it_trained_and_counts_the_rest() -> None:
     cells = [Cell.parse(label) for label in ("0:+1:B", "90:-1:B", "100:0:REF", "50:-15:NG")]
-    comparison = _compare(_table(cells))
+    table = _table(cells)
+    comparison = _compare(table)
     status = comparison.set_index("cell")["status"]
+    assert sorted(status.index) == sorted(cell.label for cell in cells)
     assert status["0:+1:B"] == "reported" and status["90:-1:B"] == "not reported"
     assert status["50:-15:NG"] == "suspicious"
-    assert (status == "not reproduced").sum() == 75 - 3
-    # A suspicious paper row that the run lacks keeps its flag beside the status.
-    row = comparison.set_index("cell").loc["70:-15:NG"]
-    assert row["status"] == "not reproduced" and bool(row["paper_suspicious"])
-    assert np.isnan(row["test_reward_reproduced"]) and np.isnan(row["test_reward_difference"])
+    untrained = compare.untrained_paper_cells(table)
+    assert len(untrained) == 75 - 3 and "70:-15:NG" in untrained and "0:+1:B" not in untrained
+    assert untrained[:2] == ["0:-15:NG", "10:-15:NG"]  # the paper's order
 
 
 def test_labels_are_matched_in_any_spelling() -> None:
@@ -120,7 +120,7 @@ def test_labels_are_matched_in_any_spelling() -> None:
     table["cell"] = ["0:1:B"]
     comparison = _compare(table)
     assert comparison.set_index("cell").loc["0:+1:B", "status"] == "reported"
-    assert len(comparison) == 75
+    assert len(comparison) == 1 and len(compare.untrained_paper_cells(table)) == 74
 
 
 def test_the_comparison_is_the_same_twice() -> None:
@@ -147,8 +147,9 @@ def test_a_papers_labels_are_matched_in_any_spelling() -> None:
     paper = compare.load_paper_results()
     paper["cell"] = [f"{p}:{b}:{n}" for p, b, n in zip(paper["probability"], paper["bonus"], paper["stage"])]
     assert "0:1:B" in set(paper["cell"])  # the unsigned spelling, so the test means something
-    comparison = _compare(_table([Cell.parse("0:+1:B")]), paper)
-    assert len(comparison) == 75
+    table = _table([Cell.parse("0:+1:B")])
+    comparison = _compare(table, paper)
+    assert len(comparison) == 1 and len(compare.untrained_paper_cells(table, paper)) == 74
     assert comparison.set_index("cell").loc["0:+1:B", "status"] == "reported"
 
 
@@ -222,19 +223,18 @@ def test_a_run_mixing_settings_lists_each_value_once() -> None:
     assert sorted(values) == ["100", "50"]
 
 
-def test_rows_on_one_side_only_have_no_basis() -> None:
-    # With five seeds every cell of the run has an interval; a row the paper lacks still gets no basis,
-    # nor does a paper row this run did not train.
+def test_a_row_the_paper_lacks_has_no_basis() -> None:
+    # With five seeds every cell of the run has an interval; a row the paper lacks still gets no basis.
     cells = [Cell.parse(label) for label in ("0:+1:B", "90:-1:B")]
     comparison = _compare(_table(cells), count=5, spread=0.02).set_index("cell")
     assert comparison.loc["0:+1:B", "basis"] == "prediction interval"
     assert comparison.loc["90:-1:B", "basis"] == ""
-    assert (comparison.loc[comparison["status"] == "not reproduced", "basis"] == "").all()
-    assert (comparison["status"] == "not reproduced").sum() == 74
+    assert len(comparison) == 2
 
 
 def test_each_row_carries_the_p_b_n_of_its_cell() -> None:
-    comparison = _compare(_table([Cell.parse("0:+1:B"), Cell.parse("90:-1:B")]))
+    comparison = _compare(_table([Cell.parse(label) for label in ("0:+1:B", "90:-1:B", "50:-5:NG", "100:0:REF",
+                                                                  "30:+1:G")]))
     for label, p, b, n in zip(comparison["cell"], comparison["P"], comparison["B"], comparison["N"]):
         text_p, text_b, text_n = label.split(":")
         assert (p, b, n) == (int(text_p), int(text_b), text_n)
@@ -253,7 +253,7 @@ def test_the_csv_form_shows_ids_seed_counts_and_verdicts_as_such(tmp_path: Path)
     assert rows["50:-15:NG"]["paper_id"] == paper_ids["50:-15:NG"] == "4"
     assert rows["50:-15:NG"]["train_seeds"] == "5" and rows["50:-15:NG"]["test_success_paper_in_pi"] == "True"
     assert rows["90:-1:B"]["paper_id"] == "" and rows["90:-1:B"]["test_success_paper_in_pi"] == ""
-    assert rows["0:+1:B"]["paper_id"] == paper_ids["0:+1:B"] and rows["0:+1:B"]["train_seeds"] == ""
+    assert set(rows) == {"50:-15:NG", "90:-1:B"}
 
 
 def test_a_paper_value_equal_to_every_seeds_lies_inside_the_zero_width_interval() -> None:

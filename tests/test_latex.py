@@ -195,10 +195,12 @@ def _comparison(seeds: int = 1, spread: float = 0.0, **protocol: object) -> pd.D
 
 def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
     comparison = _comparison()
-    rendered = latex.render_comparison_table(comparison)
+    rendered = latex.render_comparison_table(comparison, untrained=2)
     rows = _longtable_rows(rendered)
-    assert len(comparison) == 5 and len(rows) == 3  # the two cells this run did not train are left out
-    assert "The paper's 2 other cells, which this run did not train, are left out" in rendered
+    assert len(comparison) == len(rows) == 3  # the cells this run trained; the paper's others are counted
+    assert "The paper's 2 other cells were not trained by this run" in rendered
+    assert "The paper's 1 other cell was not trained" in latex.render_comparison_table(comparison, untrained=1)
+    assert "not trained" not in latex.render_comparison_table(comparison)
     assert all(len(row) == 14 for row in rows)
     by_cell = {row[1].split("}")[0].removeprefix(r"\texttt{"): row for row in rows}
     assert by_cell["0:+1:B"][:5] == ["44", r"\texttt{0:+1:B}", "$-$59.84", "$-$59.00", "+0.84"]
@@ -209,11 +211,11 @@ def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
 
 
 def test_comparison_table_explains_its_marks_and_has_no_sectioning() -> None:
-    text = latex.render_comparison_table(_comparison())
-    assert r"\caption{" in text and "did not train" in text and "no result" in text
+    text = latex.render_comparison_table(_comparison(), untrained=4)
+    assert r"\caption{" in text and "not trained by this run" in text and "no result" in text
     assert r"\emph{descriptive}" in text and "final weights" in text
     assert r"\section" not in text and r"\subsection" not in text
-    assert latex.render_comparison_table(_comparison()) == text
+    assert latex.render_comparison_table(_comparison(), untrained=4) == text
 
 
 def test_comparison_table_of_another_protocol_prints_no_differences() -> None:

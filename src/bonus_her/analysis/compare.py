@@ -1,10 +1,12 @@
 """This run's results beside the paper's Table SI-1, cell by cell.
 
-The comparison is an outer join on the cell label: a cell of the run that the paper does
-not report and a cell of the paper that the run did not train both get a row, so nothing
-drops out of sight. Paper rows whose test numbers look copied (docs/SEMANTICS.md section 7) are found
-from the data itself: rows that share the same test reward, test success and train
-success.
+The comparison has one row per cell the run trained, matched to the paper's row of that
+cell by its label; a cell the paper does not report keeps its row, marked so. The paper's
+cells that the run did not train are counted (untrained_paper_cells), not listed: a study of
+three cells is not 74 rows of "not reproduced". Paper rows whose test numbers look copied
+(docs/SEMANTICS.md section 7) are found from the data itself: rows that share the same test
+reward, test success and train success (over the whole paper table, whether or not the run
+trained their cells).
 
 A difference is printed only where it means something (the `basis` column):
 
@@ -49,8 +51,7 @@ _KEY_DECIMALS = 6
 REPORTED = "reported"
 NOT_REPORTED = "not reported"
 SUSPICIOUS = "suspicious"
-NOT_REPRODUCED = "not reproduced"
-STATUSES = (REPORTED, SUSPICIOUS, NOT_REPORTED, NOT_REPRODUCED)
+STATUSES = (REPORTED, SUSPICIOUS, NOT_REPORTED)
 NOT_COMPARABLE = "not comparable"
 PREDICTION = "prediction interval"
 DESCRIPTIVE = "descriptive"
@@ -130,15 +131,23 @@ def prediction_columns(seeds: pd.DataFrame, cells: pd.Series) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def untrained_paper_cells(table: pd.DataFrame, paper: pd.DataFrame | None = None) -> list[str]:
+    """The paper's cells (its labels, in its order) that this run did not train."""
+    paper = load_paper_results() if paper is None else paper
+    require_columns(table, ["cell"], "results table")
+    trained = set(_normalised_labels(table["cell"], "results table"))
+    ordered = paper.sort_values("id") if "id" in paper.columns else paper
+    return [label for label in _normalised_labels(ordered["cell"], "paper results") if label not in trained]
+
+
 def build_comparison(table: pd.DataFrame, seeds: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
-    """One row per cell of the run or of the paper, with both sides' metrics, their
-    difference (reproduced - paper) and, with enough seeds, a prediction interval for one
-    new seed; see COMPARISON_COLUMNS and the module docstring for `basis`.
+    """One row per cell of the run, with both sides' metrics, their difference (reproduced -
+    paper) and, with enough seeds, a prediction interval for one new seed; see
+    COMPARISON_COLUMNS and the module docstring for `basis`.
 
     status: 'reported' (both sides have the cell), 'suspicious' (both have it, but the
     paper's row duplicates another row's numbers), 'not reported' (the paper has no row, e.g.
-    90:-1:B), 'not reproduced' (this run did not train the paper's cell). paper_suspicious
-    keeps the duplicate flag also for cells this run lacks.
+    90:-1:B).
     """
     paper = load_paper_results() if paper is None else paper.copy()
     require_columns(table, ["cell", *(run for run, *_ in METRICS.values())], "results table")
@@ -156,15 +165,12 @@ def build_comparison(table: pd.DataFrame, seeds: pd.DataFrame, paper: pd.DataFra
     right = pd.DataFrame({"cell": paper["cell"], "paper_id": paper["id"], "paper_suspicious": paper["paper_suspicious"]})
     for metric, (_, paper_column, _) in METRICS.items():
         right[f"{metric}_paper"] = paper[paper_column].astype(float).to_numpy()
-    merged = left.merge(right, on="cell", how="outer", indicator=True, sort=False)
+    merged = left.merge(right, on="cell", how="left", indicator=True, sort=False)
 
-    in_run = merged["_merge"] != "right_only"
-    in_paper = merged["_merge"] != "left_only"
+    in_paper = merged["_merge"] == "both"
     suspicious = merged["paper_suspicious"].astype("boolean").fillna(False).astype(bool)
     merged["paper_suspicious"] = suspicious
-    merged["status"] = np.select(
-        [~in_paper, ~in_run, suspicious], [NOT_REPORTED, NOT_REPRODUCED, SUSPICIOUS], default=REPORTED
-    )
+    merged["status"] = np.select([~in_paper, suspicious], [NOT_REPORTED, SUSPICIOUS], default=REPORTED)
     parsed = [Cell.parse(label) for label in merged["cell"]]
     merged["P"] = [cell.probability for cell in parsed]
     merged["B"] = [cell.bonus for cell in parsed]
@@ -172,7 +178,7 @@ def build_comparison(table: pd.DataFrame, seeds: pd.DataFrame, paper: pd.DataFra
     merged["paper_id"] = merged["paper_id"].astype("Int64")
     merged["train_seeds"] = merged["train_seeds"].astype("Int64")
     with_interval = merged["test_success_pi_low"].notna()
-    merged["basis"] = np.select([~in_run | ~in_paper, np.full(len(merged), not comparable), with_interval],
+    merged["basis"] = np.select([~in_paper, np.full(len(merged), not comparable), with_interval],
                                 ["", NOT_COMPARABLE, PREDICTION], default=DESCRIPTIVE)
     shown = (merged["basis"] != NOT_COMPARABLE).to_numpy()
     for metric in METRICS:

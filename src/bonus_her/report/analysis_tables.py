@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from bonus_her.analysis.claims import check_claims
-from bonus_her.analysis.compare import build_comparison, protocol_differences
+from bonus_her.analysis.compare import build_comparison, protocol_differences, untrained_paper_cells
 from bonus_her.analysis.reward_check import build_reward_check
 from bonus_her.common.frames import write_csv
 from bonus_her.report import latex
@@ -22,12 +22,14 @@ def analyse(inputs: dict[str, Path], outputs: dict[str, Path]) -> None:
     claims = check_claims(seeds, pd.read_csv(inputs["curves"]))
     check = build_reward_check(pd.read_csv(inputs["stage_rewards"]))
     differences = protocol_differences(table)
+    untrained = len(untrained_paper_cells(table))
     for frame, name, render in (
-        (comparison, "comparison", lambda frame: latex.render_comparison_table(frame, differences)),
+        (comparison, "comparison", lambda frame: latex.render_comparison_table(frame, differences, untrained)),
         (claims, "claims", latex.render_claims_table),
         (check, "reward_check", latex.render_reward_check_table),
     ):
         write_csv(frame, Path(outputs[name]))
         latex.write_tex(render(frame), Path(outputs[f"{name}_tex"]))
+    print(f"comparison: the {len(comparison)} cells of this run beside the paper's; {latex.untrained_line(untrained)}")
     flagged = check[check["flagged"]]
     print(f"reward check: {len(flagged)} of {len(check)} rows (cell, source, goal, stage) flagged")

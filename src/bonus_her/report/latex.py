@@ -165,7 +165,6 @@ COMPARISON_METRICS = (
 STATUS_MARKS = {
     "suspicious": ("*", "the paper's row repeats the test numbers and train success of another row"),
     "not reported": (r"\dagger", "the paper reports no result for this cell"),
-    "not reproduced": (r"\ddagger", "this run did not train this cell"),
 }
 # The mark on a difference whose paper value lies outside this run's prediction interval.
 OUTSIDE_MARK = r"\circ"
@@ -212,12 +211,14 @@ def _difference(row: Mapping[str, object], metric: str, decimals: int) -> str:
     return f"{text}$^{{{OUTSIDE_MARK}}}$" if outside is not None and not pd.isna(outside) and not bool(outside) else text
 
 
-def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequence[str] = ()) -> str:
+def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequence[str] = (),
+                            untrained: int = 0) -> str:
     """This run beside the paper's Table SI-1: one longtable row per comparison row (in its
-    order), paper value, reproduced value and their difference for each metric, with marks
-    for suspicious, not reported and not reproduced rows and for paper values outside this
-    run's prediction interval, explained under the table with the basis of the differences
-    (protocol_differences: how the run's training differs from the paper's, if it does)."""
+    order: the cells this run trained), paper value, reproduced value and their difference
+    for each metric, with marks for suspicious and not reported rows and for paper values
+    outside this run's prediction interval, explained under the table with the basis of the
+    differences (protocol_differences: how the run's training differs from the paper's, if it
+    does) and, in one line, the number of the paper's cells this run did not train."""
     needed = ["cell", "paper_id", "status", "basis", "train_seeds"] + [
         f"{metric}_{part}" for metric, _, _ in COMPARISON_METRICS for part in ("paper", "reproduced", "difference")
     ]
@@ -225,10 +226,7 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
     if comparison.empty:
         raise UserError("comparison has no rows; there is nothing to tabulate")
     rows = []
-    # The paper's cells this run did not train have only the paper's numbers: one line says
-    # how many, and comparison.csv keeps them.
-    trained = comparison[comparison["status"].astype(str) != "not reproduced"]
-    for _, row in trained.iterrows():
+    for _, row in comparison.iterrows():
         cells = [MISSING if pd.isna(row["paper_id"]) else str(int(row["paper_id"])),
                  _cell_name(row["cell"]) + _comparison_marks(row)]
         for metric, _, decimals in COMPARISON_METRICS:
@@ -239,11 +237,8 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
     counts = {status: int((statuses == status).sum()) for status in ("reported", *STATUS_MARKS)}
     if "paper_suspicious" in comparison.columns:
         counts["suspicious"] = int(comparison["paper_suspicious"].astype(bool).sum())
-    legend = "; ".join(f"$^{{{mark}}}$ {text} ({counts[status]})" for status, (mark, text) in STATUS_MARKS.items()
-                       if status != "not reproduced")
-    left_out = counts["not reproduced"]
-    legend += (f". The paper's {left_out} other cells, which this run did not train, are left out (comparison.csv "
-               "lists them)" if left_out else "")
+    legend = "; ".join(f"$^{{{mark}}}$ {text} ({counts[status]})" for status, (mark, text) in STATUS_MARKS.items())
+    legend += f". {untrained_line(untrained)}" if untrained else ""
     groups = " & ".join(rf"\multicolumn{{3}}{{c}}{{{title}}}" for _, title, _ in COMPARISON_METRICS)
     rules = "".join(rf"\cmidrule(lr){{{3 * i + 3}-{3 * i + 5}}}" for i in range(len(COMPARISON_METRICS)))
     parts = " & ".join([r"paper & ours & $\Delta$"] * len(COMPARISON_METRICS))
@@ -251,6 +246,11 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
     columns = 2 + 3 * len(COMPARISON_METRICS)
     return _render("comparison_table.tex.j2", spec="@{}rl" + "rrr" * len(COMPARISON_METRICS) + "@{}",
                    header=header, columns=columns, rows=rows, legend=legend, basis=_comparison_basis(comparison, protocol_differences))
+
+
+def untrained_line(count: int) -> str:
+    """The one line that stands for the paper's cells a run did not train."""
+    return f"The paper's {count} other {'cell' if count == 1 else 'cells'} {'was' if count == 1 else 'were'} not trained by this run"
 
 
 def _p_value(value: object) -> str:
