@@ -224,6 +224,18 @@ def test_claim_2_without_the_reference_says_so() -> None:
     assert row["verdict"] == "inconclusive" and "the reference" in row["note"]
 
 
+def test_claims_2_and_5_without_a_learning_speed_say_why_they_do_not_run() -> None:
+    """A reference that never succeeds sets no level, so seeds.csv has no times (NaN): the
+    speed half of claims 2 and 5 cannot run, and the note says why, not 'nanx as fast'."""
+    success = {"100:0:REF": [0.0, 0.0, 0.0], "50:-5:NG": _spread(0.3, 3), "0:+1:B": _spread(0.1, 3)}
+    nan = [float("nan")] * 3
+    table = _check(success, time={"100:0:REF": nan, "50:-5:NG": nan, "0:+1:B": nan})
+    for claim in (2, 5):
+        row = table.loc[claim]
+        assert row["verdict"] == "inconclusive" and np.isnan(row["p_value"]) and row["n"] == 0
+        assert row["note"] == f"needs {claim_tests.NO_SPEED}"
+
+
 # ---- claim 3 ---------------------------------------------------------------------------
 
 

@@ -21,6 +21,8 @@ PLATEAU_MARGIN = 0.05
 MIN_SEEDS_PAIRED = 2
 
 Weights = dict[int, float]  # a contrast: weight per cell index, summing to 0
+# What claims 2 and 5 lack when no run has a time to reach (bonus_her.analysis.aggregate.speed_undefined).
+NO_SPEED = "a learning speed, which is undefined when the reference's final test success is 0"
 
 
 def _lead(data: StudyArrays) -> tuple[int, ...]:
@@ -32,6 +34,10 @@ def _log_time_floor(data: StudyArrays) -> np.ndarray:
     the variance of that rounding error, (h / t)^2 / 12, is the least seed-to-seed variance
     a log time can show."""
     return (data.resolution / data.time) ** 2 / 12
+
+
+def _speed_measured(data: StudyArrays, rows: list[int]) -> bool:
+    return bool(np.isfinite(data.time[..., rows, :]).any())
 
 
 def difference(high: list[int], low: list[int]) -> Weights:
@@ -164,6 +170,8 @@ def claim_negative_bonus(data: StudyArrays) -> ClaimTest:
         return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a negative-bonus cell")
     if data.seeds_of([reference, *negatives]) < MIN_SEEDS_PAIRED:
         return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+    if not _speed_measured(data, [reference, *negatives]):
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing=NO_SPEED)
     contrast = difference(negatives, [reference])
     support, contradict = _better_and_faster(data, contrast)
     # Descriptive: each negative cell on its own against the reference, unadjusted.
@@ -281,6 +289,8 @@ def claim_positive_bonus(data: StudyArrays) -> ClaimTest:
         return not_run(_lead(data), MIN_SEEDS_PAIRED, missing="the reference and a positive-bonus cell")
     if data.seeds_of([reference, *positives]) < MIN_SEEDS_PAIRED:
         return not_run(_lead(data), MIN_SEEDS_PAIRED, short=True)
+    if not _speed_measured(data, [reference, *positives]):
+        return not_run(_lead(data), MIN_SEEDS_PAIRED, missing=NO_SPEED)
     # The reference better and faster than the positive cells' mean is the claim.
     support, contradict = _better_and_faster(data, difference([reference], positives))
     losses = np.stack([_estimate(data.success, difference([c], [reference])) for c in positives], axis=-1)
