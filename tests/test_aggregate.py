@@ -142,6 +142,47 @@ def test_without_the_reference_cell_no_speed_is_given(results: Path) -> None:
     assert seeds["test_success"].notna().all() and table["test_success_mean"].notna().all()
 
 
+def _fail_the_reference(results: Path) -> None:
+    """Rewrite every evaluation of the reference as all failures (its curve stays as it was)."""
+    reference = Cell.parse("100:0:REF")
+    for seed in SEEDS:
+        for test_seed in TEST_SEEDS:
+            path = cell_path(results, EVALUATION, reference, seed, test_seed=test_seed)
+            evaluation = json.loads(path.read_text())
+            evaluation.update(successes=[0] * 10, returns=[-50.0] * 10, test_reward=-50.0, test_success_rate=0.0)
+            path.write_text(json.dumps(evaluation))
+
+
+def test_a_reference_that_never_succeeds_gives_no_speed(results: Path) -> None:
+    """Half of a success of 0 is 0, which every curve is at from its first point: no level,
+    so no speed, rather than every cell reaching it at once."""
+    _fail_the_reference(results)
+    evaluations, seeds, table = _tables(results)
+    speed_columns = [f"{name}_{percent}" for name in ("episodes_to", "reached") for percent in (50, 90)]
+    assert seeds[speed_columns].isna().all().all() and table[speed_columns].isna().all().all()
+    assert seeds["auc_test_success"].notna().all()
+    assert "final test success is 0.000" in aggregate.speed_undefined(aggregate.reference_level(evaluations))
+
+
+def test_why_a_speed_is_undefined_is_said(results: Path) -> None:
+    assert aggregate.speed_undefined(0.42) == ""
+    assert "no reference cell" in aggregate.speed_undefined(math.nan)
+    assert "final test success is 0.000" in aggregate.speed_undefined(0.0)
+
+
+def test_the_aggregate_log_warns_when_no_speed_is_measured(results: Path, tmp_path: Path, capsys) -> None:
+    _fail_the_reference(results)
+    runs = _records(results)
+    records = []
+    for index, record in enumerate(runs.records.values()):
+        records.append(tmp_path / f"run{index}.json")
+        write_run_record(record, records[-1])
+    names = ("curves", "evaluations", "seeds", "stage_rewards", "table", "timing", "provenance")
+    aggregate.aggregate_run(records, {name: tmp_path / f"{name}.csv" for name in names})
+    assert "warning: no learning speed" in capsys.readouterr().out
+    assert pd.read_csv(tmp_path / "table.csv")["episodes_to_50"].isna().all()
+
+
 def test_runs_list_each_cells_own_seeds_in_order() -> None:
     runs = aggregate.Runs([{"cell": "50:-1:B", "seed": 4}, {"cell": "100:0:REF", "seed": 1},
                            {"cell": "50:-1:B", "seed": 0}])

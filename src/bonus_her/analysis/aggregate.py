@@ -131,20 +131,41 @@ def realised_pressure(stage_rewards: dict[str, dict]) -> float:
     return -bonus / steps if steps else float("nan")
 
 
+def speed_undefined(reference_success: float) -> str:
+    """Why no learning speed can be measured against this reference level ('' when one can).
+    A level of zero is no level: every curve is at or above it from its first point, so each
+    run would 'reach' it at once and the speed columns would read as the fastest possible."""
+    if not np.isfinite(reference_success):
+        return "the run has no reference cell (100:0:REF), whose final test success sets the levels"
+    if reference_success <= 0:
+        return (f"the reference's final test success is {reference_success:.3f}, so the levels (50% and 90% of it) "
+                "are zero and every run would reach them at its first evaluation")
+    return ""
+
+
 def speed(curve: pd.DataFrame, reference_success: float) -> dict[str, float]:
     """Episodes to reach each fraction of the reference's final success (censored at the
-    budget) and whether it was reached, for one run's learning curve."""
+    budget) and whether it was reached, for one run's learning curve; NaN where the level is
+    undefined (speed_undefined)."""
     ordered = curve.sort_values("epoch")
+    known = not speed_undefined(reference_success)
     values = {}
     for fraction in stats.REACH_FRACTIONS:
         time, reached = stats.episodes_to_reach(
             ordered["test_success_rate"].to_numpy(float), ordered["episodes"].to_numpy(float),
             fraction * reference_success, stats.RUNNING_WINDOW,
         )
-        known = np.isfinite(reference_success)
         values[f"episodes_to_{round(100 * fraction)}"] = float(time) if known else np.nan
         values[f"reached_{round(100 * fraction)}"] = float(reached) if known else np.nan
     return values
+
+
+def reference_level(evaluations: pd.DataFrame) -> float:
+    """The reference's final test success: the mean over its training seeds of each seed's
+    test episodes pooled (NaN without the reference)."""
+    runs = evaluations[evaluations["cell"] == REFERENCE.label].groupby("train_seed")[
+        ["test_episodes", "test_successes"]].sum()
+    return float((runs["test_successes"] / runs["test_episodes"]).mean()) if len(runs) else float("nan")
 
 
 def build_seeds(runs: Runs, curves: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
@@ -152,9 +173,7 @@ def build_seeds(runs: Runs, curves: pd.DataFrame, evaluations: pd.DataFrame) -> 
     learning speed and realised pressure (see SEED_COLUMNS)."""
     tests = evaluations.assign(reward_total=evaluations["test_reward"] * evaluations["test_episodes"])
     pooled = tests.groupby(["cell", "train_seed"])[["test_episodes", "test_successes", "reward_total"]].sum()
-    reference = pooled.loc[REFERENCE.label] if REFERENCE.label in pooled.index.get_level_values(0) else None
-    reference_success = (float((reference["test_successes"] / reference["test_episodes"]).mean())
-                         if reference is not None else float("nan"))
+    level = reference_level(evaluations)
     rows = []
     for (cell, seed), run in runs.items():
         totals = pooled.loc[(cell.label, seed)]
@@ -166,7 +185,7 @@ def build_seeds(runs: Runs, curves: pd.DataFrame, evaluations: pd.DataFrame) -> 
             "test_reward": totals["reward_total"] / totals["test_episodes"],
             "train_reward": run["train_reward"], "train_success": run["train_success_rate"],
             "episodes": int(run["episodes"]), "auc_test_success": float(curve["test_success_rate"].mean()),
-            **speed(curve, reference_success), "realised_pressure": realised_pressure(run["stage_rewards"]),
+            **speed(curve, level), "realised_pressure": realised_pressure(run["stage_rewards"]),
         })
     return pd.DataFrame(rows, columns=list(SEED_COLUMNS))
 
@@ -237,3 +256,5 @@ def aggregate_run(run_records: Sequence[Path], outputs: dict[str, Path]) -> None
     }
     for name, frame in frames.items():
         write_csv(frame, Path(outputs[name]))
+    if reason := speed_undefined(reference_level(evaluations)):
+        print(f"warning: no learning speed (the episodes_to_* and reached_* columns are empty): {reason}")
