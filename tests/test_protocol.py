@@ -12,6 +12,8 @@ on (test seed, index) alone, not on how many envs run side by side.
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -165,6 +167,35 @@ def bonus_model(tmp_path_factory):
     summary = train_cell(Cell.parse("0:+10:B"), config, seed=1, outputs=TrainOutputs.in_directory(out))
     assert summary["train_reward"] > 0
     return out / "model.safetensors"
+
+
+def test_an_evaluation_builds_the_policy_alone_and_never_imports_the_compiler(bonus_model, tmp_path):
+    """An evaluation job is mostly start-up: building the critic's and actor's optimisers made
+    torch import its compiler (torch._dynamo), more CPU time than loading torch itself. The
+    policy it tests needs the actor and the normalisers only."""
+    script = ("import sys; from pathlib import Path; from bonus_her.training.evaluate import evaluate_to_file; "
+              f"evaluate_to_file(Path({str(bonus_model)!r}), 5, 2, Path({str(tmp_path / 'e.json')!r})); "
+              "print(sorted(name for name in sys.modules if name.startswith('torch._dynamo'))[:1])")
+    found = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    assert found.strip() == "[]"
+    agent, _ = load_policy(bonus_model)
+    assert not hasattr(agent, "critic") and not hasattr(agent, "actor_optimizer")
+
+
+def test_the_tested_policy_acts_as_the_trained_agent_bit_for_bit(bonus_model):
+    """The evaluation's policy and a training agent with the same weights give the same bits."""
+    import torch
+
+    from bonus_her.agent.ddpg import DDPG
+
+    policy, model = load_policy(bonus_model)
+    trained = DDPG(policy.config, 10, 3, 4, generator=torch.Generator().manual_seed(1))
+    trained.actor.load_state_dict(model.actor)
+    trained.obs_normalizer.load_state_dict(model.obs_normalizer)
+    trained.goal_normalizer.load_state_dict(model.goal_normalizer)
+    rng = np.random.default_rng(4)
+    obs, goal = rng.normal(size=(16, 10)).astype(np.float32), rng.normal(size=(16, 3)).astype(np.float32)
+    np.testing.assert_array_equal(policy.act(obs, goal), trained.act(obs, goal))
 
 
 def test_evaluation_uses_the_unmodified_reward(bonus_model):

@@ -37,26 +37,19 @@ def actor_loss(q_of_pi: torch.Tensor, pi: torch.Tensor, max_u: float, action_l2:
     return -q_of_pi.mean() + action_l2 * torch.square(pi / max_u).mean()
 
 
-class DDPG:
-    def __init__(self, config: TrainConfig, obs_dim: int, goal_dim: int, action_dim: int, generator: torch.Generator):
+class Policy:
+    """The deterministic policy alone, on the CPU: the normalisers and the actor, which is all
+    that testing a trained model needs. DDPG adds the critic, the targets and the optimisers;
+    building an optimiser costs a second or more (torch imports its compiler on the first),
+    several times an evaluation's own start-up."""
+
+    def __init__(self, config: TrainConfig, obs_dim: int, goal_dim: int, action_dim: int):
         self.config = config
-        self.device = torch.device(resolve_device(config.device))
+        self.device = torch.device("cpu")
         self.obs_normalizer = Normalizer(obs_dim, config.norm_eps, config.norm_clip)
         self.goal_normalizer = Normalizer(goal_dim, config.norm_eps, config.norm_clip)
-        inputs = obs_dim + goal_dim
-        self.actor = Actor(inputs, action_dim, config.hidden_layers, config.hidden_units, config.max_u)
-        self.critic = Critic(inputs, action_dim, config.hidden_layers, config.hidden_units, config.max_u)
-        xavier_init_(self.actor, generator)
-        xavier_init_(self.critic, generator)
-        self.actor.to(self.device)
-        self.critic.to(self.device)
-        self.target_actor = copy.deepcopy(self.actor)
-        self.target_critic = copy.deepcopy(self.critic)
-        # The fused kernel runs the whole Adam step in one pass per parameter (same maths).
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, fused=True)
-        # Rollouts run on the CPU; when training on a GPU they use this copy, refreshed per cycle.
-        self.rollout_actor = self.actor if self.device.type == "cpu" else copy.deepcopy(self.actor).cpu()
+        self.actor = Actor(obs_dim + goal_dim, action_dim, config.hidden_layers, config.hidden_units, config.max_u)
+        self.rollout_actor = self.actor
 
     def normalized_obs(self, obs: np.ndarray) -> np.ndarray:
         clip = self.config.clip_obs
@@ -70,17 +63,35 @@ class DDPG:
         """The networks' input [norm(clip(o)), norm(clip(g))] as float32."""
         return np.concatenate([self.normalized_obs(obs), self.normalized_goal(goal)], axis=-1).astype(np.float32)
 
-    def update_normalizers(self, transitions: Transitions) -> None:
-        clip = self.config.clip_obs
-        self.obs_normalizer.update(np.clip(transitions.obs, -clip, clip))
-        self.goal_normalizer.update(np.clip(transitions.goal, -clip, clip))
-
     def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The deterministic policy's actions for a batch of (o, g)."""
         # A context manager, not a decorator: mutmut skips decorated functions.
         with torch.inference_mode():
             inputs = torch.from_numpy(self.normalized_inputs(obs, goal))
             return self.rollout_actor(inputs).numpy()
+
+
+class DDPG(Policy):
+    def __init__(self, config: TrainConfig, obs_dim: int, goal_dim: int, action_dim: int, generator: torch.Generator):
+        super().__init__(config, obs_dim, goal_dim, action_dim)
+        self.device = torch.device(resolve_device(config.device))
+        self.critic = Critic(obs_dim + goal_dim, action_dim, config.hidden_layers, config.hidden_units, config.max_u)
+        xavier_init_(self.actor, generator)
+        xavier_init_(self.critic, generator)
+        self.actor.to(self.device)
+        self.critic.to(self.device)
+        self.target_actor = copy.deepcopy(self.actor)
+        self.target_critic = copy.deepcopy(self.critic)
+        # The fused kernel runs the whole Adam step in one pass per parameter (same maths).
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, fused=True)
+        # Rollouts run on the CPU; when training on a GPU they use this copy, refreshed per cycle.
+        self.rollout_actor = self.actor if self.device.type == "cpu" else copy.deepcopy(self.actor).cpu()
+
+    def update_normalizers(self, transitions: Transitions) -> None:
+        clip = self.config.clip_obs
+        self.obs_normalizer.update(np.clip(transitions.obs, -clip, clip))
+        self.goal_normalizer.update(np.clip(transitions.goal, -clip, clip))
 
     def explore(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Gaussian noise, clipping, then a uniform random action with probability random_eps."""

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bonus_her.agent.ddpg import DDPG
+from bonus_her.agent.ddpg import Policy
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.common.errors import UserError
 from bonus_her.files.model import ModelFileError, SavedModel, check_model_fits, load_model
@@ -26,14 +26,14 @@ from bonus_her.training.rollout import POLICY_BLOCK_ROWS, fixed_shape_policy, te
 MAX_TEST_EPISODES = 10_000_000
 
 
-def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
-    """The trained agent (actor and normalisers on the CPU) and the model file's contents."""
+def load_policy(model_path: Path, threads: int = 1) -> tuple[Policy, SavedModel]:
+    """The trained policy (actor and normalisers on the CPU) and the model file's contents."""
     model = load_model(model_path)
     torch.set_num_threads(threads)
     config = model.config.with_overrides(device="cpu")
     dimensions = env_dimensions(make_env(config.env_id))
     check_model_fits(model, model_path, *dimensions)
-    agent = DDPG(config, *dimensions, generator=torch.Generator().manual_seed(0))
+    agent = Policy(config, *dimensions)
     try:
         agent.actor.load_state_dict(model.actor)
         agent.obs_normalizer.load_state_dict(model.obs_normalizer)
@@ -44,7 +44,7 @@ def load_policy(model_path: Path, threads: int = 1) -> tuple[DDPG, SavedModel]:
     return agent, model
 
 
-def evaluate_policy(agent: DDPG, env_id: str, horizon: int, seed: int, episodes: int, parallel: int = 10) -> dict:
+def evaluate_policy(agent: Policy, env_id: str, horizon: int, seed: int, episodes: int, parallel: int = 10) -> dict:
     """Per-episode returns and final-step successes of `episodes` test episodes."""
     envs = [make_env(env_id) for _ in range(min(parallel, episodes))]
     seeds = [episode_seed(seed, EVALUATION_STREAM, index) for index in range(episodes)]
