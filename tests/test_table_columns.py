@@ -177,6 +177,16 @@ def expected_seeds(study: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def within_seed_std(per_seed: list[list[float]]) -> float:
+    """The paper's std over test seeds, for several training seeds: each seed's population
+    variance over its test seeds, averaged over the seeds, square-rooted."""
+    variances = []
+    for values in per_seed:
+        mean = sum(values) / len(values)
+        variances.append(sum((value - mean) ** 2 for value in values) / len(values))
+    return math.sqrt(sum(variances) / len(variances))
+
+
 def median_interval(success: np.ndarray) -> dict:
     """[y(k), y(n + 1 - k)] for the largest k whose coverage of the median is 95% or more; NaN if none."""
     n, ordered = len(success), np.sort(success)
@@ -190,9 +200,10 @@ def expected_table(study: dict, seeds: pd.DataFrame) -> pd.DataFrame:
     for number, label in enumerate(CELLS, start=1):
         cell = Cell.parse(label)
         runs = seeds[seeds["cell"] == label]
-        evaluations = [(sum(outcome) / len(outcome), sum(returns) / len(returns))
-                       for (other, _), run in study.items() if other == label
-                       for outcome, returns in run["evaluations"].values()]
+        # Per training seed, its test seeds' (success rate, mean return).
+        evaluations = [[(sum(outcome) / len(outcome), sum(returns) / len(returns))
+                        for outcome, returns in run["evaluations"].values()]
+                       for (other, _), run in study.items() if other == label]
         success = runs["test_success"].to_numpy()
         n = len(success)
         shrunk = (runs["test_successes"].to_numpy() + 0.5) / (runs["test_episodes"].to_numpy() + 1)
@@ -205,9 +216,9 @@ def expected_table(study: dict, seeds: pd.DataFrame) -> pd.DataFrame:
                "env": "FetchReach-v4", "horizon": HORIZON, "episodes": EPOCHS * EPISODES_PER_EPOCH,
                "train_seeds": n, "test_episodes": trials,
                "test_reward_mean": runs["test_reward"].mean(),
-               "test_reward_std": np.std([reward for _, reward in evaluations], ddof=0),
+               "test_reward_std": within_seed_std([[reward for _, reward in seed] for seed in evaluations]),
                "test_success_mean": success.mean(),
-               "test_success_std": np.std([rate for rate, _ in evaluations], ddof=0),
+               "test_success_std": within_seed_std([[rate for rate, _ in seed] for seed in evaluations]),
                "test_success_ci_low": success.mean() - half, "test_success_ci_high": success.mean() + half,
                "test_success_wilson_low": centre - wilson_half, "test_success_wilson_high": centre + wilson_half,
                "test_success_median": np.median(success),

@@ -5,9 +5,11 @@ and evaluate jobs wrote, one per (cell, training seed), in the order they are gi
 study's table order. The unit of
 replication is the training seed: seeds.csv has one row per (cell, training seed), its test
 success pooled over all of its test episodes, and table.csv's intervals run over those rows
-(bonus_her.analysis.stats). The std columns of table.csv are population std (ddof = 0) over the
-evaluations of a cell, one per (test seed, training seed), as the paper's std over its 5 test
-seeds: a measure of evaluation spread, not an interval.
+(bonus_her.analysis.stats). The std columns of table.csv are the paper's std over its 5 test
+seeds: population std (ddof = 0) over the test seeds within each training seed, pooled over
+the cell's training seeds (the root of the mean within-seed variance; with one training seed,
+exactly the paper's). A measure of evaluation spread, not an interval: the seed-to-seed
+spread is seed_sd_success.
 """
 
 from __future__ import annotations
@@ -190,6 +192,14 @@ def build_seeds(runs: Runs, curves: pd.DataFrame, evaluations: pd.DataFrame) -> 
     return pd.DataFrame(rows, columns=list(SEED_COLUMNS))
 
 
+def within_seed_std(evaluations: pd.DataFrame, column: str) -> float:
+    """Population std of `column` over the test seeds of each training seed, pooled over the
+    training seeds: sqrt(mean over seeds of the within-seed variance). The std over all
+    evaluations would add the training seeds' differences to the test seeds' spread."""
+    variances = evaluations.groupby("train_seed", sort=True)[column].var(ddof=0)
+    return float(np.sqrt(variances.mean()))
+
+
 def build_table(records: Runs, seeds: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
     """One row per cell, in the study's order (see TABLE_COLUMNS)."""
     rows = []
@@ -214,9 +224,9 @@ def build_table(records: Runs, seeds: pd.DataFrame, evaluations: pd.DataFrame) -
             "horizon": int(summary["horizon"]), "episodes": int(runs["episodes"].iloc[0]),
             "train_seeds": len(runs), "test_episodes": int(runs["test_episodes"].sum()),
             "test_reward_mean": float(runs["test_reward"].mean()),
-            "test_reward_std": tests["test_reward"].std(ddof=0),
+            "test_reward_std": within_seed_std(tests, "test_reward"),
             "test_success_mean": float(success.mean()),
-            "test_success_std": tests["test_success_rate"].std(ddof=0),
+            "test_success_std": within_seed_std(tests, "test_success_rate"),
             "test_success_ci_low": float(low), "test_success_ci_high": float(high),
             "test_success_wilson_low": float(wilson_low), "test_success_wilson_high": float(wilson_high),
             "test_success_median": float(np.median(success)), "test_success_median_low": float(median_low),
