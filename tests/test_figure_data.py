@@ -86,7 +86,9 @@ def test_fig4_plots_train_reward_against_train_success_and_the_line_through_the_
 
 
 def test_fig3_plots_each_series_success_by_p_with_its_std_and_the_reference_line():
-    figure = figures_results._probability_figure(TABLE, ("-1:B", "+1:B", "-5:NG", "-10:NG"))
+    figure = figures_results._probability_figure(TABLE)
+    assert [axes.get_title() for axes in figure.axes] == ["P:-1:B", "P:+1:B", "P:-5:NG", "P:-10:NG"]
+    assert figures_results.PROBABILITY_LABEL in [text.get_text() for text in figure.legends[0].get_texts()]
     for axes, series in zip(figure.axes, ("-1:B", "+1:B", "-5:NG", "-10:NG")):
         bonus, stage = series.split(":")
         rows = CELLS_ONLY[(CELLS_ONLY["B"] == int(bonus)) & (CELLS_ONLY["N"] == stage)].sort_values("P")

@@ -12,7 +12,7 @@ import pytest
 
 from bonus_her.common.errors import UserError
 from bonus_her.report import figure_style, figures, figures_checks, figures_curves, figures_results
-from bonus_her.report.figure_specs import FIGURES, figures_of
+from bonus_her.report.figure_specs import FIGURES, figures_of, probability_panel_series
 from bonus_her.study.cells import Cell
 
 CELLS = ("0:-1:B", "50:-1:B", "0:+1:B", "50:+1:B", "30:-5:NG", "100:0:REF")
@@ -89,17 +89,25 @@ def test_draw_figures_writes_what_the_rule_declares(tmp_path: Path) -> None:
     assert figures_of({"published_curve": None}) == tuple(spec for spec in FIGURES if spec.needs is None)
 
 
-def test_a_series_without_cells_gets_a_not_run_panel() -> None:
-    figure = figures_results._probability_figure(_table(), figures_results.PAPER_PANEL_SERIES)
-    texts = {axes.get_title(): [t.get_text() for t in axes.texts] for axes in figure.axes}
-    assert texts["P:-10:NG"] == ["not run"]
-    assert texts["P:-1:B"] == [] and texts["P:+1:B"] == []
+def test_fig3_draws_the_runs_own_series_and_no_empty_panel() -> None:
+    """A study of one's own (here without the paper's -10:NG) gets a panel per series it ran,
+    in its order, not the paper's four with 'not run' in one."""
+    figure = figures_results._probability_figure(_table())
+    titles = [axes.get_title() for axes in figure.axes if axes.get_visible()]
+    assert titles == ["P:-1:B", "P:+1:B", "P:-5:NG"]
+    assert all(not axes.texts for axes in figure.axes)
 
 
-def test_series_names_are_normalised_so_1_and_plus_1_match() -> None:
-    figure = figures_results._probability_figure(_table(), ("1:B", "-1:B", "-5:NG", "-10:NG"))
-    assert figure.axes[0].get_title() == "P:+1:B"
-    assert len(figure.axes[0].texts) == 0
+def test_fig3_of_a_run_with_the_papers_four_series_is_the_papers_figure() -> None:
+    assert probability_panel_series(["-15:NG", "-10:NG", "-5:NG", "-1:B", "0:REF", "+1:B", "+10:G"]) == (
+        "-1:B", "+1:B", "-5:NG", "-10:NG")
+    assert probability_panel_series(["+2:G", "0:REF", "-3:NG", "+2:G"]) == ("+2:G", "-3:NG")
+    assert probability_panel_series(["0:REF"]) == ()
+
+
+def test_fig3_of_a_run_of_the_reference_alone_says_so() -> None:
+    figure = figures_results._probability_figure(_table()[lambda frame: frame["N"] == "REF"])
+    assert [text.get_text() for text in figure.axes[0].texts] == ["no bonus cells in this run"]
 
 
 def test_the_reference_line_does_not_stretch_the_axes() -> None:

@@ -7,6 +7,7 @@ reading the registry (the Snakefile does) does not import the plotting stack.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import PurePath
 
@@ -40,3 +41,16 @@ FIGURES = (
 def figures_of(settings: dict[str, object]) -> tuple[FigureSpec, ...]:
     """The figures a run makes: all, less those whose needed setting is unset."""
     return tuple(spec for spec in FIGURES if spec.needs is None or settings.get(spec.needs) is not None)
+
+
+# The paper's Fig. 3: four of its series along P.
+PAPER_PANEL_SERIES = ("-1:B", "+1:B", "-5:NG", "-10:NG")
+
+
+def probability_panel_series(series: Iterable[str]) -> tuple[str, ...]:
+    """The series of Fig. 3's panels (names such as '+1:B'), from the run's series in its
+    order: the paper's four when the run has them all, so a run of the paper's grid draws the
+    paper's figure; else every series of the run but the reference, so a study of one's own
+    draws its own series and no empty panels."""
+    own = tuple(dict.fromkeys(name for name in series if not name.endswith(":REF")))
+    return PAPER_PANEL_SERIES if set(PAPER_PANEL_SERIES) <= set(own) else own

@@ -123,11 +123,6 @@ def series_of(frame: pd.DataFrame) -> pd.Series:
     return pd.Series([cell.series for cell in cells_of(frame)], index=frame.index, dtype=object)
 
 
-def parse_series(series: str) -> str:
-    """Normalise a user's series name ('1:B' -> '+1:B') by parsing it as a cell."""
-    return Cell.parse(f"0:{series}").series
-
-
 def series_title(series: str) -> str:
     """A panel's title: its series with P as the free part, e.g. 'P:-1:B'."""
     return f"P:{series}"

@@ -13,8 +13,8 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from bonus_her.common.errors import UserError
 from bonus_her.common.frames import require_columns
+from bonus_her.report.figure_specs import probability_panel_series
 from bonus_her.report.figure_style import (
     BONUS_COLOUR,
     FULL_WIDTH_IN,
@@ -27,7 +27,6 @@ from bonus_her.report.figure_style import (
     bonus_legend,
     is_reference,
     new_figure,
-    parse_series,
     save_figure,
     scatter_by_bonus,
     series_of,
@@ -39,7 +38,6 @@ _PROBABILITY_CMAP = "viridis"
 _PROBABILITY_CMAP_RANGE = (0.0, 0.88)
 _BARS_PER_ROW = 40
 EXAMPLE_COLUMNS = ("step", "reward", "bonus_drawn", "reward_with_bonus")
-PAPER_PANEL_SERIES = ("-1:B", "+1:B", "-5:NG", "-10:NG")
 
 
 # Not mutated: drawing (marks, sizes, colours, placement; see figure_style).
@@ -100,25 +98,46 @@ def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: 
     if not reference.empty:
         axes.axhline(reference["test_success_mean"].iloc[0], color=REFERENCE_COLOUR, linestyle="--",
                      linewidth=1.0, label="HER reference")
-    if rows.empty:
-        axes.text(0.5, 0.5, "not run", transform=axes.transAxes, ha="center", va="center", color="0.4")
-        return
     bonus = int(rows["B"].iloc[0])
     axes.errorbar(rows["P"], rows["test_success_mean"], yerr=rows["test_success_std"], marker="o",
                   markersize=3.5, capsize=2, linewidth=1.0, elinewidth=0.8,
-                  color=bonus_colours([bonus])[bonus], label="test success, mean ± std over test seeds")
+                  color=bonus_colours([bonus])[bonus], label=PROBABILITY_LABEL)
 
 
-def _probability_figure(table: pd.DataFrame, series: Sequence[str]) -> Figure:
-    if len(series) != 4:
-        raise UserError(f"the probability figure has 4 panels; got {len(series)} series: {', '.join(series)}")
-    figure = new_figure(FULL_WIDTH_IN, 4.4)
-    grid = figure.subplots(2, 2, sharex=True, sharey=True)
+PROBABILITY_LABEL = "test success: mean over training seeds ± std over test seeds"
+
+
+def _panel_columns(panels: int) -> int:
+    return 1 if panels == 1 else 2 if panels <= 4 else 3 if panels <= 9 else 4
+
+
+def _probability_figure(table: pd.DataFrame) -> Figure:
+    series = probability_panel_series(series_of(table))
     reference = table[is_reference(table)]
-    for axes, name in zip(grid.flat, series):
-        _probability_panel(axes, table, parse_series(name), reference)
-    for axes in grid[1]:
+    if not series:
+        figure = new_figure(ONE_COLUMN_IN, 2.2)
+        axes = figure.subplots()
+        if not reference.empty:
+            axes.axhline(reference["test_success_mean"].iloc[0], color=REFERENCE_COLOUR, linestyle="--",
+                         linewidth=1.0)
+        axes.text(0.5, 0.5, "no bonus cells in this run", transform=axes.transAxes, ha="center", va="center",
+                  color="0.4")
         axes.set_xlabel("P: % of steps without bonus")
+        axes.set_ylabel("test success rate")
+        return figure
+    columns = _panel_columns(len(series))
+    rows = math.ceil(len(series) / columns)
+    figure = new_figure(FULL_WIDTH_IN if columns > 1 else ONE_COLUMN_IN, 0.9 + 1.75 * rows)
+    grid = figure.subplots(rows, columns, sharex=True, sharey=True, squeeze=False)
+    for axes, name in zip(grid.flat, series):
+        _probability_panel(axes, table, name, reference)
+    for axes in grid.flat[len(series):]:
+        axes.set_visible(False)
+    for column in range(columns):
+        # The lowest panel in use in each column carries the axis, also above an empty slot.
+        lowest = grid[(len(series) - 1 - column) // columns, column]
+        lowest.xaxis.set_tick_params(labelbottom=True)
+        lowest.set_xlabel("P: % of steps without bonus")
     for axes in grid[:, 0]:
         axes.set_ylabel("test success rate")
     handles, labels = [], []
@@ -127,15 +146,16 @@ def _probability_figure(table: pd.DataFrame, series: Sequence[str]) -> Figure:
             if label not in labels:
                 handles.append(handle)
                 labels.append(label)
-    if handles:
-        figure.legend(handles, labels, loc="outside lower center", ncols=len(handles), frameon=False)
+    figure.legend(handles, labels, loc="outside lower center", ncols=1 if columns == 1 else len(handles),
+                  frameon=False)
     return figure
 
 
-def plot_probability_panels(table: pd.DataFrame, path: Path, series: Sequence[str] = PAPER_PANEL_SERIES) -> Path:
-    """Fig. 3: how test success moves with P inside four series, against plain HER."""
+def plot_probability_panels(table: pd.DataFrame, path: Path) -> Path:
+    """Fig. 3: how test success moves with P inside each series, against plain HER: the
+    paper's four series, or the run's own (figure_specs.probability_panel_series)."""
     require_columns(table, TABLE_COLUMNS, "results table")
-    return save_figure(lambda: _probability_figure(table, tuple(series)), path)
+    return save_figure(lambda: _probability_figure(table), path)
 
 
 def _line_through_origin(axes: Axes, x: float, y: float) -> None:
