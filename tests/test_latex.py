@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import shutil
 import subprocess
 from importlib import resources
@@ -258,6 +259,7 @@ def test_claims_table_has_one_row_per_claim_and_escapes_text() -> None:
     assert first[3] == "0.500" and first[4] == r"$<$0.001\newline 0.012" and first[5] == r"40\newline training runs"
     assert first[6] == r"\textbf{supported}"
     assert second[1] == r"Best\_cell wins" and second[3] == "--" and second[4] == r"--\newline --"
+    assert second[5] == "--"  # a test that did not run used no runs: not "0 training runs"
     assert second[6] == r"\textbf{inconclusive: needs 2 training seeds}\newline{\footnotesize needs the reference\_cell}"
     assert r"p{" in text and r"\section" not in text and "Holm" in text
 
@@ -332,6 +334,43 @@ def test_the_report_describes_the_task_the_run_trained(tmp_path: Path, figure_pd
     assert "2 hidden layers of 64 units (Baselines: 3 of 256)" in text and "1 rollout worker whose" in text
     assert "puck" not in text
     assert "Vargas" in text and "Effects of sparse rewards of different magnitudes" in text
+    # Counts under count labels, with their lists (was "Training seeds per cell 0, 1").
+    assert "Training seeds per cell 2 (seeds 0, 1)" in text and "Test seeds per cell 1 (seed 1001)" in text
+
+
+QUICK_SERIES = [{"bonus": b, "stage": n, "probabilities": [0, 50]} for b, n in ((-10, "NG"), (-5, "NG"), (-1, "B"), (1, "B"))]
+AGENT = {"hidden_layers": 3, "hidden_units": 256, "replay_k": 4, "n_workers": 2}
+
+
+def _macros(**options: object) -> dict[str, str]:
+    arguments = {"run": "r", "env_id": "FetchReach-v4", "train_episodes": 120, "train_seeds": [0, 1],
+                 "test_seeds": [1001, 1002], "test_episodes": 50, "series": QUICK_SERIES, "horizon": 50,
+                 "agent": AGENT} | options
+    text = report.run_macros(**arguments)
+    return dict(re.findall(r"^\\newcommand\{\\(\w+)\}\{(.*)\}$", text, flags=re.MULTILINE))
+
+
+def test_the_report_names_fig3s_series_the_papers_or_the_runs_own() -> None:
+    assert _macros()["ProbabilitySeries"] == r"\cell{P:-1:B}, \cell{P:+1:B}, \cell{P:-5:NG}, \cell{P:-10:NG}"
+    own = [{"bonus": -3, "stage": "NG", "probabilities": [30]}, {"bonus": 2, "stage": "G", "probabilities": [30]},
+           {"bonus": 0, "stage": "REF", "probabilities": [100]}]
+    assert _macros(series=own)["ProbabilitySeries"] == r"\cell{P:-3:NG}, \cell{P:+2:G}"
+
+
+def test_the_interval_caption_names_only_what_is_drawn() -> None:
+    two, three = _macros()["IntervalCaption"], _macros(train_seeds=[0, 1, 2])["IntervalCaption"]
+    assert "No $t$ interval over training seeds is drawn: it needs 3 seeds, and this run has 2" in two
+    assert "Coloured bars" not in two and "Coloured bars: 95\\% $t$ intervals" in three
+
+
+def test_the_report_says_why_a_run_has_no_learning_speed() -> None:
+    table = pd.DataFrame({"N": ["NG", "REF"], "test_success_mean": [0.2, 0.0]})
+    note = report.speed_note(table)
+    assert note.startswith("This run measures no learning speed: the reference's final test success is 0.000")
+    assert "episodes_to_* and reached_* columns empty" in note
+    assert report.speed_note(table.assign(test_success_mean=[0.2, 0.6])) == ""
+    assert "no reference cell" in report.speed_note(table.iloc[:1])
+    assert _macros(speed=note)["SpeedNote"] == latex.tex_escape(note)
 
 
 def test_provenance_names_the_device_once() -> None:

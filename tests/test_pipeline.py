@@ -116,7 +116,7 @@ AFTER_ANALYSIS = {"analysis": 1, "figures": 1, "paper": 1, "all": 1}
 CODE_EDITS = {
     "report.figures": {"figures": 1, "paper": 1, "all": 1},
     "report.figure_style": {"figures": 1, "paper": 1, "all": 1},
-    "report.figure_specs": {"figures": 1, "paper": 1, "all": 1},
+    "report.figure_specs": {"tables": 1, "figures": 1, "paper": 1, "all": 1},
     "analysis.aggregate": AFTER_CHECK,
     "analysis.stats": AFTER_CHECK,
     "analysis.results": {"collect_run": 3, **DOWNSTREAM},

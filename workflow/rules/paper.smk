@@ -2,7 +2,9 @@ rule tables:
     input:
         table=result("table.csv"),
         provenance=result("provenance.csv"),
-        code=module_files("report.latex", "report.pdf"),
+        code=module_files(
+            "report.latex", "report.pdf", "report.figure_specs", "analysis.aggregate"
+        ),
     output:
         table=report(
             result("table.tex"),

@@ -275,7 +275,8 @@ def render_claims_table(claims: pd.DataFrame) -> str:
             str(int(row["claim"])), tex_escape(row["statement"]), tex_escape(row["test"]),
             _number(row["estimate"], DECIMALS),
             rf"{_p_value(row['p_value'])}\newline {_p_value(row['p_adjusted'])}",
-            rf"{int(row['n'])}\newline {tex_escape(row['n_unit'])}", verdict,
+            # A test that did not run used no runs: "--", not "0 training runs".
+            rf"{int(row['n'])}\newline {tex_escape(row['n_unit'])}" if int(row["n"]) else MISSING, verdict,
         ])
     return _render("claims_table.tex.j2", rows=rows)
 

@@ -17,9 +17,12 @@ from pathlib import Path
 
 import pandas as pd
 
+from bonus_her.analysis.aggregate import speed_undefined
+from bonus_her.analysis.stats import MIN_SEEDS_INTERVAL
 from bonus_her.common.atomic import write_bytes_atomic
 from bonus_her.common.errors import UserError
 from bonus_her.report import latex
+from bonus_her.report.figure_specs import probability_panel_series
 from bonus_her.report.latex import tex_escape
 from bonus_her.study.cells import signed_bonus
 
@@ -46,12 +49,43 @@ TASK_TEXT = {
 GOAL_THRESHOLD_CM = 5
 
 
+def _seeds_text(seeds: Sequence[int]) -> str:
+    """A count with its list: '2 (seeds 0, 1)', '1 (seed 0)'."""
+    return f"{len(seeds)} (seed{'s' if len(seeds) != 1 else ''} {', '.join(map(str, seeds))})"
+
+
+def interval_caption(train_seeds: int) -> str:
+    """The interval figure's caption (TeX), naming only what is drawn: below
+    MIN_SEEDS_INTERVAL training seeds no t interval is."""
+    bars = (r"Coloured bars: 95\% $t$ intervals over the training seeds, the unit of replication. "
+            if train_seeds >= MIN_SEEDS_INTERVAL else
+            rf"No $t$ interval over training seeds is drawn: it needs {MIN_SEEDS_INTERVAL} seeds, and this run has "
+            rf"{train_seeds}. ")
+    return (r"Mean test success of each cell over its training seeds, one panel per series, against the HER "
+            r"reference (dashed line). " + bars + r"Black lines: 95\% Wilson intervals of all the cell's test "
+            r"episodes pooled, which show evaluation noise only: they say nothing about how a cell would do with "
+            r"another training seed.")
+
+
+def speed_note(table: pd.DataFrame) -> str:
+    """Why this run has no learning speed, for the report's text ('' when it has one)."""
+    reference = table[table["N"].astype(str) == "REF"]
+    level = float(reference["test_success_mean"].mean()) if len(reference) else float("nan")
+    reason = speed_undefined(level)
+    return (f"This run measures no learning speed: {reason}. So table.csv and seeds.csv leave their "
+            "episodes_to_* and reached_* columns empty, and claims 2 and 5 are not tested." if reason else "")
+
+
 def run_macros(run: str, env_id: str, train_episodes: int, train_seeds: Sequence[int], test_seeds: Sequence[int],
                test_episodes: int, series: Sequence[Mapping[str, object]], horizon: int,
-               agent: Mapping[str, int]) -> str:
+               agent: Mapping[str, int], speed: str = "") -> str:
     """run.tex: what was run, as macros for the report's text (the task's name and success
-    criterion, and the agent's REPORTED_AGENT_SETTINGS, included, so the text describes this run)."""
+    criterion, the agent's REPORTED_AGENT_SETTINGS, the series of Fig. 3, the interval
+    figure's caption, and `speed`, why no learning speed was measured, if so), included, so
+    the text describes this run."""
     task, goal, target = TASK_TEXT[env_id]
+    names = [f"{signed_bonus(int(entry['bonus']))}:{entry['stage']}" for entry in series]
+    panels = probability_panel_series(names)
     values = {
         "RunName": run,
         "EnvId": env_id,
@@ -61,18 +95,25 @@ def run_macros(run: str, env_id: str, train_episodes: int, train_seeds: Sequence
         "GoalThreshold": f"{GOAL_THRESHOLD_CM} cm",
         "Horizon": str(horizon),
         "TrainEpisodes": f"{train_episodes:,}",
-        "TrainSeeds": ", ".join(map(str, train_seeds)),
-        "TestSeeds": ", ".join(map(str, test_seeds)),
+        "TrainSeeds": _seeds_text(train_seeds),
+        "TestSeeds": _seeds_text(test_seeds),
         "TestEpisodes": f"{test_episodes:,}",
         "CellCount": str(sum(len(entry["probabilities"]) for entry in series)),
-        "SeriesList": "; ".join(f"{signed_bonus(int(entry['bonus']))}:{entry['stage']}" for entry in series),
+        "SeriesList": "; ".join(names),
         "HiddenLayers": str(agent["hidden_layers"]),
         "HiddenUnits": f"{agent['hidden_units']:,}",
         "ReplayK": str(agent["replay_k"]),
         "Workers": str(agent["n_workers"]),
         "WorkersText": f"{agent['n_workers']} rollout worker" + ("s" if agent["n_workers"] != 1 else ""),
+        "SpeedNote": speed,
     }
-    return "".join(f"\\newcommand{{\\{name}}}{{{tex_escape(value)}}}\n" for name, value in values.items())
+    # Already TeX: built here from escaped parts.
+    tex = {
+        "ProbabilitySeries": ", ".join(rf"\cell{{P:{tex_escape(name)}}}" for name in panels) or "(none: no bonus cells)",
+        "IntervalCaption": interval_caption(len(train_seeds)),
+    }
+    return ("".join(f"\\newcommand{{\\{name}}}{{{tex_escape(value)}}}\n" for name, value in values.items())
+            + "".join(f"\\newcommand{{\\{name}}}{{{value}}}\n" for name, value in tex.items()))
 
 
 def _log_tail(build_dir: Path, job: str, fallback: str) -> str:
@@ -136,6 +177,6 @@ def write_tables(inputs: Mapping[str, Path], outputs: Mapping[str, Path], settin
     latex.write_tex(latex.render_experiments_table(settings.series), Path(outputs["experiments"]))
     latex.write_tex(run_macros(settings.run, settings.env_id, settings.train_episodes, settings.train_seeds,
                                settings.test_seeds, settings.test_episodes, settings.series, settings.horizon,
-                               settings.agent),
+                               settings.agent, speed=speed_note(table)),
                     Path(outputs["run"]))
     latex.write_tex(latex.render_provenance_table(pd.read_csv(inputs["provenance"])), Path(outputs["provenance"]))
