@@ -85,6 +85,25 @@ def test_fig4_plots_train_reward_against_train_success_and_the_line_through_the_
     assert y[1] / x[1] == pytest.approx(REFERENCE["train_success"] / REFERENCE["train_reward"])
 
 
+# A user's three-cell study: the -3 cell has the highest train success and the lowest reward.
+EDGE_TABLE = TABLE.iloc[[0, 3, 4]].assign(train_reward=[-77.05625, -30.41875, -3.9], train_success=[0.54375, 0.51875, 0.5],
+                                          test_reward_mean=[-5.527778, -9.788889, -11.038889],
+                                          test_success_mean=[0.972222, 0.955556, 0.95])
+
+
+@pytest.mark.parametrize("build, x, y", [
+    (figures_results._test_scatter_figure, "test_reward_mean", "test_success_mean"),
+    (figures_results._train_scatter_figure, "train_reward", "train_success"),
+])
+def test_scatter_points_keep_clear_of_the_frame(build, x, y):
+    """Fig. 4's top point sat on the frame, cut in half (the origin stretched the axis after
+    its margins were set); Fig. 2's corner points had no room for their labels."""
+    axes = build(EDGE_TABLE).axes[0]
+    for limits, values in ((axes.get_xlim(), EDGE_TABLE[x]), (axes.get_ylim(), EDGE_TABLE[y])):
+        span = limits[1] - limits[0]
+        assert values.min() - limits[0] >= 0.05 * span and limits[1] - values.max() >= 0.05 * span
+
+
 def test_fig3_plots_each_series_success_by_p_with_its_std_and_the_reference_line():
     figure = figures_results._probability_figure(TABLE)
     assert [axes.get_title() for axes in figure.axes] == ["P:-1:B", "P:+1:B", "P:-5:NG", "P:-10:NG"]
@@ -159,6 +178,34 @@ def test_learning_curves_plot_the_seed_mean_and_the_seed_range_of_each_cell_and_
             assert at.min() == pytest.approx(low) and at.max() == pytest.approx(high)
 
 
+def test_the_interval_figures_axis_labels_fit_under_their_panels():
+    """With three panels a row, 'test success, mean over training seeds' was wider than its
+    panel and ran into the next one's."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    figure = figures_checks._interval_figure(TABLE)
+    with matplotlib.rc_context(figure_style.STYLE):
+        FigureCanvasAgg(figure)
+        figure.draw_without_rendering()
+        renderer = figure.canvas.get_renderer()
+        labelled = [axes for axes in figure.axes if axes.get_visible() and axes.get_xlabel()]
+        assert labelled
+        for axes in labelled:
+            assert axes.xaxis.label.get_window_extent(renderer).width <= axes.get_window_extent(renderer).width
+
+
+def test_learning_curves_say_which_colour_is_which_p():
+    """The colour of each P is named in the legend, beside the reference's line."""
+    curves = curves_table()
+    figure = figures_curves._learning_curves_figure(curves)
+    (legend,) = figure.legends
+    labels = [text.get_text() for text in legend.get_texts()]
+    probabilities = sorted({int(p) for p, n in zip(curves["P"], curves["N"]) if n != "REF"})
+    assert labels == [f"P = {p}" for p in probabilities] + ["HER reference"]
+    drawn = {tuple(line.get_color()) for axes in figure.axes for line in axes.lines if line.get_linestyle() == "-"}
+    assert {tuple(handle.get_color()) for handle in legend.legend_handles[:-1]} == drawn
+
+
 def test_interval_figure_draws_each_cells_t_and_wilson_intervals_and_mean_by_p():
     figure = figures_checks._interval_figure(TABLE)
     panels = {axes.get_title(): axes for axes in figure.axes if axes.get_visible() and axes.get_title()}
@@ -184,22 +231,41 @@ def test_interval_figure_draws_each_cells_t_and_wilson_intervals_and_mean_by_p()
 
 def test_each_bonus_is_styled_by_its_rank_from_zero_on_its_side():
     """The k-th bonus from zero on either side gets the k-th marker and the same strength of
-    its side's hue, from a light shade (depth 0.25 from the palette's centre) to its end
-    (0.5); a side with one bonus takes the end; bonus 0 is grey."""
+    its side's hue, from a light shade (depth 0.2 from the palette's centre) to its end
+    (0.5); a side with one bonus takes the middle (0.35), not the end, which is near black;
+    bonus 0 is grey."""
     palette = matplotlib.colormaps["PuOr_r"]
     bonuses = [-10, -5, 2, -1, 0, 1, -5]
     assert figure_style.bonus_markers(bonuses) == {-1: "o", -5: "s", -10: "^", 1: "o", 2: "s"}
-    expected = {-1: palette(0.25), -5: palette(0.125), -10: palette(0.0), 1: palette(0.75), 2: palette(1.0),
+    expected = {-1: palette(0.3), -5: palette(0.15), -10: palette(0.0), 1: palette(0.7), 2: palette(1.0),
                 0: matplotlib.colors.to_rgb("0.45")}
     found = figure_style.bonus_colours(bonuses)
     assert set(found) == set(expected)
     for bonus, colour in expected.items():
         np.testing.assert_allclose(found[bonus], colour[:3], err_msg=f"bonus {bonus}")
     lone = figure_style.bonus_colours([-5, 0, 3])
-    np.testing.assert_allclose(lone[-5], palette(0.0)[:3])
-    np.testing.assert_allclose(lone[3], palette(1.0)[:3])
+    np.testing.assert_allclose(lone[-5], palette(0.15)[:3])
+    np.testing.assert_allclose(lone[3], palette(0.85)[:3])
     np.testing.assert_allclose(lone[0], matplotlib.colors.to_rgb("0.45"))
     assert set(figure_style.bonus_colours([-1, 1])) == {-1, 1}
+
+
+def _lightness(rgb) -> float:
+    """CIELAB L* of an sRGB colour."""
+    linear = [value / 12.92 if value <= 0.04045 else ((value + 0.055) / 1.055) ** 2.4 for value in rgb]
+    y = 0.2126 * linear[0] + 0.7152 * linear[1] + 0.0722 * linear[2]
+    return 116 * y ** (1 / 3) - 16 if y > 0.008856 else 903.3 * y
+
+
+def test_neighbouring_bonuses_differ_in_lightness_and_a_lone_one_is_not_black():
+    """The quick preset's -10, -5 and -1 were hard to tell apart (-10 and -5 23 L* apart,
+    both near black); a study's lone -3 was black beside a near-black +2."""
+    colours = figure_style.bonus_colours([-10, -5, -1, 0, 1])
+    lightness = sorted(_lightness(colours[b]) for b in (-10, -5, -1))
+    assert min(np.diff(lightness)) >= 25
+    lone = figure_style.bonus_colours([-3, 0, 2])
+    assert all(30 <= _lightness(lone[b]) <= 70 for b in (-3, 2))
+    assert abs(_lightness(lone[-3]) - _lightness(lone[2])) >= 10
 
 
 def test_a_new_figure_has_the_asked_size_and_the_constrained_layout():

@@ -110,6 +110,14 @@ def test_fig3_of_a_run_of_the_reference_alone_says_so() -> None:
     assert [text.get_text() for text in figure.axes[0].texts] == ["no bonus cells in this run"]
 
 
+def test_the_test_reward_bars_are_as_wide_as_their_cells_need() -> None:
+    """Three cells drew three slabs across the full page width."""
+    few = figures_results._test_reward_bars_figure(_table().iloc[:3])
+    many = figures_results._test_reward_bars_figure(pd.concat([_table()] * 12, ignore_index=True))
+    assert few.get_size_inches()[0] == figure_style.ONE_COLUMN_IN
+    assert many.get_size_inches()[0] == figure_style.FULL_WIDTH_IN
+
+
 def test_the_reference_line_does_not_stretch_the_axes() -> None:
     table = _table()
     axes = figures_results._train_scatter_figure(table).axes[0]

@@ -83,6 +83,7 @@ def save_figure(build: Callable[[], Figure], path: Path) -> Path:
 BONUS_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "h")
 # Cells are labelled with their P where a figure has this few, so that points can be told apart.
 LABELLED_CELLS_MAX = 20
+SCATTER_MARGIN = 0.1  # of the data's range, on each side
 
 
 def _ranks(bonuses: Iterable[int]) -> dict[int, tuple[int, int]]:
@@ -92,14 +93,23 @@ def _ranks(bonuses: Iterable[int]) -> dict[int, tuple[int, int]]:
     return {b: (rank, len(side)) for side in sides for rank, b in enumerate(side, start=1)}
 
 
+# A side's bonuses spread from this distance from the palette's centre to its end, 0.5:
+# PuOr's lightness runs from 71 to 9.5 (CIELAB L*) over its purple side there, so three
+# negative bonuses stay 30 apart (from 0.25 on, -5 and -10 were 23 apart at the dark end and
+# looked alike). A side's lone bonus sits in the middle of that range, clear of black.
+_DEPTH_RANGE = (0.2, 0.5)
+_LONE_DEPTH = 0.35
+
+
 def bonus_colours(bonuses: Iterable[int]) -> dict[int, tuple[float, float, float]]:
     """Diverging, colour-blind safe colours spread over each side of the palette: the k-th
     bonus nearest zero on either side gets the same strength, so -1 and +1 look alike apart
     from their hue, and neighbours on one side stay apart (from a light shade to the darkest)."""
     palette = matplotlib.colormaps[_BONUS_PALETTE]
+    low, high = _DEPTH_RANGE
     colours = {}
     for b, (rank, count) in _ranks(bonuses).items():
-        depth = 0.25 + 0.25 * ((rank - 1) / (count - 1) if count > 1 else 1.0)  # distance from the centre
+        depth = low + (high - low) * (rank - 1) / (count - 1) if count > 1 else _LONE_DEPTH  # from the centre
         colours[b] = mcolors.to_rgb(palette(0.5 + depth if b > 0 else 0.5 - depth))
     if 0 in {int(b) for b in bonuses}:
         colours[0] = mcolors.to_rgb(REFERENCE_GREY)
@@ -165,6 +175,8 @@ def scatter_by_bonus(axes: Axes, table: pd.DataFrame, x: str, y: str) -> None:
     order), labelled with its P where there are few; the reference is a large red star on top."""
     cells = table[~is_reference(table)]
     colours, markers = bonus_colours(cells["B"]), bonus_markers(cells["B"])
+    # Room between the outermost points and the frame, for their markers and labels.
+    axes.margins(SCATTER_MARGIN)
     points = axes.scatter(cells[x], cells[y], c=[colours[int(b)] for b in cells["B"]], s=16,
                           edgecolors="0.25", linewidths=0.4, zorder=2)
     points.set_paths([_marker_path(markers[int(b)]) for b in cells["B"]])

@@ -11,7 +11,6 @@ import matplotlib.colors as mcolors
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
-from matplotlib.cm import ScalarMappable
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter
@@ -88,12 +87,15 @@ def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
         lowest.set_xlabel("training episodes")
     for axes in grid[:, 0]:
         axes.set_ylabel("test success")
-    mappable = ScalarMappable(norm=norm, cmap=cmap)
-    colourbar = figure.colorbar(mappable, ax=grid, location="right", shrink=0.6, aspect=25, pad=0.01)
-    colourbar.set_label("P (% of steps without bonus)")
+    # One legend entry per P drawn: a colour bar cannot say which of two close colours is P = 50.
+    probabilities = sorted({int(p) for p in curves.loc[~is_reference(curves), "P"]})
+    handles = [Line2D([], [], color=cmap(norm(p)), linewidth=1.0) for p in probabilities]
+    labels = [f"P = {p}" for p in probabilities]
     if not reference.empty:
-        figure.legend([Line2D([], [], color=REFERENCE_GREY, linewidth=1.4, linestyle="--")], ["HER reference"],
-                      loc="outside lower center", frameon=False)
+        handles.append(Line2D([], [], color=REFERENCE_GREY, linewidth=1.4, linestyle="--"))
+        labels.append("HER reference")
+    figure.legend(handles, labels, loc="outside lower center", frameon=False, ncols=min(len(handles), 6),
+                  title="P: % of steps without bonus" if probabilities else None)
     return figure
 
 

@@ -37,6 +37,7 @@ _PROBABILITY_CMAP = "viridis"
 # viridis' last tenth is a pale yellow that vanishes on white; stop short of it.
 _PROBABILITY_CMAP_RANGE = (0.0, 0.88)
 _BARS_PER_ROW = 40
+_BAR_WIDTH_IN = 0.17
 EXAMPLE_COLUMNS = ("step", "reward", "bonus_drawn", "reward_with_bonus")
 
 
@@ -160,10 +161,12 @@ def plot_probability_panels(table: pd.DataFrame, path: Path) -> Path:
 
 def _line_through_origin(axes: Axes, x: float, y: float) -> None:
     """Dotted line from (0, 0) through (x, y), across the data's range but not beyond it:
-    an unclipped line to the far end would stretch the axes far past every point."""
+    an unclipped line to the far end would stretch the axes far past every point. The origin
+    joins the data before the axes are scaled, so the margins are of the whole range and a
+    point at its edge is not cut in half by the frame."""
+    axes.update_datalim([(0.0, 0.0)])
     axes.autoscale_view()
-    x_limits = (min(axes.get_xlim()[0], 0.0), max(axes.get_xlim()[1], 0.0))
-    y_limits = (min(axes.get_ylim()[0], 0.0), max(axes.get_ylim()[1], 0.0))
+    x_limits, y_limits = axes.get_xlim(), axes.get_ylim()
     far_x = x_limits[0] if x < 0 else x_limits[1]
     axes.plot([0, far_x], [0, far_x * y / x], linestyle=":", color=REFERENCE_COLOUR, linewidth=1.0, zorder=1)
     axes.set_xlim(x_limits)
@@ -194,7 +197,9 @@ def _test_reward_bars_figure(table: pd.DataFrame) -> Figure:
     whatever the number of cells; the figure grows taller instead."""
     rows = max(1, math.ceil(len(table) / _BARS_PER_ROW))
     per_row = max(1, math.ceil(len(table) / rows))
-    figure = new_figure(FULL_WIDTH_IN, 0.6 + 2.1 * rows)
+    # As wide as its bars need, so that three cells are not three slabs across the page.
+    width = min(FULL_WIDTH_IN, max(ONE_COLUMN_IN, 0.9 + _BAR_WIDTH_IN * per_row))
+    figure = new_figure(width, 0.6 + 2.1 * rows)
     axes_list = figure.subplots(rows, 1, sharey=True, squeeze=False)[:, 0]
     cells = table[~is_reference(table)]
     colours = bonus_colours(cells["B"]) | {0: mcolors.to_rgb(REFERENCE_GREY)}
