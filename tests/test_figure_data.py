@@ -19,7 +19,7 @@ from matplotlib.collections import LineCollection, PathCollection, PolyCollectio
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
-from bonus_her.report import figure_style, figures_checks, figures_curves, figures_results
+from bonus_her.report import figure_style, figures_checks, figures_curves, figures_results, figures_scatter
 from bonus_her.study.cells import Cell
 
 CELLS = ("50:-1:B", "0:-1:B", "90:-1:B", "100:0:REF", "30:+1:B", "0:+1:B", "10:-5:NG", "70:-10:NG", "0:-10:NG")
@@ -72,6 +72,57 @@ def test_fig2_plots_each_cells_test_reward_against_its_success_and_the_reference
     colours = figure_style.bonus_colours(CELLS_ONLY["B"])
     cell_collection = [c for c in axes.collections if isinstance(c, PathCollection)][0]
     np.testing.assert_allclose(cell_collection.get_facecolors()[:, :3], [colours[int(b)] for b in CELLS_ONLY["B"]])
+
+
+# The quick preset's test results: six negative cells within 2.5 reward units and 0.02 of
+# success of each other, beside the positive cells far below.
+QUICK_TABLE = TABLE.assign(
+    cell=["0:-10:NG", "50:-10:NG", "0:-5:NG", "100:0:REF", "50:-5:NG", "0:-1:B", "50:-1:B", "0:+1:B", "50:+1:B"],
+    P=[0, 50, 0, 100, 50, 0, 50, 0, 50], B=[-10, -10, -5, 0, -5, -1, -1, 1, 1],
+    N=["NG", "NG", "NG", "REF", "NG", "B", "B", "B", "B"],
+    test_reward_mean=[-3.676, -4.164, -4.902, -10.638, -6.164, -4.756, -6.024, -42.79, -37.8],
+    test_success_mean=[0.978, 0.98, 0.962, 0.914, 0.968, 0.984, 0.98, 0.146, 0.264])
+
+
+def _labels(axes) -> list[str]:
+    return sorted(text.get_text() for text in axes.texts)
+
+
+def test_fig2_magnifies_cells_that_would_print_over_each_other():
+    """The six negative cells' points overprinted and their labels read '50050': they are
+    drawn again, apart, in an inset, labelled there and not in the crowd."""
+    axes = figures_results._test_scatter_figure(QUICK_TABLE).axes[0]
+    (inset,) = axes.child_axes
+    crowd = QUICK_TABLE[QUICK_TABLE["B"] < 0]
+    (cells,) = [c.get_offsets().data for c in inset.collections if isinstance(c, PathCollection) and len(c.get_offsets())]
+    assert_points(cells, crowd["test_reward_mean"], crowd["test_success_mean"])
+    assert _labels(inset) == sorted(str(p) for p in crowd["P"])
+    assert _labels(axes) == ["0", "50"]  # the two positive cells, outside the crowd
+    fx, fy = figure_style_fractions(inset, crowd["test_reward_mean"], crowd["test_success_mean"])
+    assert figures_scatter.crowded_groups(fx, fy) == []
+
+
+def figure_style_fractions(axes, x, y):
+    axes.autoscale_view()
+    return figures_scatter.axes_fractions(axes, x, y)
+
+
+def test_crowded_points_are_grouped_through_their_neighbours():
+    dx, dy = figures_scatter.CROWD_DX, figures_scatter.CROWD_DY
+    fx = np.array([0.1, 0.1 + 0.9 * dx, 0.1 + 1.8 * dx, 0.5, 0.9, 0.9])
+    fy = np.array([0.5, 0.5, 0.5 + 0.5 * dy, 0.5, 0.1, 0.1 + 1.01 * dy])
+    assert figures_scatter.crowded_groups(fx, fy) == [[0, 1, 2]]
+    assert figures_scatter.crowded_groups(fx[3:], fy[3:]) == []
+
+
+def test_the_inset_takes_a_corner_free_of_points():
+    width, height = figures_scatter.INSET_SIZE
+    corners = figures_scatter.INSET_CORNERS
+    # A point in the first corner's box sends the inset to the second.
+    left, bottom = corners[0]
+    assert figures_scatter.free_corner([left + width / 2], [bottom + height / 2]) == corners[1]
+    every = [(left + width / 2, bottom + height / 2) for left, bottom in corners]
+    assert figures_scatter.free_corner(*zip(*every)) is None
 
 
 def test_fig4_plots_train_reward_against_train_success_and_the_line_through_the_reference():

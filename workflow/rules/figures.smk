@@ -7,6 +7,7 @@ rule figures:
             "report.figures_results",
             "report.figures_curves",
             "report.figures_checks",
+            "report.figures_scatter",
             "report.figure_style",
             "report.figure_specs",
         ),

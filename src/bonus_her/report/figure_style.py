@@ -1,5 +1,6 @@
 """What every figure shares: sizes, colours, the fixed style that makes a PDF's bytes a
-function of its data, the atomic save, and the legend and scatter helpers.
+function of its data, the atomic save, and the legend helpers (the scatters' own are in
+figures_scatter).
 
 Each public ``plot_*`` function (in figures_results, figures_curves, figures_checks) takes
 the aggregate step's data frames and one output path and writes exactly one PDF, atomically
@@ -165,27 +166,7 @@ def reference_handle(marker: str) -> Line2D:
                   markeredgecolor="black", markeredgewidth=0.5, label="HER ref.")
 
 
-def _marker_path(marker: str):
+def marker_path(marker: str):
     style = MarkerStyle(marker)
     return style.get_path().transformed(style.get_transform())
-
-
-def scatter_by_bonus(axes: Axes, table: pd.DataFrame, x: str, y: str) -> None:
-    """One point per cell, coloured and shaped by bonus (one collection, in the table's
-    order), labelled with its P where there are few; the reference is a large red star on top."""
-    cells = table[~is_reference(table)]
-    colours, markers = bonus_colours(cells["B"]), bonus_markers(cells["B"])
-    # Room between the outermost points and the frame, for their markers and labels.
-    axes.margins(SCATTER_MARGIN)
-    points = axes.scatter(cells[x], cells[y], c=[colours[int(b)] for b in cells["B"]], s=16,
-                          edgecolors="0.25", linewidths=0.4, zorder=2)
-    points.set_paths([_marker_path(markers[int(b)]) for b in cells["B"]])
-    if len(table) <= LABELLED_CELLS_MAX:
-        for p, px, py in zip(cells["P"], cells[x], cells[y]):
-            axes.annotate(str(int(p)), (px, py), xytext=(3, 2), textcoords="offset points", fontsize=5, color="0.3")
-    reference = table[is_reference(table)]
-    axes.scatter(reference[x], reference[y], marker="*", s=90, color=REFERENCE_COLOUR,
-                 edgecolors="black", linewidths=0.5, zorder=3)
-    bonus_legend(axes, colours, with_reference=not reference.empty,
-                 title="bonus B (point labels: P)" if len(table) <= LABELLED_CELLS_MAX else "bonus B")
 # pragma: no mutate end

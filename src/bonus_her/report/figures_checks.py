@@ -37,6 +37,9 @@ _INTERVAL_PANEL_COLUMNS = 3
 _STAGE_MARKERS = {"NG": "o", "G": "^"}
 _Z_SHOWN = 8.0  # |z| beyond this is drawn at the edge of the panel
 _FLAG_COLOUR = REFERENCE_COLOUR
+# Short enough for a panel a third of the page wide: a longer one ran into the next panel's.
+# The caption says it is the mean over training seeds.
+INTERVAL_X_LABEL = "mean test success"
 
 
 def _finite(rows: pd.DataFrame, low: str, high: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,7 +87,7 @@ def _interval_figure(table: pd.DataFrame) -> Figure:
                   color="0.4")
         axes.set_xlim(-0.02, 1.02)
         axes.set_yticks([])
-        axes.set_xlabel("test success, mean over training seeds")
+        axes.set_xlabel(INTERVAL_X_LABEL)
         return figure
     columns = min(_INTERVAL_PANEL_COLUMNS, max(1, len(series)))
     rows = max(1, math.ceil(len(series) / columns))
@@ -114,7 +117,7 @@ def _interval_figure(table: pd.DataFrame) -> Figure:
         axes.xaxis.set_tick_params(labelbottom=True)
     for column in range(columns):
         lowest = grid[(len(series) - 1 - column) // columns, column] if series else grid[0, column]
-        lowest.set_xlabel("test success, mean over training seeds")
+        lowest.set_xlabel(INTERVAL_X_LABEL)
     for axes in grid[:, 0]:
         axes.set_ylabel("P (%)")
     # The legend names only what is drawn: no t interval below the seeds it needs.

@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 
 from bonus_her.common.frames import require_columns
 from bonus_her.report.figure_specs import probability_panel_series
+from bonus_her.report.figures_scatter import label_scatter, scatter_by_bonus
 from bonus_her.report.figure_style import (
     BONUS_COLOUR,
     FULL_WIDTH_IN,
@@ -28,7 +29,6 @@ from bonus_her.report.figure_style import (
     is_reference,
     new_figure,
     save_figure,
-    scatter_by_bonus,
     series_of,
     series_title,
 )
@@ -81,6 +81,7 @@ def _test_scatter_figure(table: pd.DataFrame) -> Figure:
     figure = new_figure(ONE_COLUMN_IN, 2.9)
     axes = figure.subplots()
     scatter_by_bonus(axes, table, "test_reward_mean", "test_success_mean")
+    label_scatter(axes, table, "test_reward_mean", "test_success_mean")
     axes.set_xlabel("test reward (mean over test seeds)")
     axes.set_ylabel("test success rate")
     return figure
@@ -180,6 +181,7 @@ def _train_scatter_figure(table: pd.DataFrame) -> Figure:
     reference = table[is_reference(table)]
     if not reference.empty and reference["train_reward"].iloc[0] != 0:
         _line_through_origin(axes, reference["train_reward"].iloc[0], reference["train_success"].iloc[0])
+    label_scatter(axes, table, "train_reward", "train_success")
     axes.set_xlabel("train reward (incl. bonuses)")
     axes.set_ylabel("train success rate")
     return figure
