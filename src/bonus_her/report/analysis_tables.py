@@ -30,6 +30,7 @@ def analyse(inputs: dict[str, Path], outputs: dict[str, Path]) -> None:
     ):
         write_csv(frame, Path(outputs[name]))
         latex.write_tex(render(frame), Path(outputs[f"{name}_tex"]))
-    print(f"comparison: the {len(comparison)} cells of this run beside the paper's; {latex.untrained_line(untrained)}")
+    print(f"comparison: {len(comparison)} cells of this run beside the paper's; {untrained} of the paper's cells, "
+          "which this run did not train, counted in the caption")
     flagged = check[check["flagged"]]
     print(f"reward check: {len(flagged)} of {len(check)} rows (cell, source, goal, stage) flagged")
