@@ -171,6 +171,9 @@ def test_fig3_plots_each_series_success_by_p_with_its_std_and_the_reference_line
         np.testing.assert_allclose(segments[:, 1, 1], rows["test_success_mean"] + rows["test_success_std"])
         (reference_line,) = [line for line in axes.lines if line.get_linestyle() == "--"]
         assert set(reference_line.get_ydata()) == {REFERENCE["test_success_mean"]}
+        # Each series in its bonus's colour among all the run's bonuses, as in Figs. 2 and 4.
+        assert matplotlib.colors.to_rgb(data_line.get_color()) == pytest.approx(
+            figure_style.bonus_colours(CELLS_ONLY["B"])[int(bonus)])
 
 
 def test_fig_si1_has_one_bar_per_cell_in_table_order_with_the_std_over_test_seeds():

@@ -93,7 +93,8 @@ def plot_test_scatter(table: pd.DataFrame, path: Path) -> Path:
     return save_figure(lambda: _test_scatter_figure(table), path)
 
 
-def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: pd.DataFrame) -> None:
+def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: pd.DataFrame,
+                       colours: dict[int, tuple[float, float, float]]) -> None:
     rows = table[series_of(table) == series].sort_values("P")
     axes.set_title(series_title(series))
     axes.set_xlim(-5, 105)
@@ -103,7 +104,7 @@ def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: 
     bonus = int(rows["B"].iloc[0])
     axes.errorbar(rows["P"], rows["test_success_mean"], yerr=rows["test_success_std"], marker="o",
                   markersize=3.5, capsize=2, linewidth=1.0, elinewidth=0.8,
-                  color=bonus_colours([bonus])[bonus], label=PROBABILITY_LABEL)
+                  color=colours[bonus], label=PROBABILITY_LABEL)
 
 
 PROBABILITY_LABEL = "test success: mean over training seeds ± std over test seeds"
@@ -131,8 +132,10 @@ def _probability_figure(table: pd.DataFrame) -> Figure:
     rows = math.ceil(len(series) / columns)
     figure = new_figure(FULL_WIDTH_IN if columns > 1 else ONE_COLUMN_IN, 0.9 + 1.75 * rows)
     grid = figure.subplots(rows, columns, sharex=True, sharey=True, squeeze=False)
+    # The run's colour of each bonus, as in every other figure (not each series' alone).
+    colours = bonus_colours(table.loc[~is_reference(table), "B"])
     for axes, name in zip(grid.flat, series):
-        _probability_panel(axes, table, name, reference)
+        _probability_panel(axes, table, name, reference, colours)
     for axes in grid.flat[len(series):]:
         axes.set_visible(False)
     for column in range(columns):

@@ -24,9 +24,10 @@ from bonus_her.report.figure_style import (
 # fractions of the axes: about the width and the height of a 5 pt label of two or three
 # digits in a one-column panel.
 CROWD_DX, CROWD_DY = 0.07, 0.05
-# The inset, in fractions of the axes, and the corners it may take (its lower-left corner).
-INSET_SIZE = (0.42, 0.4)
-INSET_CORNERS = ((0.56, 0.04), (0.04, 0.04), (0.04, 0.56), (0.56, 0.56))
+# The inset, in fractions of the axes, and the corners it may take (its lower-left corner),
+# far enough from the axes' own edges for its tick labels not to fall on theirs.
+INSET_SIZE = (0.42, 0.38)
+INSET_CORNERS = ((0.55, 0.13), (0.13, 0.13), (0.13, 0.55), (0.55, 0.55))
 _LABEL = {"xytext": (3, 2), "textcoords": "offset points", "fontsize": 5, "color": "0.3"}
 
 
