@@ -1,6 +1,6 @@
 # bonus-her: random bonus rewards in DDPG + HER, from the grid of cells to the paper PDF.
 #   snakemake --cores 2                                  the paper's 76-cell experiment
-#   snakemake --cores 2 --configfile config/quick.yaml   the quick preset (~10 min)
+#   snakemake --cores 2 --configfile config/quick.yaml   the quick preset (its time: docs/CLUSTER.md)
 
 
 configfile: "config.yaml"

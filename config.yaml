@@ -31,7 +31,8 @@ threads: 1
 
 # The paper's protocol (docs/SEMANTICS.md section 2). Every other training setting is OpenAI baselines'
 # `her` default, defined and documented once in bonus_her.study.config.TrainConfig; set one here
-# to change it. Changing any training setting retrains every cell.
+# to change it. What a changed training setting does to finished cells: README, "Partial reruns
+# and caching".
 training:
   env_id: FetchSlide-v4
   horizon: 60

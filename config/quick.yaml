@@ -1,4 +1,5 @@
-# Quick preset: the whole pipeline, PDF included, in about ten minutes of jobs on 2 cores.
+# Quick preset: the whole pipeline, PDF included, on 2 cores (its measured time: docs/CLUSTER.md,
+# "Where the quick preset's time goes").
 # FetchReach-v4 instead of FetchSlide-v4: plain HER learns it within a hundred episodes,
 # so the reference cell shows real learning at this budget (FetchSlide needs thousands).
 run: quick

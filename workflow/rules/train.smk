@@ -19,7 +19,8 @@ rule train:
         gpu=train_gpus(),
         disk_mb=train_disk_mb(),
     params:
-        # Every training setting is a param, so changing any of them retrains every cell.
+        # Every training setting is a param: a changed one would retrain every cell, so
+        # common.smk stops first (README, "Partial reruns and caching").
         training=STUDY.training.to_dict(),
         checkpoint=checkpoint_of,
         # Not a rerun trigger in effect: the path never changes, and whether events are
