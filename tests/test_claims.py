@@ -261,6 +261,18 @@ def test_claim_2_p_values_are_sign_flips_where_a_t_test_differs() -> None:
     assert abs(row["p_support"] - t_test) > 0.1
 
 
+def test_claims_2_and_5_without_a_learning_speed_say_why_they_do_not_run() -> None:
+    """A reference that never succeeds sets no level, so seeds.csv has no times (NaN): the
+    speed half of claims 2 and 5 cannot run, and the note says why, not 'nanx as fast'."""
+    success = {"100:0:REF": [0.0] * 8, "50:-5:NG": _spread(0.3, 8), "0:+1:B": _spread(0.1, 8)}
+    nan = [float("nan")] * 8
+    table = _check(success, time={"100:0:REF": nan, "50:-5:NG": nan, "0:+1:B": nan})
+    for claim in (2, 5):
+        row = table.loc[claim]
+        assert row["verdict"] == "not tested" and np.isnan(row["p_value"]) and row["n"] == 0
+        assert row["note"] == f"not tested: needs {claim_tests.NO_SPEED}"
+
+
 # ---- claim 3 ---------------------------------------------------------------------------
 
 

@@ -27,10 +27,16 @@ N_PERMUTATIONS = 9999
 PLATEAU_MARGIN = 0.05
 
 Weights = dict[int, float]  # a contrast: weight per cell index, summing to 0
+# What claims 2 and 5 lack when no run has a time to reach (bonus_her.analysis.aggregate.speed_undefined).
+NO_SPEED = "a learning speed, which is undefined when the reference's final test success is 0"
 
 
 def _lead(data: StudyArrays) -> tuple[int, ...]:
     return data.success.shape[:-2]
+
+
+def _speed_measured(data: StudyArrays, rows: list[int]) -> bool:
+    return bool(np.isfinite(data.time[..., rows, :]).any())
 
 
 def difference(high: list[int], low: list[int]) -> Weights:
@@ -150,6 +156,8 @@ def claim_negative_bonus(data: StudyArrays, flips: Flips, alpha: float = ALPHA) 
     complete = int(complete_seeds(data, [reference, *negatives]).sum())
     if complete < needed:
         return not_run(_lead(data), needed, short=True)
+    if not _speed_measured(data, [reference, *negatives]):
+        return not_run(_lead(data), needed, missing=NO_SPEED)
     contrast = difference(negatives, [reference])
     support, contradict = _better_and_faster(data, contrast, flips)
     # Descriptive: each negative cell on its own against the reference, unadjusted.
@@ -273,6 +281,8 @@ def claim_positive_bonus(data: StudyArrays, flips: Flips, alpha: float = ALPHA) 
     complete = int(complete_seeds(data, [reference, *positives]).sum())
     if complete < needed:
         return not_run(_lead(data), needed, short=True)
+    if not _speed_measured(data, [reference, *positives]):
+        return not_run(_lead(data), needed, missing=NO_SPEED)
     # The reference better and faster than the positive cells' mean is the claim.
     support, contradict = _better_and_faster(data, difference([reference], positives), flips)
     losses = np.stack([_estimate(data.success, difference([c], [reference])) for c in positives], axis=-1)
