@@ -33,9 +33,6 @@ rule analysis:
             category="Analysis",
         ),
         reward_check_tex=update(result("reward_check.tex")),
-    params:
-        # The sequential design decides at which level each look's claims are tested.
-        design=analysis_design(),
     log:
         result("logs/analysis.log"),
     benchmark:
@@ -46,5 +43,8 @@ rule analysis:
     resources:
         mem_mb=1000,
         runtime=10,
+    params:
+        # The sequential design decides at which level each look's claims are tested.
+        design=analysis_design(),
     script:
         "../scripts/analysis.py"
