@@ -4,6 +4,7 @@ never overwrites a result that differs from the archive's."""
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import pytest
@@ -32,7 +33,9 @@ def test_a_restored_run_plans_no_training_and_rebuilds_the_same_tables(tiny_run,
     fresh = workdir(tmp_path / "fresh")  # a clone: the workflow and the archive, no results
     shutil.copytree(kept, fresh / ARCHIVE / "tiny")
     assert restore(fresh, "tiny") == 3 * 7
-    before = (fresh / results_dir("tiny") / "cells/P0_B1_B/seed0/eval/test-seed1001.json").read_bytes()
+    assert restore(fresh, "tiny") == 0  # a second restore finds everything in place
+    evaluation = fresh / results_dir("tiny") / "cells/P0_B1_B/seed0/eval/test-seed1001.json"
+    before = json.loads(evaluation.read_text())
     planned = planned_jobs(fresh, "config/tiny.yaml")
     assert not {"train", "evaluate", "collect_run"} & set(planned), planned
     # A run of one target builds no report, and does not say it did.
@@ -45,9 +48,10 @@ def test_a_restored_run_plans_no_training_and_rebuilds_the_same_tables(tiny_run,
     assert result.returncode == 0, result.stderr[-3000:]
     for name in ("table.csv", "seeds.csv", "claims.csv"):
         assert (fresh / results_dir("tiny") / name).read_bytes() == (tiny_run / results_dir("tiny") / name).read_bytes()
-    assert restore(fresh, "tiny") == 0  # a second restore finds everything in place
-    # The forced evaluation rebuilt the same bytes: the restored files are the run's own.
-    assert (fresh / results_dir("tiny") / "cells/P0_B1_B/seed0/eval/test-seed1001.json").read_bytes() == before
+    # The forced evaluation rebuilt the same result (its provenance names the checkout now):
+    # the restored files are the run's own.
+    after = json.loads(evaluation.read_text())
+    assert {**after, "provenance": None} == {**before, "provenance": None}
 
 
 def test_a_restore_refuses_to_overwrite_a_different_result_and_copies_nothing(tiny_run, tmp_path) -> None:

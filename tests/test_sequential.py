@@ -187,8 +187,9 @@ def test_a_fitted_scenario_takes_the_measured_spread_and_recovers_the_curves_tim
     truth = simulate.Scenario("truth", success=0.3, seed_sd=0.9, curve="logistic", time_constant=0.4, speed_sd=0.3)
     data = simulate.draw_studies(shape, truth, 400, np.random.default_rng(7))
     pooled, fraction = design_calibration._log_time_summary(data, shape)
-    measured = {"seeds": 4, "spreads": [{"cell": "100:0:REF", "quantity": "logit success", "mean": float(np.log(0.3 / 0.7))}],
-                "pooled_sd": {"logit success": 0.9, "log episodes to 50%": pooled},
+    measured = {"seeds": 4,
+                "spreads": [{"cell": "100:0:REF", "quantity": "logit success", "mean": float(np.log(0.3 / 0.7)), "sd": 0.9},
+                            {"cell": "100:0:REF", "quantity": "log episodes to 50%", "sd": pooled}],
                 "mean_correlation": {"logit success": -0.2}, "test_seeds": {"logit_sd": 0.15},
                 "reference_log_time_fraction": fraction}
     fitted = design_calibration.fitted_scenario(measured, shape)

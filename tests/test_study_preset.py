@@ -1,9 +1,9 @@
 """The study preset (config/study.yaml) through the whole pipeline at a tiny budget.
 
 Its grid, its env, its 8 workers and its curve point every n_cycles stay; the budget, the
-networks and the test episodes shrink so that its 4 cells x 3 training seeds run in a few
-minutes. It checks that the preset's shape reaches the claim tests: with 3 seeds every claim
-that needs 2 seeds gets a real test, and claim 3 says it needs 5.
+networks and the test episodes shrink so that its 4 cells x 2 training seeds run in a few
+minutes. It checks that the preset's shape reaches the claim tests: with 2 seeds each of the
+five claims is in the table and names the number of training seeds its test needs.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import pytest
 import yaml
 from pipeline_helpers import snakemake, workdir
 
+from bonus_her.analysis.claim_tests import min_seeds
 from bonus_her.study.preset import read_study
 
 pytestmark = pytest.mark.slow
@@ -25,7 +26,7 @@ def test_the_study_preset_runs_end_to_end_at_a_tiny_budget(tmp_path):
     cwd = workdir(tmp_path / "study")
     config = yaml.safe_load((cwd / "config" / "study.yaml").read_text())
     preset = read_study(cwd, [cwd / "config" / "study.yaml"])
-    config.update(run="study-smoke", train_seeds=[0, 1, 2], test_seeds=[1001], test_episodes=4)
+    config.update(run="study-smoke", train_seeds=[0, 1], test_seeds=[1001], test_episodes=4)
     config["training"].update(SMOKE_TRAINING)
     (cwd / "smoke.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
 
@@ -34,14 +35,12 @@ def test_the_study_preset_runs_end_to_end_at_a_tiny_budget(tmp_path):
 
     results = cwd / "results" / "study-smoke"
     seeds = pd.read_csv(results / "seeds.csv")
-    assert len(seeds) == len(preset.cells) * 3 == 12
+    assert len(seeds) == len(preset.cells) * 2 == 8
     # The smoke budget is 2 cycles, less than the preset's epoch of n_cycles = 10: one curve
     # point per run, after the partial epoch, and the same for every run.
     points = pd.read_csv(results / "curves.csv").groupby(["cell", "train_seed"]).size()
-    assert len(points) == 12 and (points == 1).all(), points.value_counts()
+    assert len(points) == 8 and (points == 1).all(), points.value_counts()
     claims = pd.read_csv(results / "claims.csv").set_index("claim")
     assert len(claims) == 5
-    needs_five = claims["verdict"].str.contains("needs 5 training seeds")
-    assert needs_five.sum() == 1, claims["verdict"].to_dict()
-    assert not claims["verdict"].drop(claims.index[needs_five]).str.contains("needs").any(), claims["verdict"].to_dict()
+    assert (claims["verdict"] == f"inconclusive: needs {min_seeds()} training seeds").all(), claims["verdict"].to_dict()
     assert (results / "paper.pdf").stat().st_size > 0

@@ -75,37 +75,41 @@ SPEED_SPREADS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.6, 0.8)
 
 
 def _log_time_summary(data, shape: simulate.Shape) -> tuple[float, float]:
-    """(within-cell sd of log time pooled over cells and studies, the reference's mean log
-    time as a fraction of the budget's log) of synthetic studies."""
-    log_time = np.log(data.time)
-    pooled = float(np.sqrt(np.mean(np.var(log_time, axis=-1, ddof=1))))
+    """(the reference's sd of log time over seeds, averaged over studies as a variance; its
+    mean log time as a fraction of the budget's log) of synthetic studies."""
+    log_time = np.log(data.time[:, data.reference()])
     budget = np.log(shape.epochs * shape.epoch_episodes)
-    return pooled, float(np.mean(log_time[:, data.reference()]) / budget)
+    return float(np.sqrt(np.mean(np.var(log_time, axis=-1, ddof=1)))), float(np.mean(log_time) / budget)
+
+
+def _reference_row(measured: dict, quantity: str) -> dict:
+    return next(row for row in measured["spreads"] if row["cell"] == "100:0:REF" and row["quantity"] == quantity)
 
 
 def fitted_scenario(measured: dict, shape: simulate.Shape, replications: int = 200, seed: int = 0) -> simulate.Scenario:
-    """The generator's scenario for a measured spread (validation/study/measure.py's JSON):
-    every cell like the reference, its median final success, the pooled logit seed spread,
-    the mean correlation of a seed's cells as their shared share and the test seeds' logit
-    spread as measured; logistic learning curves whose time constant and speed spread are the
-    pair, of a grid, whose synthetic log times come closest to the measured ones (their
-    pooled sd, and the reference's mean log time against the budget's)."""
-    reference = next(row for row in measured["spreads"]
-                     if row["cell"] == "100:0:REF" and row["quantity"] == "logit success")
+    """The generator's null scenario for a measured spread (validation/study/measure.py's
+    JSON): every cell drawn like the measured reference, with its median final success and
+    its seed spread on the logit scale, the mean correlation of a seed's cells as their
+    shared share (0 if negative) and the test seeds' logit spread; logistic learning curves
+    whose time constant and speed spread are the pair, of a grid, whose synthetic log times
+    come closest to the reference's (their sd over seeds, and their mean against the
+    budget's log). The reference's spread, not the cells' pooled one: under no effect every
+    cell is like the reference, and cells that do not learn at all vary far less."""
+    success = _reference_row(measured, "logit success")
     base = simulate.Scenario(
-        f"the pilot's spread ({measured['seeds']} seeds)", success=float(1 / (1 + np.exp(-reference["mean"]))),
-        seed_sd=float(measured["pooled_sd"]["logit success"]), curve="logistic",
+        f"the pilot's spread ({measured['seeds']} seeds)", success=float(1 / (1 + np.exp(-success["mean"]))),
+        seed_sd=float(success["sd"]), curve="logistic",
         shared=float(np.clip(measured["mean_correlation"]["logit success"], 0.0, 0.95)),
-        test_seed_sd=float(measured["test_seeds"]["logit_sd"]))
-    target_sd = float(measured["pooled_sd"]["log episodes to 50%"])
+        test_seed_sd=float(np.nan_to_num(measured["test_seeds"]["logit_sd"])))
+    target_sd = float(_reference_row(measured, "log episodes to 50%")["sd"])
     target_time = float(measured["reference_log_time_fraction"])
     best, best_distance = base, np.inf
     for time_constant in TIME_CONSTANTS:
         for speed_sd in SPEED_SPREADS:
             candidate = replace(base, time_constant=time_constant, speed_sd=speed_sd)
             data = simulate.draw_studies(shape, candidate, replications, np.random.default_rng(seed))
-            pooled, fraction = _log_time_summary(data, shape)
-            distance = ((pooled - target_sd) / max(target_sd, 1e-3)) ** 2 + ((fraction - target_time) / 0.01) ** 2
+            sd, fraction = _log_time_summary(data, shape)
+            distance = ((sd - target_sd) / max(target_sd, 1e-3)) ** 2 + ((fraction - target_time) / 0.01) ** 2
             if distance < best_distance:
                 best, best_distance = candidate, distance
     return best
