@@ -1,14 +1,16 @@
 """The study's sequential design by simulation: its false verdicts, its power look by look,
 and its cost, at the spread the pilot measured and across a range of seed spreads.
 
-Run: python bench/design.py [--scale 1.0] [--choose] [--out bench/out/design.json]
+Run: python bench/design.py --choose [--scale 0.1] [--out bench/out/design-choice.json]
+     python bench/design.py [--scale 1.0] [--out bench/out/design.json]
 
 Synthetic studies of the study preset's cells (bonus_her.analysis.simulate), run look by look
 to the design's stopping rule by bonus_her.analysis.sequential (the code a real study runs;
-bonus_her.analysis.design_calibration). The design is config/study.yaml's; `--choose` first
-compares candidate designs (blocks of 6 to 16 seeds, 2 to 5 looks, levels spent evenly or
-rising) at the measured spread and the paper's effect size, and prints the expected and the
-largest cost of each in core-hours (the pilot's measured cost of a training, 4 cells a seed).
+bonus_her.analysis.design_calibration). `--choose` compares candidate designs (blocks of 8
+to 20 seeds, 1 to 5 looks, levels spent evenly or rising) at the measured spread with the
+paper's table as the truth, prints the expected and the largest cost of each in core-hours
+(the pilot's measured cost of a training, 4 cells a seed) and the one chosen, and stops.
+Without it, the design calibrated is config/study.yaml's.
 
 Tables (markdown, as pasted into docs/STATISTICS.md), each rate over the replications:
 1. false verdicts over all looks and claims under every null scenario of the family, under
@@ -49,10 +51,13 @@ def _cost(design: Design, rates: design_calibration.DesignRates, cells: int, hou
     return rates.expected_blocks * per_block, design.max_blocks * per_block
 
 
+POWER_GOAL = 0.8  # the chance of deciding claims 2, 4 and 5 a chosen design must reach
+
+
 def candidates() -> list[Design]:
     designs = []
-    for block in (6, 8, 10, 12, 16):
-        for looks in (2, 3, 4, 5):
+    for block in (8, 10, 12, 16, 20):
+        for looks in (1, 2, 3, 4, 5):
             even = tuple([ALPHA / looks] * looks)
             rising = tuple(ALPHA * (k + 1) / sum(range(1, looks + 1)) for k in range(looks))
             for spending in {even, rising}:
@@ -62,6 +67,9 @@ def candidates() -> list[Design]:
 
 def choose(shape: simulate.Shape, measured: simulate.Scenario, replications: int, permutations: int,
            hours: float) -> list[dict]:
+    """Every candidate at the measured spread with the paper's table as the truth; the one
+    chosen has the lowest expected cost among those that decide claims 2, 4 and 5 with
+    probability POWER_GOAL or more, or, if none does, the highest such probability."""
     rows = []
     truth = simulate.paper_scenario(measured)
     print("| block seeds | looks | spending | claims 2, 4, 5 all supported by the last look | expected "
@@ -75,6 +83,15 @@ def choose(shape: simulate.Shape, measured: simulate.Scenario, replications: int
                      "largest_hours": largest})
         print(f"| {design.block_seeds} | {design.max_blocks} | {', '.join(f'{a:.4f}' for a in design.spending)} | "
               f"{everything:.3f} | {expected:.0f} | {largest:.0f} |", flush=True)
+    enough = [row for row in rows if row["power_all"] >= POWER_GOAL]
+    best = (min(enough, key=lambda row: row["expected_hours"]) if enough
+            else max(rows, key=lambda row: (row["power_all"], -row["expected_hours"])))
+    best["chosen"] = True
+    reason = (f"the lowest expected cost with power {POWER_GOAL:g} or more" if enough
+              else f"no candidate reaches power {POWER_GOAL:g}: the highest power")
+    print(f"\nchosen ({reason}): blocks of {best['block_seeds']}, levels {best['spending']}, power "
+          f"{best['power_all']:.3f}, expected {best['expected_hours']:.0f} and largest {best['largest_hours']:.0f} "
+          "core-hours")
     return rows
 
 
@@ -85,11 +102,9 @@ def main() -> int:
     parser.add_argument("--choose", action="store_true", help="compare candidate designs first")
     parser.add_argument("--spread", type=Path, default=REPO / "validation" / "study" / "study-pilot-spread.json",
                         help="the pilot's measured spread (validation/study/measure.py)")
-    parser.add_argument("--out", type=Path, default=Path("bench/out/design.json"))
+    parser.add_argument("--out", type=Path, help="default bench/out/design.json (design-choice.json with --choose)")
     args = parser.parse_args()
     start = time.time()
-    study = read_study(REPO, [REPO / "config" / "study.yaml"])
-    design = study.design
     shape = simulate.SHAPES["study"]
     spread = json.loads(args.spread.read_text())
     measured = design_calibration.fitted_scenario(spread, shape)
@@ -97,11 +112,13 @@ def main() -> int:
     print(f"Fitted to {args.spread}: {measured}; {hours:.3f} core-hours per training with its evaluations\n")
     nulls = round(args.scale * NULL_REPLICATIONS)
     powers = round(args.scale * POWER_REPLICATIONS)
-    result = {"design": {"block_seeds": design.block_seeds, "spending": list(design.spending),
-                         "stop_when_decided": list(design.stop_claims)},
-              "measured": {**measured.__dict__}, "training_core_hours": hours, "permutations": args.permutations}
+    result = {"measured": {**measured.__dict__}, "training_core_hours": hours, "permutations": args.permutations}
     if args.choose:
         result["candidates"] = choose(shape, measured, powers, args.permutations, hours)
+        return _write(args.out or Path("bench/out/design-choice.json"), result, start)
+    design = read_study(REPO, [REPO / "config" / "study.yaml"]).design
+    result["design"] = {"block_seeds": design.block_seeds, "spending": list(design.spending),
+                        "stop_when_decided": list(design.stop_claims)}
     print(f"\n### False verdicts over all looks and claims (design: blocks of {design.block_seeds}, levels "
           f"{', '.join(f'{a:g}' for a in design.spending)}; R = {nulls} per row)\n")
     print("| scenario | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 | any claim |\n|---|---|---|---|---|---|---|")
@@ -133,10 +150,14 @@ def main() -> int:
                   + (f"{rates.expected_blocks:.2f} | {expected:.0f} (largest {largest:.0f})" if look == looks - 1
                      else " | ") + " |", flush=True)
     result["power"] = power_rows
+    return _write(args.out or Path("bench/out/design.json"), result, start)
+
+
+def _write(out: Path, result: dict, start: float) -> int:
     result["seconds"] = time.time() - start
     result["versions"] = versions()
-    write_json_atomic(args.out, result)
-    print(f"\nwrote {args.out} ({result['seconds']:.0f} s)", file=sys.stderr)
+    write_json_atomic(out, result)
+    print(f"\nwrote {out} ({result['seconds']:.0f} s)", file=sys.stderr)
     return 0
 
 

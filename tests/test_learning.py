@@ -1,5 +1,7 @@
 """The algorithm is right, not only running: HER solves FetchReach within a short training."""
 
+from pathlib import Path
+
 import pytest
 
 from bonus_her.files.run_files import TrainOutputs
@@ -9,8 +11,21 @@ from bonus_her.training.evaluate import evaluate_model
 from bonus_her.training.train import train_cell
 
 
+def _has_bfloat16_units() -> bool:
+    cpuinfo = Path("/proc/cpuinfo")
+    flags = set(cpuinfo.read_text().split()) if cpuinfo.is_file() else set()
+    return bool(flags & {"avx512_bf16", "amx_bf16"})
+
+
+# Without bfloat16 units the CPU emulates bf16 products: this training took 572 s against
+# fp32's 49 s on a 2-core AMD EPYC (docs/CLUSTER.md), a third of the suite's time for an
+# option nobody would pick there. test_ddpg checks bf16's arithmetic on every machine.
+BF16 = pytest.param("bf16", marks=pytest.mark.skipif(
+    not _has_bfloat16_units(), reason="no bfloat16 units on this CPU (AVX512-BF16 or AMX): bf16 is emulated, 12x slower"))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+@pytest.mark.parametrize("precision", ["fp32", BF16])
 def test_fetch_reach_is_learned(tmp_path, precision):
     config = TrainConfig(env_id="FetchReach-v4", horizon=50, n_cycles=10, episodes=120, precision=precision)
     summary = train_cell(REFERENCE, config, seed=0, outputs=TrainOutputs.in_directory(tmp_path))

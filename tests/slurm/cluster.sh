@@ -15,7 +15,8 @@
 # The generated config is $SLURM_TEST_DIR/slurm.conf. It is linked to
 # /etc/slurm/slurm.conf when that path is free (or already our link), so that
 # sbatch/squeue/scontrol (and Snakemake's SLURM plugin) find it without any
-# environment variable. Otherwise export SLURM_CONF=$SLURM_TEST_DIR/slurm.conf.
+# environment variable, and `stop` removes the link again. Otherwise export
+# SLURM_CONF=$SLURM_TEST_DIR/slurm.conf.
 # Needs root (installs packages, runs slurmd).
 set -euo pipefail
 
@@ -331,6 +332,13 @@ cmd_stop() {
     stop_pidfile "$SLURMD_PID" slurmd
     stop_pidfile "$CTLD_PID" slurmctld
     stop_pidfile "$MUNGE_PID" munged
+    # Left behind, the link sends every SLURM client to a controller that is gone: Snakemake's
+    # SLURM plugin runs `scontrol show config` when it is imported, and each snakemake call
+    # then waits 9 s for it (1.2 s without the link).
+    if is_our_link "$SYS_CONF"; then
+        rm -f "$SYS_CONF"
+        log "unlinked $SYS_CONF"
+    fi
     log "stopped"
 }
 

@@ -2,9 +2,11 @@
 
 Run: python validation/study/measure.py [--run study-pilot] [--out validation/study/study-pilot-spread.json]
 
-Reads the run's seeds.csv, evaluations.csv and curves.csv under results/<run>/ (the pipeline
-writes them once every training of the run is evaluated; `bonus-her restore <run>` puts an
-archived run's trainings back first) and prints, as markdown tables for docs/VALIDATION.md:
+Reads the run records of every finished training of the run under results/<run>/cells/
+(written once a training is evaluated; `bonus-her restore <run>` puts an archived run's
+trainings back first), so that a run still training is measured on what it has, and builds
+its per-seed table, evaluations and curves as the pipeline's aggregate does. It prints, as
+markdown tables for docs/VALIDATION.md:
 each cell's seed-to-seed spread per quantity a claim tests, the correlation of the cells of
 one training seed, the spread between test seeds beyond binomial, each cell's effect-to-noise
 ratio against the reference, and the same ratio at earlier points of the learning curves
@@ -22,6 +24,7 @@ import pandas as pd
 
 from bonus_her import versions
 from bonus_her.analysis import spread
+from bonus_her.analysis.aggregate import Runs, build_seeds, collect_curves, collect_evaluations
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.study.layout import results_dir
 
@@ -46,12 +49,17 @@ def main() -> int:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     results = results_dir(args.run)
-    seeds = pd.read_csv(results / "seeds.csv")
-    evaluations = pd.read_csv(results / "evaluations.csv")
-    curves = pd.read_csv(results / "curves.csv")
+    records = sorted((results / "cells").glob("*/seed*/run.json"))
+    if not records:
+        print(f"error: no finished training under {results / 'cells'}", file=sys.stderr)
+        return 1
+    runs = Runs.read(records)
+    curves, evaluations = collect_curves(runs), collect_evaluations(runs)
+    seeds = build_seeds(runs, curves, evaluations)
 
     spreads = spread.seed_spreads(seeds)
-    print(f"## {args.run}: {seeds['train_seed'].nunique()} training seeds x {seeds['cell'].nunique()} cells\n")
+    counts = ", ".join(f"{cell} {count}" for cell, count in seeds.groupby("cell", sort=False).size().items())
+    print(f"## {args.run}: {len(seeds)} trainings (training seeds per cell: {counts})\n")
     print("| cell | quantity | seeds | mean | sd over seeds |\n|---|---|---|---|---|")
     for row in spreads.itertuples():
         print(f"| {row.cell} | {row.quantity} | {row.seeds} | {row.mean:.3f} | {row.sd:.3f} |")
@@ -86,7 +94,8 @@ def main() -> int:
               f"core-hours (wall {cost['train_wall_hours']:.3f} h), its evaluations {cost['evaluate_cpu_hours']:.3f}")
     out = args.out or Path("validation/study") / f"{args.run}-spread.json"
     write_json_atomic(out, {
-        "run": args.run, "seeds": int(seeds["train_seed"].nunique()), "spreads": spreads.to_dict("records"),
+        "run": args.run, "seeds": int(seeds["train_seed"].nunique()),
+        "trainings": seeds[["cell", "train_seed"]].to_dict("records"), "spreads": spreads.to_dict("records"),
         "pooled_sd": pooled, "mean_correlation": mean_correlations,
         "correlations": {quantity: table.to_dict() for quantity, table in correlations.items()},
         "test_seeds": dispersion, "effect_to_noise": effects.to_dict("records"),
