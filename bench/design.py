@@ -52,6 +52,9 @@ def _cost(design: Design, rates: design_calibration.DesignRates, cells: int, hou
 
 
 POWER_GOAL = 0.8  # the chance of deciding claims 2, 4 and 5 a chosen design must reach
+# Expected costs this close count as equal (about two standard errors of a candidate's
+# expected cost over 500 synthetic studies); the more powerful design is then chosen.
+COST_TIE = 1.0
 
 
 def candidates() -> list[Design]:
@@ -68,8 +71,9 @@ def candidates() -> list[Design]:
 def choose(shape: simulate.Shape, measured: simulate.Scenario, replications: int, permutations: int,
            hours: float) -> list[dict]:
     """Every candidate at the measured spread with the paper's table as the truth; the one
-    chosen has the lowest expected cost among those that decide claims 2, 4 and 5 with
-    probability POWER_GOAL or more, or, if none does, the highest such probability."""
+    chosen has the lowest expected cost (within COST_TIE, the highest power) among those that
+    decide claims 2, 4 and 5 with probability POWER_GOAL or more, or, if none does, the
+    highest such probability."""
     rows = []
     truth = simulate.paper_scenario(measured)
     print("| block seeds | looks | spending | claims 2, 4, 5 all supported by the last look | expected "
@@ -84,10 +88,15 @@ def choose(shape: simulate.Shape, measured: simulate.Scenario, replications: int
         print(f"| {design.block_seeds} | {design.max_blocks} | {', '.join(f'{a:.4f}' for a in design.spending)} | "
               f"{everything:.3f} | {expected:.0f} | {largest:.0f} |", flush=True)
     enough = [row for row in rows if row["power_all"] >= POWER_GOAL]
-    best = (min(enough, key=lambda row: row["expected_hours"]) if enough
-            else max(rows, key=lambda row: (row["power_all"], -row["expected_hours"])))
+    if enough:
+        cheapest = min(row["expected_hours"] for row in enough)
+        best = max((row for row in enough if row["expected_hours"] <= cheapest + COST_TIE),
+                   key=lambda row: row["power_all"])
+    else:
+        best = max(rows, key=lambda row: (row["power_all"], -row["expected_hours"]))
     best["chosen"] = True
-    reason = (f"the lowest expected cost with power {POWER_GOAL:g} or more" if enough
+    reason = (f"the lowest expected cost, within {COST_TIE:g} core-hour the highest power, with power "
+              f"{POWER_GOAL:g} or more" if enough
               else f"no candidate reaches power {POWER_GOAL:g}: the highest power")
     print(f"\nchosen ({reason}): blocks of {best['block_seeds']}, levels {best['spending']}, power "
           f"{best['power_all']:.3f}, expected {best['expected_hours']:.0f} and largest {best['largest_hours']:.0f} "

@@ -100,7 +100,7 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=Path("bench/out/paired_tests.json"))
     args = parser.parse_args()
     start = time.time()
-    shape = simulate.SHAPES["study"]
+    shape = simulate.with_seeds(simulate.SHAPES["study"], 13)  # the shape docs/STATISTICS.md reports
     rng = np.random.default_rng(SEED)
     null_rows, worst = [], {"t": 0.0, "sign flip": 0.0}
     print(f"Rejection rate / level, {shape.seeds} training seeds, {args.replications} studies per scenario\n")

@@ -144,7 +144,7 @@ def test_the_quick_shape_is_the_quick_preset() -> None:
 def test_the_study_shape_is_the_study_preset() -> None:
     study = read_study(REPO, [REPO / "config" / "study.yaml"])
     shape = simulate.SHAPES["study"]
-    assert shape.cells == study.cells and shape.seeds == len(study.train_seeds)
+    assert shape.cells == study.cells and shape.seeds == len(study.train_seeds) == study.design.block_seeds
     assert shape.test_episodes == len(study.test_seeds) * study.test_episodes
     assert shape.epochs == study.training.total_epochs
     assert shape.epoch_episodes == study.training.episodes_per_epoch

@@ -188,11 +188,12 @@ def test_a_fitted_scenario_takes_the_measured_spread_and_recovers_the_curves_tim
     data = simulate.draw_studies(shape, truth, 400, np.random.default_rng(7))
     pooled, fraction = design_calibration._log_time_summary(data, shape)
     measured = {"seeds": 4,
-                "spreads": [{"cell": "100:0:REF", "quantity": "logit success", "mean": float(np.log(0.3 / 0.7)), "sd": 0.9},
+                "spreads": [{"cell": "100:0:REF", "quantity": "logit success", "mean": float(np.log(0.3 / 0.7)), "sd": 0.9,
+                             "seeds": 4},
                             {"cell": "100:0:REF", "quantity": "log episodes to 50%", "sd": pooled}],
                 "mean_correlation": {"logit success": -0.2}, "test_seeds": {"logit_sd": 0.15},
                 "reference_log_time_fraction": fraction}
     fitted = design_calibration.fitted_scenario(measured, shape)
     assert (fitted.success, fitted.seed_sd, fitted.shared, fitted.test_seed_sd) == (pytest.approx(0.3), 0.9, 0.0, 0.15)
-    assert fitted.curve == "logistic" and fitted.name == "the pilot's spread (4 seeds)"
+    assert fitted.curve == "logistic" and fitted.name == "the pilot's spread (4 reference seeds)"
     assert (fitted.time_constant, fitted.speed_sd) == (0.4, 0.3)

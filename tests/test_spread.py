@@ -3,6 +3,8 @@ check by hand."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -48,6 +50,14 @@ def test_cells_that_move_together_over_seeds_correlate_and_opposite_ones_anticor
     assert correlations.loc[REF, "50:+1:B"] == pytest.approx(-1.0)
     assert spread.mean_correlation(correlations) == pytest.approx(
         np.mean([correlations.loc[REF, NEG], correlations.loc[REF, "50:+1:B"], correlations.loc[NEG, "50:+1:B"]]))
+
+
+def test_cells_of_a_pilot_that_share_one_seed_have_no_mean_correlation_and_no_warning() -> None:
+    """A pilot still training: the reference has 3 seeds, the other cell 1."""
+    seeds = _seeds({REF: [10, 50, 90], NEG: [20]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(spread.mean_correlation(spread.cell_correlations(seeds, "auc")))
 
 
 def _evaluations(runs: dict[tuple[str, int], list[int]], episodes: int = 100) -> pd.DataFrame:

@@ -2,8 +2,9 @@
 
 Its grid, its env, its 8 workers and its curve point every n_cycles stay; the budget, the
 networks and the test episodes shrink so that its 4 cells x 2 training seeds run in a few
-minutes. It checks that the preset's shape reaches the claim tests: with 2 seeds each of the
-five claims is in the table and names the number of training seeds its test needs.
+minutes, as the first look of a design of blocks of 2 seeds. It checks that the preset's
+shape reaches the claim tests: with 2 seeds each of the five claims is in the table at look
+1, at that look's level, and names the number of training seeds its test needs there.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ def test_the_study_preset_runs_end_to_end_at_a_tiny_budget(tmp_path):
     cwd = workdir(tmp_path / "study")
     config = yaml.safe_load((cwd / "config" / "study.yaml").read_text())
     preset = read_study(cwd, [cwd / "config" / "study.yaml"])
-    config.update(run="study-smoke", train_seeds=[0, 1], test_seeds=[1001], test_episodes=4)
+    config.update(run="study-smoke", train_seeds=[0, 1], test_seeds=[1001], test_episodes=4,
+                  design={**config["design"], "block_seeds": 2, "spending": [0.025, 0.025]})
     config["training"].update(SMOKE_TRAINING)
     (cwd / "smoke.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
 
@@ -42,5 +44,6 @@ def test_the_study_preset_runs_end_to_end_at_a_tiny_budget(tmp_path):
     assert len(points) == 8 and (points == 1).all(), points.value_counts()
     claims = pd.read_csv(results / "claims.csv").set_index("claim")
     assert len(claims) == 5
-    assert (claims["verdict"] == f"inconclusive: needs {min_seeds()} training seeds").all(), claims["verdict"].to_dict()
+    assert (claims["look"] == 1).all() and (claims["alpha"] == 0.025).all(), claims[["look", "alpha"]]
+    assert (claims["verdict"] == f"inconclusive: needs {min_seeds(0.025)} training seeds").all(), claims["verdict"].to_dict()
     assert (results / "paper.pdf").stat().st_size > 0

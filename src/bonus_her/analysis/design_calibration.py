@@ -97,9 +97,9 @@ def fitted_scenario(measured: dict, shape: simulate.Shape, replications: int = 2
     cell is like the reference, and cells that do not learn at all vary far less."""
     success = _reference_row(measured, "logit success")
     base = simulate.Scenario(
-        f"the pilot's spread ({measured['seeds']} seeds)", success=float(1 / (1 + np.exp(-success["mean"]))),
+        f"the pilot's spread ({success['seeds']} reference seeds)", success=float(1 / (1 + np.exp(-success["mean"]))),
         seed_sd=float(success["sd"]), curve="logistic",
-        shared=float(np.clip(measured["mean_correlation"]["logit success"], 0.0, 0.95)),
+        shared=float(np.clip(np.nan_to_num(measured["mean_correlation"]["logit success"]), 0.0, 0.95)),
         test_seed_sd=float(np.nan_to_num(measured["test_seeds"]["logit_sd"])))
     target_sd = float(_reference_row(measured, "log episodes to 50%")["sd"])
     target_time = float(measured["reference_log_time_fraction"])

@@ -98,8 +98,9 @@ class Shape:
 
 
 # config/quick.yaml (2 seeds, 5 x 50 test episodes, 3 epochs of 40 episodes), config/study.yaml
-# (4 cells, 13 seeds, 5 x 100 test episodes, 50 epochs of 160 episodes with 80 test episodes
-# each) and config.yaml's paper grid with its one seed; tests keep each in step with its file.
+# (4 cells, its first block of 8 seeds, 5 x 100 test episodes, 50 epochs of 160 episodes with
+# 80 test episodes each; with_seeds gives its later looks) and config.yaml's paper grid with
+# its one seed; tests keep each in step with its file.
 # The paper's 480 epochs of 40 test episodes are drawn as 48 points of 400 (10 epochs pooled):
 # the area under the curve, the only curve statistic a one-seed study can test, has the same
 # distribution, at a tenth of the draws.
@@ -107,7 +108,7 @@ QUICK_CELLS = _cells("0:-10:NG", "50:-10:NG", "0:-5:NG", "50:-5:NG", "0:-1:B", "
                      "0:+1:B", "50:+1:B")
 SHAPES = {
     "quick": Shape("quick", QUICK_CELLS, 2, 250, 3, 40, 40),
-    "study": Shape("study", _cells("0:-10:NG", "50:-10:NG", "100:0:REF", "50:+1:B"), 13, 500, 50, 160, 80),
+    "study": Shape("study", _cells("0:-10:NG", "50:-10:NG", "100:0:REF", "50:+1:B"), 8, 500, 50, 160, 80),
     "paper": Shape("paper", paper_cells(), 1, 5000, 48, 2000, 400),
 }
 

@@ -69,9 +69,10 @@ def cell_correlations(seeds: pd.DataFrame, quantity: str) -> pd.DataFrame:
 
 
 def mean_correlation(correlations: pd.DataFrame) -> float:
-    """The mean of the correlations between distinct cells."""
-    values = correlations.to_numpy()
-    return float(np.nanmean(values[~np.eye(len(values), dtype=bool)]))
+    """The mean of the correlations between distinct cells (NaN when none is defined)."""
+    values = correlations.to_numpy()[~np.eye(len(correlations), dtype=bool)]
+    values = values[np.isfinite(values)]
+    return float(values.mean()) if len(values) else float("nan")  # NaN: no two cells share 3 seeds
 
 
 def test_seed_overdispersion(evaluations: pd.DataFrame) -> dict[str, float]:
