@@ -44,17 +44,15 @@ NULL_REPLICATIONS = 2000
 POWER_REPLICATIONS = 1000
 SPREADS = (0.4, 0.7, 1.0, 1.5)
 TARGET_CLAIMS = (2, 4, 5)
+POWER_GOAL = 0.8  # the chance of deciding claims 2, 4 and 5 a chosen design must reach
+# Expected costs this close count as equal (about two standard errors of a candidate's
+# expected cost over 500 synthetic studies); the more powerful design is then chosen.
+COST_TIE = 1.0
 
 
 def _cost(design: Design, rates: design_calibration.DesignRates, cells: int, hours: float) -> tuple[float, float]:
     per_block = design.block_seeds * cells * hours
     return rates.expected_blocks * per_block, design.max_blocks * per_block
-
-
-POWER_GOAL = 0.8  # the chance of deciding claims 2, 4 and 5 a chosen design must reach
-# Expected costs this close count as equal (about two standard errors of a candidate's
-# expected cost over 500 synthetic studies); the more powerful design is then chosen.
-COST_TIE = 1.0
 
 
 def candidates() -> list[Design]:

@@ -24,7 +24,7 @@ import pandas as pd
 
 from bonus_her import versions
 from bonus_her.analysis import spread
-from bonus_her.analysis.aggregate import Runs, build_seeds, collect_curves, collect_evaluations
+from bonus_her.analysis.aggregate import Runs, per_run_tables
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.study.layout import results_dir
 
@@ -53,9 +53,7 @@ def main() -> int:
     if not records:
         print(f"error: no finished training under {results / 'cells'}", file=sys.stderr)
         return 1
-    runs = Runs.read(records)
-    curves, evaluations = collect_curves(runs), collect_evaluations(runs)
-    seeds = build_seeds(runs, curves, evaluations)
+    curves, evaluations, seeds = per_run_tables(Runs.read(records))
 
     spreads = spread.seed_spreads(seeds)
     counts = ", ".join(f"{cell} {count}" for cell, count in seeds.groupby("cell", sort=False).size().items())

@@ -268,11 +268,16 @@ def collect_provenance(runs: Runs) -> pd.DataFrame:
                          for (cell, seed), run in runs.items()], columns=list(PROVENANCE_COLUMNS))
 
 
+def per_run_tables(runs: Runs) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """(curves, evaluations, seeds) of these runs: the tables every per-seed analysis reads."""
+    curves, evaluations = collect_curves(runs), collect_evaluations(runs)
+    return curves, evaluations, build_seeds(runs, curves, evaluations)
+
+
 def aggregate_run(run_records: Sequence[Path], outputs: dict[str, Path]) -> None:
     """Read every run record, then write the tables; nothing is written if a record is bad."""
     runs = Runs.read(run_records)
-    curves, evaluations = collect_curves(runs), collect_evaluations(runs)
-    seeds = build_seeds(runs, curves, evaluations)
+    curves, evaluations, seeds = per_run_tables(runs)
     frames = {
         "curves": curves, "evaluations": evaluations, "seeds": seeds,
         "stage_rewards": collect_stage_rewards(runs),

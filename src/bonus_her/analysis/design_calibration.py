@@ -14,6 +14,7 @@ import numpy as np
 from bonus_her.analysis import simulate
 from bonus_her.analysis.claim_data import CLAIM_COUNT
 from bonus_her.analysis.sequential import run_looks
+from bonus_her.study.cells import REFERENCE
 from bonus_her.study.design import Design
 
 
@@ -83,7 +84,7 @@ def _log_time_summary(data, shape: simulate.Shape) -> tuple[float, float]:
 
 
 def _reference_row(measured: dict, quantity: str) -> dict:
-    return next(row for row in measured["spreads"] if row["cell"] == "100:0:REF" and row["quantity"] == quantity)
+    return next(row for row in measured["spreads"] if row["cell"] == REFERENCE.label and row["quantity"] == quantity)
 
 
 def fitted_scenario(measured: dict, shape: simulate.Shape, replications: int = 200, seed: int = 0) -> simulate.Scenario:
