@@ -2,11 +2,12 @@
 
 Run: python bench/calibration.py [--scale 1.0] [--permutations 999] [--out bench/out/calibration.json]
 
-Synthetic studies of the study preset's cells with 13 training seeds (bonus_her.analysis.simulate),
-under every scenario of its generator family, go through the package's own claim tests
-(bonus_her.analysis.claims). The quick preset (2 seeds) and the paper's grid (1 seed) are
-not simulated: a sign-flip p-value over n seeds is at least 2^-n, so no claim can be decided
-below 8 seeds there. The sequential design of the study preset has its own bench
+Synthetic studies of the study preset's cells with 16 training seeds (the seeds of its
+design's second look; bonus_her.analysis.simulate), under every scenario of its generator
+family, go through the package's own claim tests (bonus_her.analysis.claims). The quick
+preset (2 seeds) and the paper's grid (1 seed) are not simulated: a sign-flip p-value over
+n units is at least 2^-n, so no claim can be decided below 8 seeds there (claim 3, whose
+units are pairs of seeds, below 16). The sequential design of the study preset has its own bench
 (bench/design.py). Prints four tables (markdown, as
 pasted into docs/STATISTICS.md), each rate with its 95% Wilson interval over the
 replications, and writes them as JSON:
@@ -36,7 +37,7 @@ from bonus_her.common.atomic import write_json_atomic
 
 NULL_REPLICATIONS = 10_000
 POWER_REPLICATIONS = 4_000
-SHAPE = simulate.with_seeds(simulate.SHAPES["study"], 13)
+SHAPE = simulate.with_seeds(simulate.SHAPES["study"], 16)
 COVERAGE_REPLICATIONS = 20_000
 COVERAGE_SEEDS = (2, 3, 5, 6, 13)
 SHARED = next(scenario for scenario in simulate.NULL_SCENARIOS if scenario.shared)  # the shared seed effect
@@ -108,7 +109,7 @@ def _coverage_cell(value: float, replications: int) -> str:
 
 
 def print_tables(result: dict) -> None:
-    print("\n### False verdicts with no true claim (nominal 0.05; 13 training seeds)\n")
+    print("\n### False verdicts with no true claim (nominal 0.05; 16 training seeds)\n")
     print("| scenario | R | claim 1 | claim 2 | claim 3 | claim 4 | claim 5 | any claim (95% interval) |")
     print("|---|---|---|---|---|---|---|---|")
     for row in result["false_verdicts"]:
@@ -149,7 +150,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scale", type=float, default=1.0, help="multiply every replication count by this")
     parser.add_argument("--permutations", type=int, default=9999,
-                        help="random sign patterns where there are more (9999: all 2^13 of 13 seeds)")
+                        help="random sign patterns where there are more (of the 2^16 of 16 seeds)")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "out" / "calibration.json")
     args = parser.parse_args()
     start = time.perf_counter()

@@ -3,8 +3,8 @@ false supported or contradicted verdict at most at the nominal rate, under every
 the generator family (smooth, skewed, heavy-tailed, failed runs, failed seeds, late learners,
 a shared seed effect, negative cells moving together, a reference of its own spread,
 overdispersed test seeds, heavily censored times), at the study preset's shape; the quick
-preset and the paper's grid have too few seeds for any claim; and 13 seeds find claims 2, 4
-and 5 at the paper's own effect size.
+preset and the paper's grid have too few seeds for any claim; and 16 seeds (the design's
+second look) find claims 2, 4 and 5 at the paper's own effect size.
 The synthetic studies and the tests are the package's own (bonus_her.analysis.simulate,
 bonus_her.analysis.claims); bench/calibration.py runs more replications.
 
@@ -38,12 +38,12 @@ def _bound(replications: int) -> float:
     return scipy_stats.binom.ppf(0.999, replications, claim_data.ALPHA) / replications
 
 
-THIRTEEN = simulate.with_seeds(simulate.SHAPES["study"], 13)
+SIXTEEN = simulate.with_seeds(simulate.SHAPES["study"], 16)
 
 
 @pytest.fixture(scope="module")
 def null_rates() -> dict[str, simulate.Rates]:
-    return {scenario.name: simulate.calibrate(THIRTEEN, scenario, REPLICATIONS, SEED, PERMUTATIONS)
+    return {scenario.name: simulate.calibrate(SIXTEEN, scenario, REPLICATIONS, SEED, PERMUTATIONS)
             for scenario in simulate.NULL_SCENARIOS}
 
 
@@ -71,31 +71,35 @@ def test_the_quick_preset_and_the_papers_single_seed_cannot_test_a_claim(shape) 
 
 
 POWER_REPLICATIONS = 400
-EXACT = 9999  # 2^13 sign patterns, all of them
+PATTERNS = 9999  # random sign patterns of the 2^16
 
 
 @pytest.mark.parametrize("claim", [2, 4, 5])
-def test_thirteen_seeds_find_claims_2_4_and_5_at_the_papers_effect_size_and_spread_04(claim) -> None:
+def test_sixteen_seeds_find_claims_2_4_and_5_at_the_papers_effect_size_and_spread_04(claim) -> None:
     """Power 0.8 or more at a seed spread of 0.4 (bench/calibration.py: 0.83-0.97): with R =
     400 the observed rate has a standard error of 0.02 there, so 0.74 leaves three of them."""
     scenario = simulate.effect_scenario(claim, simulate.PAPER_SIZE)
-    rates = simulate.calibrate(THIRTEEN, scenario, POWER_REPLICATIONS, SEED + claim, EXACT)
+    rates = simulate.calibrate(SIXTEEN, scenario, POWER_REPLICATIONS, SEED + claim, PATTERNS)
     assert rates.supported[claim - 1] / rates.replications >= 0.74
     assert rates.contradicted[claim - 1] == 0
 
 
-@pytest.mark.parametrize("claim", [1, 3])
-def test_claims_1_and_3_are_found_at_thirteen_seeds_at_a_large_effect(claim) -> None:
+@pytest.mark.parametrize(("claim", "seeds", "floor"), [(1, 16, 0.5), (3, 32, 0.3)])
+def test_claims_1_and_3_are_found_at_a_large_effect(claim, seeds, floor) -> None:
+    """Claim 1 at 16 seeds and claim 3, whose units are pairs of seeds, at 32, the design's
+    last look: 0.69 and 0.42 of these 400 studies (standard errors 0.02-0.03), so the floors
+    leave about five of them."""
     scenario = simulate.effect_scenario(claim, simulate.EFFECT_SIZES[-1])
-    rates = simulate.calibrate(THIRTEEN, scenario, POWER_REPLICATIONS, SEED + claim, EXACT)
-    assert rates.supported[claim - 1] / rates.replications >= 0.15
+    shape = simulate.with_seeds(simulate.SHAPES["study"], seeds)
+    rates = simulate.calibrate(shape, scenario, POWER_REPLICATIONS, SEED + claim, PATTERNS)
+    assert rates.supported[claim - 1] / rates.replications >= floor
     assert rates.contradicted[claim - 1] == 0
 
 
 def test_the_papers_table_as_truth_is_found_and_gives_no_false_claim_3() -> None:
     """Every cell as far from the reference as in the paper's table: claims 2, 4 and 5 hold
     there and are found; the seed spread is the same in every cell, so claim 3 is false."""
-    rates = simulate.calibrate(THIRTEEN, simulate.paper_scenario(), POWER_REPLICATIONS, SEED, EXACT)
+    rates = simulate.calibrate(SIXTEEN, simulate.paper_scenario(), POWER_REPLICATIONS, SEED, PATTERNS)
     assert (rates.supported[[1, 3, 4]] / rates.replications >= 0.74).all(), rates.supported
     assert rates.false[2] / rates.replications <= _bound(rates.replications)
 

@@ -191,9 +191,10 @@ def test_claim_1_holds_its_level_when_the_reference_is_far_wider_but_no_higher()
 
 
 def test_run_tests_draws_every_tests_random_patterns_from_its_seed() -> None:
-    """Nine seeds, 99 patterns (fewer than 2^9): every p-value is from random patterns, the
-    same as each claim's own test with those flips; another seed gives other p-values."""
-    success, time = _study(seeds=9)
+    """Sixteen seeds, 99 patterns (fewer than 2^8, claim 3's eight pairs of seeds): every
+    p-value is from random patterns, the same as each claim's own test with those flips;
+    another seed gives other p-values."""
+    success, time = _study(seeds=16)
     data = _arrays(success, time=time, auc=success + np.random.default_rng(3).normal(0, 0.1, success.shape))
     tests = (claim_tests.claim_pressure, claim_tests.claim_negative_bonus, claim_tests.claim_seed_variance,
              claim_tests.claim_saturation, claim_tests.claim_positive_bonus)
@@ -208,18 +209,24 @@ def test_run_tests_draws_every_tests_random_patterns_from_its_seed() -> None:
 
 
 def test_run_tests_sets_the_seed_minimum_by_the_level_of_its_family() -> None:
-    """At a look's level of 0.01 every claim needs 10 seeds: a study of nine is short."""
-    success, time = _study(seeds=9)
-    assert all(np.isfinite(result.p_support) for result in claim_tests.run_tests(_arrays(success, time=time)))
-    for result in claim_tests.run_tests(_arrays(success, time=time), alpha=0.01):
-        assert (result.needs_seeds, result.min_seeds) == (10, 10) and np.isnan(result.p_support)
+    """At a look's level of 0.01 every claim needs 10 seeds, claim 3 (pairs of seeds) 20:
+    studies of 9 and 19 seeds are short of them."""
+    success, time = _study(seeds=19)
+    full = claim_tests.run_tests(_arrays(success, time=time))
+    assert all(np.isfinite(result.p_support) for result in full)
+    for claim, result in enumerate(claim_tests.run_tests(_arrays(success[:, :9], time=time[:, :9]), alpha=0.01), 1):
+        needed = 20 if claim == 3 else 10
+        assert (result.needs_seeds, result.min_seeds) == (needed, needed) and np.isnan(result.p_support), claim
+    at_19 = claim_tests.run_tests(_arrays(success, time=time), alpha=0.01)
+    assert [np.isfinite(result.p_support) for result in at_19] == [True, True, False, True, True]
+    assert at_19[2].needs_seeds == 20
 
 
 # ---- which cells each test takes ----------------------------------------------------------
 
 def test_a_zero_bonus_cell_that_is_not_the_reference_is_in_no_negative_test() -> None:
     """50:0:NG never changes a reward: it is neither a negative- nor a positive-bonus cell."""
-    success, time = _study(seeds=8)
+    success, time = _study(seeds=16)
     with_zero = np.concatenate([success, success[2:3] * 0.5], axis=0)
     time_with_zero = np.concatenate([time, time[2:3] * 3], axis=0)
     plain = claim_tests.run_tests(_arrays(success, time=time))
@@ -239,29 +246,39 @@ def test_a_negative_series_of_two_cells_counts_from_least_to_most_adverse() -> N
 
 # ---- what each test counts ----------------------------------------------------------------
 
-def test_seven_training_seeds_are_short_of_every_test_and_eight_run_them_all() -> None:
-    """Each test counts its runs: seeds times the cells it compares."""
-    success, time = _study(seeds=8)
+def test_seven_training_seeds_are_short_of_every_test_and_eight_run_all_but_claim_3() -> None:
+    """Each test counts its runs: seeds times the cells it compares. Claim 3 flips signs over
+    pairs of seeds: 15 seeds are short of its 16, and with 17 its odd last seed is not
+    compared."""
+    success, time = _study(seeds=17)
     short = claim_tests.run_tests(_arrays(success[:, :7], time=time[:, :7]))
     for claim, result in enumerate(short, start=1):
-        assert np.isnan(result.p_support) and (result.needs_seeds, result.min_seeds) == (8, 8), claim
-    enough = claim_tests.run_tests(_arrays(success, time=time))
-    for claim, (result, runs) in enumerate(zip(enough, (24, 24, 24, 24, 16)), start=1):
+        needed = 16 if claim == 3 else 8
+        assert np.isnan(result.p_support) and (result.needs_seeds, result.min_seeds) == (needed, needed), claim
+    eight = claim_tests.run_tests(_arrays(success[:, :8], time=time[:, :8]))
+    for claim, (result, runs) in enumerate(zip(eight, (24, 24, None, 24, 16)), start=1):
+        if claim == 3:
+            assert np.isnan(result.p_support) and result.needs_seeds == 16
+            continue
         assert np.isfinite(result.p_support) and (result.runs, result.min_seeds, result.needs_seeds) == (runs, 8, 0), \
             claim
+    for seeds in (15, 16, 17):
+        result = claim_tests.claim_seed_variance(_arrays(success[:, :seeds]), FLIPS)
+        assert result.needs_seeds == (16 if seeds == 15 else 0), seeds
+        assert result.runs == (0 if seeds == 15 else 48), seeds
 
 
-def test_claim_3_needs_five_seeds_even_at_a_level_that_would_allow_fewer() -> None:
-    """At a level of 0.9 the sign flips would need 4 seeds (2^-4 <= 0.09); the spread of a
-    cell needs 5."""
+def test_claim_3_needs_twice_the_seeds_of_a_sign_flip_test() -> None:
+    """At a level of 0.9 a sign-flip test needs 4 units (2^-4 <= 0.09): claim 3's units are
+    pairs of seeds, so it needs 8 seeds."""
     assert claim_tests.min_seeds(0.9) == 4
     success, _ = _study(seeds=8)
-    assert claim_tests.claim_seed_variance(_arrays(success[:, :4]), FLIPS, alpha=0.9).needs_seeds == 5
-    assert np.isfinite(claim_tests.claim_seed_variance(_arrays(success[:, :5]), FLIPS, alpha=0.9).p_support)
+    assert claim_tests.claim_seed_variance(_arrays(success[:, :7]), FLIPS, alpha=0.9).needs_seeds == 8
+    assert np.isfinite(claim_tests.claim_seed_variance(_arrays(success), FLIPS, alpha=0.9).p_support)
 
 
 def test_claim_3_refuses_runs_that_differ_by_one_test_episode() -> None:
-    success, _ = _study(seeds=8)
+    success, _ = _study(seeds=16)
     trials = np.full(success.shape, TRIALS)
     trials[1, 0] = TRIALS + 1
     result = claim_tests.claim_seed_variance(_arrays(success, trials=trials), FLIPS)
@@ -271,19 +288,23 @@ def test_claim_3_refuses_runs_that_differ_by_one_test_episode() -> None:
 # ---- claim 3: spread ---------------------------------------------------------------------
 
 def test_spread_contrasts_by_hand() -> None:
-    """Three seeds; the reference is row 2. Deviations from each cell's median:
-    negative row 0 [2, 2.5, 2] -> [0, 0.5, 0]; negative row 1 [5, 5.2, 4] -> [0, 0.2, 1];
-    reference [0, 1, 4] -> [1, 0, 3]. Ranked together: four zeros 2.5, 0.2 -> 5, 0.5 -> 6,
-    two ones 7.5, 3 -> 9. Per seed, the reference's rank minus the negatives' mean rank:
-    7.5 - 2.5 = 5, 2.5 - 5.5 = -3, 9 - 5 = 4."""
-    scale = np.array([[2.0, 2.5, 2.0], [5.0, 5.2, 4.0], [0.0, 1.0, 4.0]])
-    np.testing.assert_allclose(claim_tests.spread_contrasts(scale, [0, 1], 2), [5.0, -3.0, 4.0])
-    # Over a leading axis of studies, each ranked on its own: the study shifted by a constant,
-    # and one whose reference deviates [3, 0, 9]: ranks 8, 2.5, 9, the negatives' lone 1 now 7.
-    wide = scale.copy()
-    wide[2] = [-2.0, 1.0, 10.0]
-    stacked = claim_tests.spread_contrasts(np.stack([scale + 1.0, wide]), [0, 1], 2)
-    np.testing.assert_allclose(stacked, [[5.0, -3.0, 4.0], [8.0 - 2.5, 2.5 - 5.5, 9.0 - (2.5 + 7.0) / 2]])
+    """Four seeds, two pairs; the reference is row 2 [0, 1, 4, 4.5]: gaps 1 and 0.5.
+    Negative row 0 [2, 2.5, 2, 2]: gaps 0.5 and 0; ranked with the reference's, 0 -> 1, the
+    two 0.5 -> 2.5, 1 -> 4: per pair 4 - 2.5 and 2.5 - 1. Negative row 1 [5, 5.2, 4, 7]: gaps
+    0.2 and 3; 0.2 -> 1, 0.5 -> 2, 1 -> 3, 3 -> 4: per pair 3 - 1 and 2 - 4. A fifth seed has
+    no partner and changes nothing."""
+    scale = np.array([[2.0, 2.5, 2.0, 2.0], [5.0, 5.2, 4.0, 7.0], [0.0, 1.0, 4.0, 4.5]])
+    np.testing.assert_allclose(claim_tests.spread_contrasts(scale, 0, 2), [1.5, 1.5])
+    np.testing.assert_allclose(claim_tests.spread_contrasts(scale, 1, 2), [2.0, -2.0])
+    odd = np.concatenate([scale, [[9.0], [-9.0], [0.0]]], axis=1)
+    np.testing.assert_allclose(claim_tests.spread_contrasts(odd, 1, 2), [2.0, -2.0])
+    # Over a leading axis of studies, each ranked on its own: one shifted and scaled (the
+    # same ranks), one whose reference is [0, 3, 4, 4.1]: gaps 3 and 0.1 against 0.5 and 0,
+    # ranks 4 and 2 against 3 and 1.
+    other = scale.copy()
+    other[2] = [0.0, 3.0, 4.0, 4.1]
+    stacked = claim_tests.spread_contrasts(np.stack([2 * scale + 1.0, other]), 0, 2)
+    np.testing.assert_allclose(stacked, [[1.5, 1.5], [1.0, 1.0]])
 
 
 def _ranks_by_hand(values: np.ndarray) -> np.ndarray:
@@ -295,12 +316,14 @@ def _ranks_by_hand(values: np.ndarray) -> np.ndarray:
 def test_claim_3_spread_and_p_values_by_hand() -> None:
     """The seed sd of each side on Anscombe's arcsine scale, within-cell variances pooled with
     sum(n_c - 1) degrees of freedom, the evaluation variance 1/(4n + 2) taken out. The
-    p-values: each run's deviation from its cell's median ranked among all, per seed the
-    reference's rank minus the negatives' mean rank, sign flips over the 8 seeds."""
+    p-values: for each negative cell, per pair of seeds (1st-2nd, 3rd-4th, ...) the rank of
+    the reference's gap |x_1 - x_2| minus the rank of the cell's, ranked among both cells'
+    gaps, sign flips over the 8 pairs; supported by the largest of the three, contradicted by
+    three times the smallest of the other side."""
     cells = ("100:0:REF", "50:-10:NG", "0:-10:NG", "90:-5:NG")
     rng = np.random.default_rng(5)
-    success = np.clip(np.array([[0.5], [0.6], [0.55], [0.7]]) + rng.normal(0, [[0.12], [0.03], [0.05], [0.04]],
-                                                                           (4, 8)), 0.01, 0.99)
+    success = np.clip(np.array([[0.5], [0.6], [0.55], [0.7]]) + rng.normal(0, [[0.15], [0.03], [0.05], [0.04]],
+                                                                           (4, 16)), 0.01, 0.99)
     data = _arrays(success, cells=cells)
     result = claim_tests.claim_seed_variance(data, FLIPS)
     k = np.round(success * TRIALS)
@@ -314,44 +337,66 @@ def test_claim_3_spread_and_p_values_by_hand() -> None:
     assert result.details["sd_negative"] == pytest.approx(pooled_sd([1, 2, 3]), rel=1e-10)
     assert result.details["sd_reference"] == pytest.approx(pooled_sd([0]), rel=1e-10)
     assert result.estimate == pytest.approx(pooled_sd([1, 2, 3]) - pooled_sd([0]), rel=1e-10)
-    deviation = np.abs(scale - np.median(scale, axis=1, keepdims=True))
-    ranks = _ranks_by_hand(deviation)
-    contrast = ranks[0] - ranks[1:].mean(axis=0)
-    assert result.p_support == pytest.approx(_flip_p(contrast), abs=1e-12)
-    assert result.p_contradict == pytest.approx(_flip_p(-contrast), abs=1e-12)
+    gaps = np.abs(scale[:, 0::2] - scale[:, 1::2])
+    supports, contradicts = [], []
+    for negative in (1, 2, 3):
+        ranks = _ranks_by_hand(gaps[[0, negative]])
+        contrast = ranks[0] - ranks[1]
+        supports.append(_flip_p(contrast))
+        contradicts.append(_flip_p(-contrast))
+    assert result.p_support == pytest.approx(max(supports), abs=1e-12)
+    assert result.p_contradict == pytest.approx(min(1.0, 3 * min(contradicts)), abs=1e-12)
     assert 1 / 256 < result.p_support < 0.05 < result.p_contradict  # the reference is the widest
-    assert (result.runs, result.min_seeds) == (32, 8)
+    assert (result.runs, result.min_seeds) == (64, 16)
 
 
 def test_claim_3_takes_only_the_seeds_every_compared_cell_has() -> None:
-    """Nine seeds, the reference lacking seed 4: the test is the one on the other eight."""
-    success, _ = _study(seeds=9)
+    """Seventeen seeds, the reference lacking seed 4: the test is the one on the other 16,
+    paired in their order."""
+    success, _ = _study(seeds=17)
     gapped = success.copy()
     gapped[0, 4] = np.nan
     found = claim_tests.claim_seed_variance(_arrays(gapped), FLIPS)
     alone = claim_tests.claim_seed_variance(_arrays(np.delete(success, 4, axis=1)), FLIPS)
     for name in ("estimate", "p_support", "p_contradict"):
         assert getattr(found, name) == pytest.approx(getattr(alone, name), rel=1e-12), name
-    assert found.runs == 8 * 3
+    assert found.runs == 16 * 3
+
+
+def _claim_3_level_holds(success: np.ndarray) -> None:
+    """Each one-sided p-value of claim 3 at most its level (0.01, 0.05) in all but a
+    binomial 0.001 of these studies (..., 3 cells, seeds), drawn with no effect."""
+    result = claim_tests.claim_seed_variance(_arrays(success, cells=STUDY_CELLS[:3], trials=500), FLIPS)
+    for side in (result.p_support, result.p_contradict):
+        for level in (0.01, 0.05):
+            assert np.mean(side <= level) <= _binomial_bound(len(success), level), level
 
 
 def test_claim_3_holds_its_level_when_the_negative_cells_move_together_within_a_seed() -> None:
     """Every cell drawn alike, but the two negative cells share 95% of their seed variance:
-    their deviations from the median nearly repeat each other, so pooled as independent runs
-    they count each seed twice, and the rank-sum test of the pooled runs this replaced
-    rejected too often (0.078 two-sided at 0.05 and 0.021 at 0.01 over these 4,000 studies).
-    With the seed as the unit the level holds (0.031 and 0.003)."""
-    studies, seeds = 4000, 13
+    their runs nearly repeat each other. A rank-sum test of all runs pooled as independent
+    counted each seed twice and rejected too often (0.078 two-sided at 0.05 over 4,000
+    studies); with pairs of seeds as the unit the level holds."""
+    studies, seeds = 4000, 16
     rng = np.random.default_rng(1)
     common = rng.standard_normal((studies, 1, seeds))
     z = rng.standard_normal((studies, 3, seeds))
     negative = np.array([False, True, True])[None, :, None]
     z = np.where(negative, math.sqrt(0.95) * common + math.sqrt(0.05) * z, z)
-    successes = rng.binomial(500, expit(logit(0.6) + 0.4 * z)).astype(float)
-    result = claim_tests.claim_seed_variance(_arrays(successes / 500, cells=STUDY_CELLS[:3], trials=500), FLIPS)
-    two_sided = np.minimum(1, 2 * np.minimum(result.p_support, result.p_contradict))
-    for level in (0.05, 0.01):
-        assert np.mean(two_sided <= level) <= _binomial_bound(studies, level), level
+    _claim_3_level_holds(rng.binomial(500, expit(logit(0.6) + 0.4 * z)) / 500)
+
+
+def test_claim_3_holds_its_level_when_one_run_in_four_fails() -> None:
+    """Every cell drawn alike, but a quarter of the runs fail (success 0.02). The contrast
+    this replaced, the reference's rank of its distance from its cell's median minus the
+    mean rank of the seed's two negative runs, is skewed then (+d when the reference's run
+    fails, -d/2 twice as often): over these studies it supported the claim at 0.01 in 0.030
+    of them. Between two runs of one cell no centre is estimated, and the test holds."""
+    studies, seeds = 4000, 16
+    rng = np.random.default_rng(2)
+    plateau = expit(logit(0.6) + 0.4 * rng.standard_normal((studies, 3, seeds)))
+    plateau = np.where(rng.random((studies, 3, seeds)) < 0.25, 0.02, plateau)
+    _claim_3_level_holds(rng.binomial(500, plateau) / 500)
 
 
 # ---- the paired tests -----------------------------------------------------------------------
@@ -447,9 +492,9 @@ def test_claim_4_is_contradicted_by_the_complement_of_its_support() -> None:
 @pytest.mark.parametrize("studies", [1, 3])
 def test_many_studies_at_once_give_what_each_gives_alone(studies: int) -> None:
     """The simulations run thousands of studies along leading axes: every estimate, p-value
-    and per-cell detail must be the single study's, with the study axis first. Nine seeds
-    and 99 patterns: the random patterns too are the same for every study."""
-    draws = [_study(seeds=9, seed=20 + index) for index in range(studies)]
+    and per-cell detail must be the single study's, with the study axis first. Sixteen
+    seeds and 99 patterns: the random patterns too are the same for every study."""
+    draws = [_study(seeds=16, seed=20 + index) for index in range(studies)]
     batched = claim_tests.run_tests(_arrays(np.stack([s for s, _ in draws]), time=np.stack([t for _, t in draws])),
                                     n_permutations=99)
     for index, (success, time) in enumerate(draws):

@@ -20,6 +20,7 @@ from bonus_her.study.cells import Cell
 PERMUTATIONS = claim_tests.N_PERMUTATIONS  # every sign pattern is enumerated up to 13 seeds
 TRIALS = 1000
 SEEDS = 10  # enough for a verdict: 2^-10 passes the first Holm step with room
+CLAIM_3_SEEDS = 20  # claim 3 flips signs over pairs of seeds: 10 pairs, the same room
 
 
 def _frames(success: dict[str, Sequence[float]], time: dict[str, Sequence[float]] | None = None,
@@ -104,9 +105,10 @@ def test_the_verdict_follows_the_holm_adjusted_p_value_and_its_side() -> None:
 def test_claims_table_p_adjusted_is_holm_over_the_tests_that_ran() -> None:
     """One negative cell: claim 1 (3 pressures) and claim 4 (a series of 2) are not tested and
     leave the family; Holm runs over claims 2, 3 and 5."""
-    success = {"100:0:REF": _spread(0.4), "50:-5:NG": _spread(0.9), "0:+1:B": _spread(0.1)}
-    result = _check(success, time={"100:0:REF": _spread(3000, step=100), "50:-5:NG": _spread(1000, step=100),
-                                   "0:+1:B": _spread(4000, step=100)})
+    seeds = CLAIM_3_SEEDS
+    success = {"100:0:REF": _spread(0.4, seeds), "50:-5:NG": _spread(0.9, seeds), "0:+1:B": _spread(0.1, seeds)}
+    result = _check(success, time={"100:0:REF": _spread(3000, seeds, step=100),
+                                   "50:-5:NG": _spread(1000, seeds, step=100), "0:+1:B": _spread(4000, seeds, step=100)})
     ran = result["p_value"].notna()
     assert ran.tolist() == [False, True, True, False, True]
     np.testing.assert_allclose(result.loc[ran, "p_adjusted"], stats.holm(result.loc[ran, "p_value"].to_numpy()))
@@ -277,16 +279,27 @@ def test_claims_2_and_5_without_a_learning_speed_say_why_they_do_not_run() -> No
 
 
 def test_claim_3_steadier_negative_cells_are_supported_and_shakier_ones_contradicted() -> None:
-    """On every seed the reference's run lies further from its median than any negative
-    cell's: each seed's rank contrast is positive, p = 2^-10; and the reverse."""
-    steady = {label: _spread(0.5, step=0.005) for label in NEGATIVE[1:]}
-    supported = _check({"100:0:REF": _spread(0.5, step=0.08), **steady}).loc[3]
+    """In every pair of seeds the reference's two runs lie further apart than any negative
+    cell's: against each negative cell every pair's rank contrast is positive, p = 2^-10;
+    and the reverse with two negative cells, where the Bonferroni over them gives 2 x 2^-10."""
+    pairs = CLAIM_3_SEEDS // 2
+    steady = {label: _spread(0.5, CLAIM_3_SEEDS, step=0.005) for label in NEGATIVE[1:]}
+    supported = _check({"100:0:REF": _spread(0.5, CLAIM_3_SEEDS, step=0.04), **steady}).loc[3]
     assert supported["verdict"] == "supported" and supported["estimate"] < 0
-    assert supported["p_support"] == 2.0**-SEEDS
-    shaky = {label: _spread(0.5, step=0.05) for label in NEGATIVE[1:]}
-    contradicted = _check({"100:0:REF": _spread(0.5, step=0.002), **shaky}).loc[3]
+    assert supported["p_support"] == 2.0**-pairs
+    shaky = {label: _spread(0.5, CLAIM_3_SEEDS, step=0.03) for label in NEGATIVE[1:3]}
+    contradicted = _check({"100:0:REF": _spread(0.5, CLAIM_3_SEEDS, step=0.002), **shaky}).loc[3]
     assert contradicted["verdict"] == "contradicted" and contradicted["estimate"] > 0
-    assert contradicted["p_contradict"] == 2.0**-SEEDS
+    assert contradicted["p_contradict"] == 2 * 2.0**-pairs
+
+
+def test_claim_3_needs_every_negative_cell_steadier() -> None:
+    """Six negative cells steadier than the reference in every pair of seeds, one as wide as
+    it: that one's contrast is 0 in every pair, so the claim is not supported."""
+    steady = {label: _spread(0.5, CLAIM_3_SEEDS, step=0.005) for label in NEGATIVE[1:-1]}
+    wide = _spread(0.5, CLAIM_3_SEEDS, step=0.04)
+    row = _check({"100:0:REF": wide, **steady, NEGATIVE[-1]: wide}).loc[3]
+    assert row["verdict"] == "inconclusive" and row["p_support"] == 1.0
 
 
 def test_claim_3_evaluation_noise_alone_is_not_steadiness() -> None:
@@ -294,38 +307,40 @@ def test_claim_3_evaluation_noise_alone_is_not_steadiness() -> None:
     variances differ sixfold; on the arcsine scale the noise is the same everywhere, so
     nothing is left to tell the cells apart."""
     rng = np.random.default_rng(5)
-    success = {"100:0:REF": list(rng.binomial(100, 0.5, SEEDS) / 100)}
-    success |= {label: list(rng.binomial(100, 0.98, SEEDS) / 100) for label in NEGATIVE[1:]}
+    success = {"100:0:REF": list(rng.binomial(100, 0.5, CLAIM_3_SEEDS) / 100)}
+    success |= {label: list(rng.binomial(100, 0.98, CLAIM_3_SEEDS) / 100) for label in NEGATIVE[1:]}
     row = _check(success, trials=100).loc[3]
     assert row["verdict"] == "inconclusive" and row["p_support"] > 0.05
 
 
 @pytest.mark.parametrize("failed_seeds", [1, 2])
 def test_claim_3_failed_reference_seeds_cannot_decide_it(failed_seeds: int) -> None:
-    """Every cell alike, but one or two of the reference's ten seeds failed: their variance
+    """Every cell alike, but one or two of the reference's twenty seeds failed: their variance
     alone would make the negative cells look steadier. On ranks, a failed run is one large
-    deviation however far it fell, so the claim stays undecided; a reference that is wide on
-    every seed is still found."""
+    gap however far it fell, so the claim stays undecided; a reference that is wide in
+    every pair of seeds is still found."""
     rng = np.random.default_rng(3)
-    alike = {label: list(np.clip(rng.normal(0.6, 0.04, SEEDS), 0, 1)) for label in NEGATIVE}
+    alike = {label: list(np.clip(rng.normal(0.6, 0.04, CLAIM_3_SEEDS), 0, 1)) for label in NEGATIVE}
     failed = {**alike, "100:0:REF": [0.0] * failed_seeds + alike["100:0:REF"][failed_seeds:]}
     row = _check(failed).loc[3]
     assert row["verdict"] == "inconclusive" and row["p_support"] > 0.05
-    wide = {**alike, "100:0:REF": [0.1, 0.3, 0.55, 0.8, 0.95, 0.05, 0.2, 0.85, 0.9, 0.15]}
+    wide = {**alike, "100:0:REF": [0.1, 0.8, 0.95, 0.3, 0.2, 0.9, 0.85, 0.05, 0.15, 0.7] * 2}
     assert _check(wide).loc[3]["verdict"] == "supported"
 
 
 def test_claim_3_needs_the_same_test_episodes_in_every_run() -> None:
-    seeds = _frames({label: _spread(0.5) for label in NEGATIVE})
+    seeds = _frames({label: _spread(0.5, CLAIM_3_SEEDS) for label in NEGATIVE})
     seeds.loc[0, ["test_episodes", "test_successes"]] = [500, 250]
     row = claims.check_claims(seeds, n_permutations=PERMUTATIONS).set_index("claim").loc[3]
     assert row["verdict"] == "not tested"
     assert row["note"] == "not tested: needs the same number of test episodes in every run of the compared cells"
 
 
-def test_claim_3_needs_eight_training_seeds() -> None:
-    row = _check({label: _spread(0.5, 7) for label in NEGATIVE}).loc[3]
-    assert row["verdict"] == "inconclusive: needs 8 training seeds" and row["min_seeds"] == 8
+def test_claim_3_needs_sixteen_training_seeds() -> None:
+    """Eight pairs of seeds: 2^-8 passes the first Holm step, 2^-7 does not."""
+    row = _check({label: _spread(0.5, 15) for label in NEGATIVE}).loc[3]
+    assert row["verdict"] == "inconclusive: needs 16 training seeds" and row["min_seeds"] == 16
+    assert _check({label: _spread(0.5, 16) for label in NEGATIVE}).loc[3, "n"] == 16 * len(NEGATIVE)
 
 
 # ---- claim 4 ---------------------------------------------------------------------------
@@ -460,8 +475,8 @@ def test_runs_with_no_spread_at_all_leave_the_claims_inconclusive_not_failing() 
     """Every seed of every cell at 0 success and 0 area (a first epoch, or a task nothing
     learns): every contrast and every seed's trend is 0, which every sign pattern reaches,
     so each tested claim has p = 1 and no verdict."""
-    seeds = _frames({"100:0:REF": [0.0] * SEEDS, "50:-5:NG": [0.0] * SEEDS, "0:-1:B": [0.0] * SEEDS,
-                     "0:+1:B": [0.0] * SEEDS})
+    seeds = _frames({"100:0:REF": [0.0] * CLAIM_3_SEEDS, "50:-5:NG": [0.0] * CLAIM_3_SEEDS,
+                     "0:-1:B": [0.0] * CLAIM_3_SEEDS, "0:+1:B": [0.0] * CLAIM_3_SEEDS})
     table = claims.check_claims(seeds, n_permutations=PERMUTATIONS).set_index("claim")
     assert table["verdict"].tolist() == ["inconclusive"] * 3 + ["not tested", "inconclusive"]
     assert (table.loc[[1, 2, 3, 5], "p_value"] == 1.0).all()
@@ -499,9 +514,10 @@ def _holm_by_hand(p_values: Sequence[float]) -> list[float]:
 
 
 def test_claims_table_holds_every_claims_method_and_both_sides_when_all_five_run() -> None:
-    """Ten seeds, negative series of 2+ cells and positive cells: every test runs, so every
-    p-value column is a number, the two-sided one from the table's own one-sided ones."""
-    success = {**PEAKED, "0:+1:B": _spread(0.2), "50:+1:NG": _spread(0.3)}
+    """Twenty seeds, negative series of 2+ cells and positive cells: every test runs, so
+    every p-value column is a number, the two-sided one from the table's own one-sided ones."""
+    centres = {label: float(np.mean(values)) for label, values in PEAKED.items()} | {"0:+1:B": 0.2, "50:+1:NG": 0.3}
+    success = {label: _spread(centre, CLAIM_3_SEEDS) for label, centre in centres.items()}
     table = claims.check_claims(_frames(success), n_permutations=PERMUTATIONS)
     assert table["method"].tolist() == [claim.method for claim in claims.CLAIMS]
     assert table[["p_support", "p_contradict", "p_value", "p_adjusted"]].notna().all().all()

@@ -455,14 +455,14 @@ def test_each_block_of_studies_gets_its_own_reproducible_sign_flip_seed(monkeypa
 
 
 def test_calibrate_draws_its_studies_from_its_seed_and_tests_them() -> None:
-    """One block of four 9-seed studies with claim 5 true at a large size: the verdicts are
+    """One block of four 16-seed studies with claim 5 true at a large size: the verdicts are
     those of the claim tests on draw_studies from the same generator, with the sign patterns
-    all enumerated (511 + 1 = 2^9)."""
-    shape = simulate.with_seeds(simulate.SHAPES["study"], 9)
+    all enumerated (65,535 + 1 = 2^16)."""
+    shape = simulate.with_seeds(simulate.SHAPES["study"], 16)
     scenario = simulate.effect_scenario(5, 2.0)
-    rates = simulate.calibrate(shape, scenario, 4, 3, 511)
+    rates = simulate.calibrate(shape, scenario, 4, 3, 65535)
     data = simulate.draw_studies(shape, scenario, 4, np.random.default_rng(3))
-    codes = claims.verdict_codes(claim_tests.run_tests(data, 511, 3))[2]
+    codes = claims.verdict_codes(claim_tests.run_tests(data, 65535, 3))[2]
     np.testing.assert_array_equal(rates.supported, (codes == 1).sum(axis=0))
     np.testing.assert_array_equal(rates.contradicted, (codes == -1).sum(axis=0))
     assert rates.supported[4] > 0  # the true claim is found in some study
@@ -472,7 +472,7 @@ def test_calibrate_draws_its_studies_from_its_seed_and_tests_them() -> None:
 def test_calibrate_with_the_default_block_runs_each_study_once() -> None:
     shape = simulate.SHAPES["quick"]
     rates = simulate.calibrate(shape, simulate.NULL_SCENARIOS[0], 3, 1, 19)
-    np.testing.assert_array_equal(rates.not_run, [3, 3, 3, 3, 3])  # two seeds: every test needs 8
+    np.testing.assert_array_equal(rates.not_run, [3, 3, 3, 3, 3])  # two seeds: every test needs 8 or more
     assert rates.supported.dtype.kind == rates.contradicted.dtype.kind == rates.not_run.dtype.kind == "i"
     assert rates.false.dtype.kind == "i"
 

@@ -45,5 +45,7 @@ def test_the_study_preset_runs_end_to_end_at_a_tiny_budget(tmp_path):
     claims = pd.read_csv(results / "claims.csv").set_index("claim")
     assert len(claims) == 5
     assert (claims["look"] == 1).all() and (claims["alpha"] == 0.025).all(), claims[["look", "alpha"]]
-    assert (claims["verdict"] == f"inconclusive: needs {min_seeds(0.025)} training seeds").all(), claims["verdict"].to_dict()
+    # Claim 3 flips signs over pairs of seeds: it needs twice the seeds.
+    needed = {claim: (2 if claim == 3 else 1) * min_seeds(0.025) for claim in claims.index}
+    assert claims["verdict"].to_dict() == {claim: f"inconclusive: needs {n} training seeds" for claim, n in needed.items()}
     assert (results / "paper.pdf").stat().st_size > 0

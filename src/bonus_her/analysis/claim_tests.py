@@ -185,25 +185,37 @@ def _seed_sd(scale: np.ndarray, noise: np.ndarray, rows: list[int]) -> np.ndarra
     return np.sqrt(np.maximum(0.0, variance - np.nanmean(noise[..., rows, :], axis=(-2, -1))))
 
 
-def spread_contrasts(scale: np.ndarray, negatives: list[int], reference: int) -> np.ndarray:
-    """Per training seed, how much further the reference's run lies from its cell's median
-    than the negative cells' runs do, in ranks: each run's absolute deviation from its cell's
-    median (scale: (..., cells, seeds), every seed present) ranked among all the compared
-    runs, then the reference's rank minus the mean rank of the seed's negative-cell runs
-    (..., seeds). Ranks, so that a failed run is one large rank however far it fell; one
-    number per seed, so that the negative cells' runs of a seed, which share its
-    initialisation, count once (Brown-Forsythe on ranks, paired by seed)."""
-    rows = [reference, *negatives]
-    deviation = np.abs(scale - np.median(scale, axis=-1, keepdims=True))[..., rows, :]
-    flat = deviation.reshape(*deviation.shape[:-2], -1)
-    ranks = scipy_stats.rankdata(flat, axis=-1).reshape(deviation.shape)
-    return ranks[..., 0, :] - ranks[..., 1:, :].mean(axis=-2)
+def seed_pairs(seeds: int) -> int:
+    """How many disjoint pairs of training seeds claim 3 forms from `seeds` (1st with 2nd, 3rd
+    with 4th, ...; an odd last seed is left out of its test)."""
+    return seeds // 2
+
+
+def spread_contrasts(scale: np.ndarray, negative: int, reference: int) -> np.ndarray:
+    """Per pair of training seeds, how much further apart the reference's two runs lie than
+    the negative cell's two: each cell's absolute difference between the pair's runs
+    (scale: (..., cells, seeds), every seed present), ranked among the gaps of both cells
+    over all pairs, the reference's rank minus the negative cell's (..., pairs).
+
+    A difference of two runs of one cell has no location to estimate, so the test holds
+    whatever the cells' success levels. When the two cells spread alike, swapping which cell
+    a pair's two gaps belong to leaves the pooled gaps, and so their ranks, as they were and
+    only negates that pair's contrast: the sign flips over pairs are exact (a contrast
+    against each run's distance from its cell's median was not, since the medians move with
+    the runs, nor one against the mean of two cells' ranks, which is skewed when one run in
+    three fails). Ranks, so that a failed run is one large gap however far it fell."""
+    used = 2 * seed_pairs(scale.shape[-1])
+    runs = scale[..., [reference, negative], :used]
+    gaps = np.abs(runs[..., 0::2] - runs[..., 1::2])
+    flat = gaps.reshape(*gaps.shape[:-2], -1)
+    ranks = scipy_stats.rankdata(flat, axis=-1).reshape(gaps.shape)
+    return ranks[..., 0, :] - ranks[..., 1, :]
 
 
 def claim_seed_variance(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -> ClaimTest:
     reference = data.reference()
     negatives = data.index(lambda cell: cell.bonus < 0)
-    needed = max(stats.MIN_SEEDS_SHAPE, min_seeds(alpha))
+    needed = 2 * min_seeds(alpha)  # its sign flips are over pairs of seeds
     if reference is None or not negatives:
         return not_run(_lead(data), needed, missing="the reference and a negative-bonus cell")
     rows = [reference, *negatives]
@@ -218,11 +230,15 @@ def claim_seed_variance(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -
                        missing="the same number of test episodes in every run of the compared cells")
     scale = stats.stabilised(data.successes, data.trials)[..., common]
     noise = stats.stabilised_variance(data.trials)[..., common]
-    steadier = spread_contrasts(scale, negatives, reference)
+    steadier = [spread_contrasts(scale, negative, reference) for negative in negatives]
+    # Supported when the reference spreads more than every negative cell (intersection-union);
+    # contradicted when some negative cell spreads more than the reference (Bonferroni).
+    p_support = np.max([flips.greater(contrast) for contrast in steadier], axis=0)
+    p_contradict = np.minimum(1.0, len(negatives) * np.min([flips.greater(-contrast) for contrast in steadier], axis=0))
     sd_negative, sd_reference = _seed_sd(scale, noise, negatives), _seed_sd(scale, noise, [reference])
     return ClaimTest(
-        estimate=sd_negative - sd_reference, p_support=flips.greater(steadier), p_contradict=flips.greater(-steadier),
-        runs=int(common.sum()) * len(rows), min_seeds=needed,
+        estimate=sd_negative - sd_reference, p_support=p_support, p_contradict=p_contradict,
+        runs=2 * seed_pairs(int(common.sum())) * len(rows), min_seeds=needed,
         details={"sd_negative": sd_negative, "sd_reference": sd_reference},
     )
 

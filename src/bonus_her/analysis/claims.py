@@ -85,12 +85,16 @@ CLAIMS = (
         "Negative bonuses make the results vary less from seed to seed.",
         "Spread of test success over training seeds on the arcsine scale asin(sqrt(p)), where binomial "
         "noise is 1/(4n + 2) at any success rate (so the ceiling does not shrink it, and with the same "
-        "test episodes it adds the same spread to every cell): each run's absolute deviation from its "
-        "cell's median, ranked among the compared runs (so that a failed run counts as one large rank "
-        "however far it fell); per training seed, the reference's rank minus the mean rank of the "
-        "negative-bonus cells' runs; a one-sided sign-flip test over training seeds. Estimate: the "
-        "difference of the seed standard deviations, evaluation variance taken out. Supported: < 0.",
-        "sign-flip test of per-seed rank differences of absolute deviations",
+        "test episodes it adds the same spread to every cell). Training seeds in disjoint pairs (1st with "
+        "2nd, 3rd with 4th, ...; an odd last seed left out): per pair and cell the gap |x1 - x2| between "
+        "its two runs, which needs no centre estimated; for each negative-bonus cell, its gaps and the "
+        "reference's ranked together (so that a failed run counts as one large gap however far it fell), "
+        "per pair the reference's rank minus the cell's, a one-sided sign-flip test over pairs (exact when "
+        "the two cells spread alike). Supported when the reference spreads more than every negative-bonus "
+        "cell (intersection-union); contradicted when some negative-bonus cell spreads more (Bonferroni). "
+        "Estimate: the difference of the seed standard deviations, evaluation variance taken out. "
+        "Supported: < 0.",
+        "sign-flip tests over pairs of seeds of rank differences of within-cell gaps, intersection-union",
     ),
     Claim(
         4,

@@ -27,6 +27,7 @@ gymnasium.register_envs(gymnasium_robotics)
 TRAIN_STREAM = 1
 EPOCH_TEST_STREAM = 2
 EVALUATION_STREAM = 3
+PROBE_STREAM = 4  # bonus_her.training.critic_probe's episodes and draws
 
 
 def make_env(env_id: str):
