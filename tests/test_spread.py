@@ -52,12 +52,16 @@ def test_cells_that_move_together_over_seeds_correlate_and_opposite_ones_anticor
         np.mean([correlations.loc[REF, NEG], correlations.loc[REF, "50:+1:B"], correlations.loc[NEG, "50:+1:B"]]))
 
 
-def test_cells_of_a_pilot_that_share_one_seed_have_no_mean_correlation_and_no_warning() -> None:
-    """A pilot still training: the reference has 3 seeds, the other cell 1."""
-    seeds = _seeds({REF: [10, 50, 90], NEG: [20]})
+@pytest.mark.parametrize("shared", [1, 2])
+def test_cells_of_a_pilot_that_share_fewer_than_three_seeds_have_no_correlation_and_no_warning(shared) -> None:
+    """A pilot still training: the reference has 4 seeds, the other cell 1 or 2. Two seeds
+    would always correlate +1 or -1: no correlation is given."""
+    seeds = _seeds({REF: [10, 50, 90, 30], NEG: [20, 70][:shared]})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert np.isnan(spread.mean_correlation(spread.cell_correlations(seeds, "auc")))
+        correlations = spread.cell_correlations(seeds, "auc")
+        assert np.isnan(correlations.loc[REF, NEG])
+        assert np.isnan(spread.mean_correlation(correlations))
 
 
 def _evaluations(runs: dict[tuple[str, int], list[int]], episodes: int = 100) -> pd.DataFrame:

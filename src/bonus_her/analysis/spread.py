@@ -62,10 +62,15 @@ def pooled_sd(seeds: pd.DataFrame, quantity: str) -> float:
     return float(np.sqrt(np.nansum(deviations.to_numpy() ** 2) / degrees))
 
 
+# Two points always lie on a line: a correlation needs this many seeds that both cells have.
+MIN_CORRELATION_SEEDS = 3
+
+
 def cell_correlations(seeds: pd.DataFrame, quantity: str) -> pd.DataFrame:
-    """Pearson correlation over training seeds between the cells' deviations from their means."""
+    """Pearson correlation over training seeds between the cells' deviations from their means
+    (NaN for two cells that share fewer than MIN_CORRELATION_SEEDS seeds)."""
     table = _by_cell(seeds, quantity)
-    return (table - table.mean()).corr()
+    return (table - table.mean()).corr(min_periods=MIN_CORRELATION_SEEDS)
 
 
 def mean_correlation(correlations: pd.DataFrame) -> float:
