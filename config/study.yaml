@@ -1,19 +1,21 @@
 # Study preset: the study that decides the abstract's claims, run in blocks of training seeds
 # with a look at the claims after each (docs/STATISTICS.md, "The study's sequential design").
 # FetchPush-v4 with baselines' 8 workers, for 10 epochs (8,000 episodes): the plain-HER
-# reference is then in the middle of its rise (the pilot: 0.53 to 0.91 test success), where
+# reference is then in the middle of its rise (the pilot: 0.26 to 0.91 test success), where
 # the speed of learning differs between rules. The cells, each with the role it has in the
 # claims:
 #   0:-10:NG and 50:-10:NG  the negative-bonus series (claims 1-4; in the paper's table 0.52
 #                           and 0.63, a peak before the most adverse cell)
 #   100:0:REF               plain HER, the reference of every comparison (paper: 0.39)
 #   50:+1:B                 a random positive bonus (claim 5; paper: 0.20)
-# The design was fixed from the pilot (config/pilot.yaml, seeds 0-3, which do not count here;
-# docs/VALIDATION.md, "The study") before any of these seeds trained: blocks of 8 seeds, at
-# most 4, the levels rising over the looks, the study stopping once claims 2, 4 and 5 are
-# decided. A block is 32 trainings of about 0.55 core-hours each with their evaluations:
-# 17.5 core-hours. train_seeds lists the blocks trained so far; `bonus-her status` says, once
-# a look's claims are tested, whether the study stops or which seeds the next block trains.
+# The design is chosen from the pilot (config/pilot.yaml, seeds 0-3, which do not count here;
+# docs/VALIDATION.md, "The study") by a rule fixed in bench/design.py, and is final when the
+# pilot's 16 trainings are in, before any of these seeds trains. From the pilot's first 8:
+# blocks of 16 seeds, at most 3, the level 0.05 spent evenly (1/60 a look), the study stopping
+# once claims 2, 4 and 5 are decided. A block is 64 trainings of about 0.71 core-hours each
+# with their evaluations: 45 core-hours. train_seeds lists the blocks trained so far;
+# `bonus-her status` says, once a look's claims are tested, whether the study stops or which
+# seeds the next block trains.
 # bonus_her.analysis.simulate's "study" shape is one block of this preset
 # (tests/test_calibration.py). A learning-curve point every 10 cycles (160 episodes) instead
 # of baselines' 50, on 80 test episodes: training is the same (a cycle does not depend on
@@ -24,10 +26,10 @@ series:
   - {bonus: -10, stage: NG, probabilities: [0, 50]}
   - {bonus: 0, stage: REF, probabilities: [100]}
   - {bonus: 1, stage: B, probabilities: [50]}
-train_seeds: [100, 101, 102, 103, 104, 105, 106, 107]
+train_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111, 112, 113, 114, 115]
 design:
-  block_seeds: 8
-  spending: [0.005, 0.01, 0.015, 0.02]
+  block_seeds: 16
+  spending: [0.016666666666666666, 0.016666666666666666, 0.016666666666666666]
   stop_when_decided: [2, 4, 5]
 test_seeds: [1001, 1002, 1003, 1004, 1005]
 test_episodes: 100

@@ -108,7 +108,7 @@ QUICK_CELLS = _cells("0:-10:NG", "50:-10:NG", "0:-5:NG", "50:-5:NG", "0:-1:B", "
                      "0:+1:B", "50:+1:B")
 SHAPES = {
     "quick": Shape("quick", QUICK_CELLS, 2, 250, 3, 40, 40),
-    "study": Shape("study", _cells("0:-10:NG", "50:-10:NG", "100:0:REF", "50:+1:B"), 8, 500, 50, 160, 80),
+    "study": Shape("study", _cells("0:-10:NG", "50:-10:NG", "100:0:REF", "50:+1:B"), 16, 500, 50, 160, 80),
     "paper": Shape("paper", paper_cells(), 1, 5000, 48, 2000, 400),
 }
 
