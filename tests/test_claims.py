@@ -293,6 +293,17 @@ def test_claim_3_steadier_negative_cells_are_supported_and_shakier_ones_contradi
     assert contradicted["p_contradict"] == 2 * 2.0**-pairs
 
 
+def test_claim_3_is_contradicted_by_the_one_negative_cell_that_spreads_more() -> None:
+    """One negative cell wider than the reference in every pair of seeds, the other
+    steadier: the contradiction is the smaller of the two one-sided p-values, 2^-10, times
+    the two cells; the wider one alone decides it."""
+    pairs = CLAIM_3_SEEDS // 2
+    row = _check({"100:0:REF": _spread(0.5, CLAIM_3_SEEDS, step=0.01),
+                  NEGATIVE[1]: _spread(0.5, CLAIM_3_SEEDS, step=0.03),
+                  NEGATIVE[2]: _spread(0.5, CLAIM_3_SEEDS, step=0.002)}).loc[3]
+    assert row["verdict"] == "contradicted" and row["p_contradict"] == 2 * 2.0**-pairs
+
+
 def test_claim_3_needs_every_negative_cell_steadier() -> None:
     """Six negative cells steadier than the reference in every pair of seeds, one as wide as
     it: that one's contrast is 0 in every pair, so the claim is not supported."""

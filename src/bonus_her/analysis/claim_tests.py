@@ -2,12 +2,12 @@
 an estimate and two one-sided p-values: one whose rejection supports the claim and one whose
 rejection contradicts it (bonus_her.analysis.claims turns them into verdicts).
 
-Every test has the training seed as its unit: it reduces each training seed to one number
-(a contrast between cells, a trend across cells, a difference of spread ranks) and tests
-those numbers by flipping their signs (stats.sign_flip_greater), which is exact whenever a
-seed's number is symmetric about the null value, whatever the cells' spreads, their
-correlation within a seed, or the tails of their laws (docs/STATISTICS.md measures it
-against the paired t test it replaced)."""
+Every test has the training seed as its unit: it reduces each training seed (claim 3: each
+pair of training seeds) to one number (a contrast between cells, a trend across cells, a
+difference of spread ranks) and tests those numbers by flipping their signs
+(stats.sign_flip_greater), which is exact whenever a unit's number is symmetric about the
+null value, whatever the cells' spreads, their correlation within a seed, or the tails of
+their laws (docs/STATISTICS.md measures it against the paired t test it replaced)."""
 
 from __future__ import annotations
 
@@ -198,7 +198,9 @@ def spread_contrasts(scale: np.ndarray, negative: int, reference: int) -> np.nda
     over all pairs, the reference's rank minus the negative cell's (..., pairs).
 
     A difference of two runs of one cell has no location to estimate, so the test holds
-    whatever the cells' success levels. When the two cells spread alike, swapping which cell
+    whatever the cells' levels on this scale. When the two cells spread alike (the same law
+    of the gap between two runs; on the arcsine scale the binomial part of it is the same at
+    every level), swapping which cell
     a pair's two gaps belong to leaves the pooled gaps, and so their ranks, as they were and
     only negates that pair's contrast: the sign flips over pairs are exact (a contrast
     against each run's distance from its cell's median was not, since the medians move with
@@ -215,7 +217,9 @@ def spread_contrasts(scale: np.ndarray, negative: int, reference: int) -> np.nda
 def claim_seed_variance(data: StudyArrays, flips: Flips, alpha: float = ALPHA) -> ClaimTest:
     reference = data.reference()
     negatives = data.index(lambda cell: cell.bonus < 0)
-    needed = 2 * min_seeds(alpha)  # its sign flips are over pairs of seeds
+    # Its sign flips are over pairs of seeds. Support needs this many; contradiction, whose
+    # p-value is multiplied by the negative cells' count, may need a pair or two more.
+    needed = 2 * min_seeds(alpha)
     if reference is None or not negatives:
         return not_run(_lead(data), needed, missing="the reference and a negative-bonus cell")
     rows = [reference, *negatives]

@@ -4,8 +4,8 @@ The unit of replication is the training seed: each (cell, training seed) run con
 one test success rate pooled over all its test episodes, one normalised area under its
 learning curve and one time to reach the reference's success (bonus_her.analysis.stats). Test
 seeds only measure one fixed policy, so they never count as replicates. Each test reduces a
-training seed to one number and flips the signs of those numbers
-(bonus_her.analysis.claim_tests).
+training seed (claim 3: a pair of training seeds) to one number and flips the signs of those
+numbers (bonus_her.analysis.claim_tests).
 
 Each claim has two one-sided tests, each giving a p-value: one whose rejection supports
 the claim (p_support) and one whose rejection contradicts it (p_contradict). The claim's
@@ -90,10 +90,10 @@ CLAIMS = (
         "its two runs, which needs no centre estimated; for each negative-bonus cell, its gaps and the "
         "reference's ranked together (so that a failed run counts as one large gap however far it fell), "
         "per pair the reference's rank minus the cell's, a one-sided sign-flip test over pairs (exact when "
-        "the two cells spread alike). Supported when the reference spreads more than every negative-bonus "
+        "the two cells' runs spread alike on this scale, whatever their levels). Supported when the reference spreads more than every negative-bonus "
         "cell (intersection-union); contradicted when some negative-bonus cell spreads more (Bonferroni). "
-        "Estimate: the difference of the seed standard deviations, evaluation variance taken out. "
-        "Supported: < 0.",
+        "Estimate: the difference of the seed standard deviations over every complete seed, evaluation "
+        "variance taken out. Supported: < 0.",
         "sign-flip tests over pairs of seeds of rank differences of within-cell gaps, intersection-union",
     ),
     Claim(
