@@ -3,6 +3,7 @@ check by hand."""
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import numpy as np
@@ -112,3 +113,35 @@ def test_curve_effects_smooth_each_run_and_compare_cells_point_by_point() -> Non
     assert rows.loc[320, "reference_success"] == pytest.approx(np.mean([0.2, 0.3]))  # running means of 2 points
     contrast = logit(np.array([0.4, 0.5])) - logit(np.array([0.2, 0.3]))
     assert rows.loc[320, f"ratio {NEG}"] == pytest.approx(contrast.mean() / contrast.std(ddof=1))
+
+
+def _benchmark(path, cpu_time: float, wall: float) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"s\th:m:s\tmax_rss\tcpu_time\n{wall}\t0:00:00\t100.0\t{cpu_time}\n")
+
+
+def _summary(path, parts: int) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"provenance": {"code_parts": [{"from_episode": 800 * k} for k in range(parts)]}}))
+
+
+def test_a_trainings_cost_leaves_out_the_resumed_ones(tmp_path) -> None:
+    """Three trainings, one resumed (two code parts): its benchmark file holds its last job's
+    CPU time alone, so the mean is over the other two; the evaluations are per training of
+    all three."""
+    for cell, seed, cpu, wall, parts in (("P100_B0_REF", 0, 3600.0, 7200.0, 1), ("P100_B0_REF", 1, 900.0, 1000.0, 2),
+                                         ("P50_B1_B", 0, 5400.0, 9000.0, 1)):
+        _benchmark(tmp_path / "benchmarks" / "train" / cell / f"seed{seed}.tsv", cpu, wall)
+        _summary(tmp_path / "cells" / cell / f"seed{seed}" / "train.json", parts)
+        _benchmark(tmp_path / "benchmarks" / "evaluate" / cell / f"seed{seed}-test1001.tsv", 36.0, 40.0)
+    cost = spread.training_cost(tmp_path)
+    assert cost == pytest.approx({"trainings": 2, "resumed_trainings_left_out": 1, "train_cpu_hours": 1.25,
+                                  "train_wall_hours": 2.25, "evaluate_cpu_hours": 0.01})
+    assert not spread.trained_in_one_job(tmp_path / "cells" / "P100_B0_REF" / "seed1" / "train.json")
+    assert not spread.trained_in_one_job(tmp_path / "cells" / "P100_B0_REF" / "seed9" / "train.json")  # no summary
+
+
+def test_a_run_with_no_training_in_one_job_has_no_cost(tmp_path) -> None:
+    _benchmark(tmp_path / "benchmarks" / "train" / "P100_B0_REF" / "seed0.tsv", 900.0, 1000.0)
+    _summary(tmp_path / "cells" / "P100_B0_REF" / "seed0" / "train.json", 2)
+    assert spread.training_cost(tmp_path) == {}

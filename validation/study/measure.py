@@ -16,7 +16,6 @@ ratio against the reference, and the same ratio at earlier points of the learnin
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -28,31 +27,6 @@ from bonus_her.analysis import spread
 from bonus_her.analysis.aggregate import Runs, per_run_tables
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.study.layout import results_dir
-
-
-def _trained_in_one_job(results: Path, benchmark: Path) -> bool:
-    """Whether the training a train job's benchmark file belongs to ran in that job alone: a
-    training resumed from its checkpoint (one code part per start in its train.json) has in
-    its benchmark file only the CPU time of its last job."""
-    summary = results / "cells" / benchmark.parent.name / benchmark.stem / "train.json"
-    return summary.is_file() and len(json.loads(summary.read_text())["provenance"]["code_parts"]) == 1
-
-
-def _cost(results: Path) -> dict[str, float]:
-    """Mean CPU and wall hours per training, over the trainings run in one job, and per
-    training's evaluations, from Snakemake's benchmark files of the run's jobs (CPU time, not
-    wall time: the machine was shared)."""
-    benchmarks = sorted((results / "benchmarks" / "train").glob("*/seed*.tsv"))
-    whole = [path for path in benchmarks if _trained_in_one_job(results, path)]
-    trains = [pd.read_csv(path, sep="\t") for path in whole]
-    evaluations = list((results / "benchmarks" / "evaluate").glob("*/seed*-test*.tsv"))
-    if not trains:
-        return {}
-    evaluate_cpu = sum(float(pd.read_csv(path, sep="\t")["cpu_time"].iloc[0]) for path in evaluations)
-    return {"trainings": len(trains), "resumed_trainings_left_out": len(benchmarks) - len(whole),
-            "train_cpu_hours": float(np.mean([frame["cpu_time"].iloc[0] for frame in trains])) / 3600,
-            "train_wall_hours": float(np.mean([frame["s"].iloc[0] for frame in trains])) / 3600,
-            "evaluate_cpu_hours": evaluate_cpu / len(benchmarks) / 3600}
 
 
 def main() -> int:
@@ -97,7 +71,7 @@ def main() -> int:
     budget = float(curves["episodes"].max())
     reference = seeds[seeds["cell"] == "100:0:REF"]
     log_time_fraction = float(np.mean(np.log(reference["episodes_to_50"])) / np.log(budget))
-    cost = _cost(results)
+    cost = spread.training_cost(results)
     print(f"\nReference: mean log time to 50% = {log_time_fraction:.3f} of log(budget {budget:.0f})")
     if cost:
         print(f"Cost per training (CPU time from the jobs' benchmark files, over the {cost['trainings']} trainings "

@@ -13,12 +13,17 @@ curves (curves.csv):
   are harder than others;
 * the effect-to-noise ratio of each cell against the reference, per training seed, in each
   quantity and at each point of the learning curves (what an earlier measuring point, a
-  smaller budget, would have seen).
+  smaller budget, would have seen);
+* what a training costs, from the Snakemake benchmark files of the run's jobs
+  (training_cost).
 
 Spreads are over training seeds, the unit of replication.
 """
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -149,3 +154,29 @@ def curve_effects(curves: pd.DataFrame, window: int = 5) -> pd.DataFrame:
                 row[f"ratio {cell}"] = float(contrast.mean() / sd) if sd > 0 else float("nan")
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def trained_in_one_job(summary: Path) -> bool:
+    """Whether the training of this train.json ran in one job: a training resumed from its
+    checkpoint has one code part per start, and its job's benchmark file holds the CPU time
+    of its last job alone."""
+    return summary.is_file() and len(json.loads(summary.read_text())["provenance"]["code_parts"]) == 1
+
+
+def training_cost(results: Path) -> dict[str, float]:
+    """Mean CPU and wall hours of a training, over the run's trainings that ran in one job,
+    and the CPU hours of a training's evaluations, from the benchmark files of its jobs
+    (results/benchmarks/{train,evaluate}/<cell>/seed<k>*.tsv; CPU time is what a shared
+    machine does not inflate). Empty when no training ran in one job."""
+    benchmarks = sorted((results / "benchmarks" / "train").glob("*/seed*.tsv"))
+    whole = [path for path in benchmarks
+             if trained_in_one_job(results / "cells" / path.parent.name / path.stem / "train.json")]
+    if not whole:
+        return {}
+    trains = [pd.read_csv(path, sep="\t").iloc[0] for path in whole]
+    evaluations = sorted((results / "benchmarks" / "evaluate").glob("*/seed*-test*.tsv"))
+    evaluate_cpu = sum(float(pd.read_csv(path, sep="\t")["cpu_time"].iloc[0]) for path in evaluations)
+    return {"trainings": len(whole), "resumed_trainings_left_out": len(benchmarks) - len(whole),
+            "train_cpu_hours": float(np.mean([row["cpu_time"] for row in trains])) / 3600,
+            "train_wall_hours": float(np.mean([row["s"] for row in trains])) / 3600,
+            "evaluate_cpu_hours": evaluate_cpu / len(benchmarks) / 3600}
