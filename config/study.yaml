@@ -13,7 +13,8 @@
 # pilot's 16 trainings are in, before any of these seeds trains. From the pilot's first 8:
 # blocks of 16 seeds, at most 3, the level 0.05 spent evenly (1/60 a look), the study stopping
 # once claims 2, 4 and 5 are decided. A block is 64 trainings of about 0.71 core-hours each
-# with their evaluations: 45 core-hours. train_seeds lists the blocks trained so far;
+# with their evaluations: 45 core-hours. train_seeds lists the blocks run so far (the first,
+# not trained yet);
 # `bonus-her status` says, once a look's claims are tested, whether the study stops or which
 # seeds the next block trains.
 # bonus_her.analysis.simulate's "study" shape is one block of this preset

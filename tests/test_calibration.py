@@ -87,7 +87,7 @@ def test_sixteen_seeds_find_claims_2_4_and_5_at_the_papers_effect_size_and_sprea
 @pytest.mark.parametrize(("claim", "seeds", "floor"), [(1, 16, 0.5), (3, 32, 0.3)])
 def test_claims_1_and_3_are_found_at_a_large_effect(claim, seeds, floor) -> None:
     """Claim 1 at 16 seeds and claim 3, whose units are pairs of seeds, at 32, the design's
-    last look: 0.69 and 0.42 of these 400 studies (standard errors 0.02-0.03), so the floors
+    second look: 0.69 and 0.42 of these 400 studies (standard errors 0.02-0.03), so the floors
     leave about five of them."""
     scenario = simulate.effect_scenario(claim, simulate.EFFECT_SIZES[-1])
     shape = simulate.with_seeds(simulate.SHAPES["study"], seeds)
