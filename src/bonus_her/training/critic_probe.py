@@ -23,8 +23,9 @@ from bonus_her.agent.episodes import Transitions
 from bonus_her.agent.her import future_probability
 from bonus_her.agent.replay import HerSampler
 from bonus_her.agent.reward import draw_bonus
-from bonus_her.files.model import ModelFileError, SavedModel, check_model_fits, load_model
-from bonus_her.training.envs import PROBE_STREAM, env_dimensions, episode_seed, make_env
+from bonus_her.files.model import SavedModel
+from bonus_her.training.envs import PROBE_STREAM, episode_seed, make_env
+from bonus_her.training.evaluate import load_trained
 from bonus_her.training.rollout import run_episodes
 
 # A target this close to -1/(1 - gamma) counts as sitting at the clip.
@@ -32,24 +33,9 @@ CLIP_TOLERANCE = 1e-3
 
 
 def load_agent(model_path: Path) -> tuple[DDPG, SavedModel]:
-    """The model's actor, critic and normalisers in a DDPG on the CPU, its target networks
-    set to its critic and actor (the model does not keep the trailing copies)."""
-    model = load_model(model_path)
-    config = model.config.with_overrides(device="cpu")
-    dimensions = env_dimensions(make_env(config.env_id))
-    check_model_fits(model, model_path, *dimensions)
-    agent = DDPG(config, *dimensions, torch.Generator().manual_seed(0))
-    try:
-        for network, target, state in ((agent.actor, agent.target_actor, model.actor),
-                                       (agent.critic, agent.target_critic, model.critic)):
-            network.load_state_dict(state)
-            target.load_state_dict(state)
-        agent.obs_normalizer.load_state_dict(model.obs_normalizer)
-        agent.goal_normalizer.load_state_dict(model.goal_normalizer)
-    except (KeyError, TypeError, ValueError, RuntimeError) as error:
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise ModelFileError(model_path, f"does not fit its own settings ({reason})") from None
-    return agent, model
+    """The model's actor, critic and normalisers in a DDPG on the CPU (evaluate.load_trained)."""
+    return load_trained(model_path,
+                        lambda config, *dimensions: DDPG(config, *dimensions, torch.Generator().manual_seed(0)))
 
 
 def probe_transitions(agent: DDPG, model: SavedModel, episodes: int, transitions: int,
