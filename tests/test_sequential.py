@@ -191,7 +191,7 @@ def test_a_fitted_scenario_takes_the_measured_spread_and_recovers_the_curves_tim
                 "spreads": [{"cell": "100:0:REF", "quantity": "logit success", "mean": float(np.log(0.3 / 0.7)), "sd": 0.9,
                              "seeds": 4},
                             {"cell": "100:0:REF", "quantity": "log episodes to 50%", "sd": pooled}],
-                "mean_correlation": {"logit success": -0.2}, "test_seeds": {"logit_sd": 0.15},
+                "correlation_lower_bound": {"logit success": -0.2}, "test_seeds": {"logit_sd": 0.15},
                 "reference_log_time_fraction": fraction}
     fitted = design_calibration.fitted_scenario(measured, shape)
     assert (fitted.success, fitted.seed_sd, fitted.shared, fitted.test_seed_sd) == (pytest.approx(0.3), 0.9, 0.0, 0.15)

@@ -65,6 +65,22 @@ def test_cells_of_a_pilot_that_share_fewer_than_three_seeds_have_no_correlation_
         assert np.isnan(spread.mean_correlation(correlations))
 
 
+def test_the_fewest_seeds_two_cells_share_counts_only_seeds_both_have() -> None:
+    seeds = _seeds({REF: [10, 50, 90, 30], NEG: [20, 70, 40]})
+    assert spread.fewest_shared_seeds(seeds, "auc") == 3
+    assert spread.fewest_shared_seeds(_seeds({REF: [10, 50]}), "auc") == 0
+
+
+def test_a_correlations_lower_bound_is_fishers_and_needs_four_seeds() -> None:
+    assert spread.correlation_lower_bound(0.5, 12) == pytest.approx(np.tanh(np.arctanh(0.5) - 1.6448536269514722 / 3))
+    assert spread.correlation_lower_bound(0.5, 12, level=0.5) == pytest.approx(0.5)
+    # The pilot's case: 4 seeds show nothing of even a strong correlation.
+    assert spread.correlation_lower_bound(0.9, 4) < 0
+    assert spread.correlation_lower_bound(0.999, 10) > 0.99
+    for correlation, seeds in ((0.5, 3), (float("nan"), 12)):
+        assert np.isnan(spread.correlation_lower_bound(correlation, seeds))
+
+
 def _evaluations(runs: dict[tuple[str, int], list[int]], episodes: int = 100) -> pd.DataFrame:
     return pd.DataFrame([{"cell": cell, "train_seed": seed, "test_seed": 1001 + index, "test_episodes": episodes,
                           "test_successes": count}

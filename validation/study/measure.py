@@ -8,7 +8,7 @@ trainings back first), so that a run still training is measured on what it has, 
 its per-seed table, evaluations and curves as the pipeline's aggregate does. It prints, as
 markdown tables for docs/VALIDATION.md:
 each cell's seed-to-seed spread per quantity a claim tests, the correlation of the cells of
-one training seed, the spread between test seeds beyond binomial, each cell's effect-to-noise
+one training seed (with its lower confidence bound, which the design's fit takes), the spread between test seeds beyond binomial, each cell's effect-to-noise
 ratio against the reference, and the same ratio at earlier points of the learning curves
 (what a smaller budget would have measured). Writes them as JSON (bonus_her.analysis.spread).
 """
@@ -50,9 +50,14 @@ def main() -> int:
     pooled = {quantity: spread.pooled_sd(seeds, quantity) for quantity in spread.QUANTITIES}
     correlations = {quantity: spread.cell_correlations(seeds, quantity) for quantity in spread.QUANTITIES}
     mean_correlations = {quantity: spread.mean_correlation(table) for quantity, table in correlations.items()}
-    print("\n| quantity | pooled sd over seeds | mean correlation of a seed's cells |\n|---|---|---|")
+    shared_seeds = {quantity: spread.fewest_shared_seeds(seeds, quantity) for quantity in spread.QUANTITIES}
+    lower_bounds = {quantity: spread.correlation_lower_bound(mean_correlations[quantity], shared_seeds[quantity])
+                    for quantity in spread.QUANTITIES}
+    print("\n| quantity | pooled sd over seeds | mean correlation of a seed's cells | fewest seeds two cells share "
+          "| its one-sided 95% lower bound |\n|---|---|---|---|---|")
     for quantity in spread.QUANTITIES:
-        print(f"| {quantity} | {pooled[quantity]:.3f} | {mean_correlations[quantity]:.3f} |")
+        print(f"| {quantity} | {pooled[quantity]:.3f} | {mean_correlations[quantity]:.3f} | {shared_seeds[quantity]} "
+              f"| {lower_bounds[quantity]:.3f} |")
     dispersion = spread.test_seed_overdispersion(evaluations)
     print(f"\nTest seeds: chi-square {dispersion['chi_square']:.1f} on {dispersion['df']:.0f} df, dispersion "
           f"{dispersion['dispersion']:.2f} (1 = binomial), a test seed's logit sd {dispersion['logit_sd']:.3f}")
@@ -83,6 +88,7 @@ def main() -> int:
         "run": args.run, "seeds": int(seeds["train_seed"].nunique()),
         "trainings": seeds[["cell", "train_seed"]].to_dict("records"), "spreads": spreads.to_dict("records"),
         "pooled_sd": pooled, "mean_correlation": mean_correlations,
+        "fewest_shared_seeds": shared_seeds, "correlation_lower_bound": lower_bounds,
         "correlations": {quantity: table.to_dict() for quantity, table in correlations.items()},
         "test_seeds": dispersion, "effect_to_noise": effects.to_dict("records"),
         "curve_effects": points.to_dict("records"), "budget": budget,

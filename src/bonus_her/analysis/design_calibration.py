@@ -90,8 +90,10 @@ def _reference_row(measured: dict, quantity: str) -> dict:
 def fitted_scenario(measured: dict, shape: simulate.Shape, replications: int = 200, seed: int = 0) -> simulate.Scenario:
     """The generator's null scenario for a measured spread (validation/study/measure.py's
     JSON): every cell drawn like the measured reference, with its median final success and
-    its seed spread on the logit scale, the mean correlation of a seed's cells as their
-    shared share (0 if negative) and the test seeds' logit spread; logistic learning curves
+    its seed spread on the logit scale, as their shared share the one-sided 95% lower bound of
+    the mean correlation of a seed's cells (0 if negative or undefined: a few seeds' correlation
+    is mostly noise, and a shared seed effect the seeds do not show would lend the paired tests
+    power they may not have) and the test seeds' logit spread; logistic learning curves
     whose time constant and speed spread are the pair, of a grid, whose synthetic log times
     come closest to the reference's (their sd over seeds, and their mean against the
     budget's log). The reference's spread, not the cells' pooled one: under no effect every
@@ -100,7 +102,7 @@ def fitted_scenario(measured: dict, shape: simulate.Shape, replications: int = 2
     base = simulate.Scenario(
         f"the pilot's spread ({success['seeds']} reference seeds)", success=float(1 / (1 + np.exp(-success["mean"]))),
         seed_sd=float(success["sd"]), curve="logistic",
-        shared=float(np.clip(np.nan_to_num(measured["mean_correlation"]["logit success"]), 0.0, 0.95)),
+        shared=float(np.clip(np.nan_to_num(measured["correlation_lower_bound"]["logit success"]), 0.0, 0.95)),
         test_seed_sd=float(np.nan_to_num(measured["test_seeds"]["logit_sd"])))
     target_sd = float(_reference_row(measured, "log episodes to 50%")["sd"])
     target_time = float(measured["reference_log_time_fraction"])

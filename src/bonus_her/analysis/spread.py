@@ -7,7 +7,8 @@ curves (curves.csv):
   logit scale, the log of the episodes to half the reference's success, the area under the
   learning curve;
 * how alike the cells of one training seed are: the correlation, over seeds, of the cells'
-  deviations from their own means (every cell of a seed starts from one initialisation);
+  deviations from their own means (every cell of a seed starts from one initialisation), and
+  how much of it the seeds show (its lower confidence bound);
 * the spread between test seeds beyond binomial: a fixed policy's success varies from one
   test seed's goals to another's by more than its episodes' binomial noise when some goals
   are harder than others;
@@ -27,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 from scipy.special import logit
 
 from bonus_her.study.cells import Cell
@@ -83,6 +85,25 @@ def mean_correlation(correlations: pd.DataFrame) -> float:
     values = correlations.to_numpy()[~np.eye(len(correlations), dtype=bool)]
     values = values[np.isfinite(values)]
     return float(values.mean()) if len(values) else float("nan")  # NaN: no two cells share 3 seeds
+
+
+def fewest_shared_seeds(seeds: pd.DataFrame, quantity: str) -> int:
+    """The fewest training seeds that any two cells both have (0 with one cell)."""
+    present = _by_cell(seeds, quantity).notna().astype(int)
+    shared = (present.T @ present).to_numpy()
+    off_diagonal = shared[~np.eye(len(shared), dtype=bool)]
+    return int(off_diagonal.min()) if len(off_diagonal) else 0
+
+
+def correlation_lower_bound(correlation: float, seeds: int, level: float = 0.95) -> float:
+    """The one-sided lower confidence bound, at `level`, of a correlation measured on `seeds`
+    training seeds (Fisher's z, standard error 1/sqrt(seeds - 3); NaN below 4 seeds or for an
+    undefined correlation). For a mean over pairs of cells it is cautious: the mean of
+    several pairs' estimates varies less than one pair's."""
+    if seeds < 4 or not np.isfinite(correlation):
+        return float("nan")
+    z = np.arctanh(np.clip(correlation, -0.999999, 0.999999))
+    return float(np.tanh(z - stats.norm.ppf(level) / np.sqrt(seeds - 3)))
 
 
 def test_seed_overdispersion(evaluations: pd.DataFrame) -> dict[str, float]:
