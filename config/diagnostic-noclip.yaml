@@ -1,0 +1,24 @@
+# A diagnostic of the pilot (config/pilot.yaml), not part of any study: the pilot's most
+# adverse cell, 0:-10:NG, on training seed 0 with the critic's target left unclipped. In the
+# pilot that cell never learned, and 89% of its critic's targets on original-goal transitions
+# sat at the clip -1/(1-gamma) (docs/VALIDATION.md, "What their critics say"). Baselines clips
+# (clip_return, clip_pos_returns), so the study keeps the clip; this run asks whether the clip
+# is what stops the cell learning. Its training is committed under
+# validation/study/study-pilot-noclip/ (`bonus-her restore study-pilot-noclip`).
+run: study-pilot-noclip
+series:
+  - {bonus: -10, stage: NG, probabilities: [0]}
+train_seeds: [0]
+test_seeds: [1001, 1002, 1003, 1004, 1005]
+test_episodes: 100
+resources:
+  train_mem_mb: 3000
+  train_runtime: 120
+training:
+  env_id: FetchPush-v4
+  horizon: 50
+  episodes: 8000
+  n_workers: 8
+  n_cycles: 10
+  n_test_rollouts: 5
+  clip_target: false
