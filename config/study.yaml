@@ -8,15 +8,14 @@
 #                           and 0.63, a peak before the most adverse cell)
 #   100:0:REF               plain HER, the reference of every comparison (paper: 0.39)
 #   50:+1:B                 a random positive bonus (claim 5; paper: 0.20)
-# The design is chosen from the pilot (config/pilot.yaml, seeds 0-3, which do not count here;
-# docs/VALIDATION.md, "The study") by a rule fixed in bench/design.py, and is final when the
-# pilot's 16 trainings are in, before any of these seeds trains. From the pilot's first 8:
-# blocks of 16 seeds, at most 3, the level 0.05 spent evenly (1/60 a look), the study stopping
-# once claims 2, 4 and 5 are decided. A block is 64 trainings of about 0.71 core-hours each
-# with their evaluations: 45 core-hours. train_seeds lists the blocks run so far (the first,
-# not trained yet);
-# `bonus-her status` says, once a look's claims are tested, whether the study stops or which
-# seeds the next block trains.
+# The design was chosen from the pilot (config/pilot.yaml, seeds 0-3, which do not count here;
+# docs/VALIDATION.md, "The study") by a rule fixed in bench/design.py, on all 16 of its
+# trainings, and is final, fixed before any of these seeds trains: blocks of 16 seeds, at most
+# 3, the level 0.05 spent evenly (1/60 a look), the study stopping once claims 2, 4 and 5 are
+# decided. A block is 64 trainings of about 0.68 core-hours each with their evaluations: 44
+# core-hours; the study expects 97 at the pilot's spread, at most 131. train_seeds lists the
+# blocks run so far (the first, not trained yet); `bonus-her status` says, once a look's
+# claims are tested, whether the study stops or which seeds the next block trains.
 # bonus_her.analysis.simulate's "study" shape is one block of this preset
 # (tests/test_calibration.py). A learning-curve point every 10 cycles (160 episodes) instead
 # of baselines' 50, on 80 test episodes: training is the same (a cycle does not depend on
