@@ -1,13 +1,15 @@
-# A diagnostic of the pilot (config/pilot.yaml), not part of any study: the pilot's most
-# adverse cell, 0:-10:NG, on training seed 0 with the critic's target left unclipped. In the
-# pilot that cell never learned, and 89% of its critic's targets on original-goal transitions
-# sat at the clip -1/(1-gamma) (docs/VALIDATION.md, "What their critics say"). Baselines clips
-# (clip_return, clip_pos_returns), so the study keeps the clip; this run asks whether the clip
-# is what stops the cell learning. Its training is committed under
-# validation/study/study-pilot-noclip/ (`bonus-her restore study-pilot-noclip`).
+# A diagnostic of the pilot (config/pilot.yaml), not part of any study: two of the pilot's
+# bonus cells on training seed 0 with the critic's target left unclipped. In the pilot neither
+# learned. 0:-10:NG had 89% of its critic's targets on original-goal transitions at the lower
+# clip -1/(1-gamma); 50:+1:B's targets can exceed the upper clip, 0, by up to its bonus
+# (docs/VALIDATION.md, "What their critics say"). Baselines clips both ways (clip_return,
+# clip_pos_returns), so the study keeps the clip; this run asks whether the clip is what stops
+# the cells learning. Its trainings are committed under validation/study/study-pilot-noclip/
+# (`bonus-her restore study-pilot-noclip`).
 run: study-pilot-noclip
 series:
   - {bonus: -10, stage: NG, probabilities: [0]}
+  - {bonus: 1, stage: B, probabilities: [50]}
 train_seeds: [0]
 test_seeds: [1001, 1002, 1003, 1004, 1005]
 test_episodes: 100

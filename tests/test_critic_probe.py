@@ -20,19 +20,20 @@ TINY = {"episodes": 4, "n_cycles": 1, "n_batches": 2, "batch_size": 16, "n_test_
 
 def test_critic_summary_by_hand() -> None:
     """Four transitions, the last two relabelled; floor -10. Original goal: targets -10
-    (at the clip) and -4, unclipped -12 and -4; relabelled: targets -1 and 0."""
+    (at the clip) and -4, unclipped -12 and -4; relabelled: targets -1 and 0, unclipped -1
+    and 0.5 (above the upper clip)."""
     q = np.array([-9.0, -5.0, -1.5, 0.5])
     target = np.array([-10.0, -4.0, -1.0, 0.0])
-    unclipped = np.array([-12.0, -4.0, -1.0, 0.0])
+    unclipped = np.array([-12.0, -4.0, -1.0, 0.5])
     gradient = np.array([0.2, 0.4, 1.0, 3.0])
     reward = np.array([-6.0, -1.0, -1.0, 0.0])
     relabelled = np.array([False, False, True, True])
     summary = critic_summary(q, target, unclipped, gradient, reward, relabelled, floor=-10.0)
     assert summary["original goal"] == pytest.approx({
-        "transitions": 2, "at_clip": 0.5, "cut_by_clip": 0.5, "reward": -3.5, "target": -7.0, "q": -7.0,
+        "transitions": 2, "at_clip": 0.5, "cut_by_clip": 0.5, "above_zero": 0.0, "reward": -3.5, "target": -7.0, "q": -7.0,
         "critic_error": 1.0, "action_gradient": 0.3})
     assert summary["relabelled"] == pytest.approx({
-        "transitions": 2, "at_clip": 0.0, "cut_by_clip": 0.0, "reward": -0.5, "target": -0.5, "q": -0.5,
+        "transitions": 2, "at_clip": 0.0, "cut_by_clip": 0.0, "above_zero": 0.5, "reward": -0.5, "target": -0.5, "q": -0.5,
         "critic_error": 0.5, "action_gradient": 2.0})
     only_original = critic_summary(q, target, unclipped, gradient, reward, np.zeros(4, bool), floor=-10.0)
     assert set(only_original) == {"original goal"}

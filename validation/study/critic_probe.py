@@ -6,8 +6,8 @@ For every trained model under results/<run>/cells/ (`bonus-her restore <run>` pu
 archived run's back first), bonus_her.training.critic_probe rolls out fresh exploring
 episodes of its cell, samples HER transitions as training does, and reports per kind of
 transition (original goal, relabelled) the share of critic targets at the lower clip
--1/(1 - gamma), the mean target and critic value, and the mean |dQ/du| at the policy's
-action. Prints a markdown table for docs/VALIDATION.md and writes the figures as JSON.
+-1/(1 - gamma), the share of unclipped ones above the upper clip, 0, the mean target and
+critic value, and the mean |dQ/du| at the policy's action. Prints a markdown table for docs/VALIDATION.md and writes the figures as JSON.
 """
 
 from __future__ import annotations
@@ -36,11 +36,11 @@ def main() -> int:
         return 1
     probes = [probe_model(path, episodes=args.episodes) for path in models]
     print("| cell | seed | " + " | ".join(f"{kind}: {name}" for kind in KINDS
-                                         for name in ("reward", "at clip", "Q", "abs dQ/du")) + " |")
-    print("|---|---|" + "---|" * 4 * len(KINDS))
+                                         for name in ("reward", "at clip", "above 0", "Q", "abs dQ/du")) + " |")
+    print("|---|---|" + "---|" * 5 * len(KINDS))
     for probe in probes:
         figures = [f"{probe[kind][name]:.3f}" for kind in KINDS
-                   for name in ("reward", "at_clip", "q", "action_gradient")]
+                   for name in ("reward", "at_clip", "above_zero", "q", "action_gradient")]
         print(f"| {probe['cell']} | {probe['seed']} | " + " | ".join(figures) + " |")
     out = args.out or Path(__file__).parent / f"{args.run}-critic.json"
     write_json_atomic(out, {"run": args.run, "episodes": args.episodes, "probes": probes, "versions": versions()})

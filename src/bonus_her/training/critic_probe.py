@@ -6,9 +6,10 @@ fresh training episodes with the model's exploring policy and its cell's bonus d
 samples HER transitions from them as training does, and computes, with the critic standing
 in for its target network, each transition's target y = r + gamma * Q(o', g, pi(o', g)),
 clipped as training clips it. Per kind of transition (replayed with its original goal, or
-relabelled) it reports how many targets sit at the lower clip, how far the critic is from
-its targets, and how strongly the critic's value moves with the action at the policy's
-action, |dQ/du|: the only signal the actor learns from.
+relabelled) it reports how many targets sit at the lower clip (and how many unclipped ones
+lie above the upper, 0), how far the critic is from its targets, and how strongly the
+critic's value moves with the action at the policy's action, |dQ/du|: the only signal the
+actor learns from.
 """
 
 from __future__ import annotations
@@ -55,8 +56,10 @@ def probe_transitions(agent: DDPG, model: SavedModel, episodes: int, transitions
 def critic_summary(q: np.ndarray, target: np.ndarray, unclipped: np.ndarray, action_gradient: np.ndarray,
                    reward: np.ndarray, relabelled: np.ndarray, floor: float) -> dict[str, dict[str, float]]:
     """Per kind of transition (original goal, relabelled): the share of targets at the lower
-    clip `floor`, the share whose unclipped target lies below it, the mean reward, target and
-    critic value, the mean |Q - y|, and the mean norm of dQ/du at the policy's action."""
+    clip `floor`, the share whose unclipped target lies below it, the share whose unclipped
+    target lies above the upper clip, 0 (a positive bonus can lift it there), the mean reward,
+    target and critic value, the mean |Q - y|, and the mean norm of dQ/du at the policy's
+    action."""
     summary = {}
     for kind, chosen in (("original goal", ~relabelled), ("relabelled", relabelled)):
         if not chosen.any():
@@ -65,6 +68,7 @@ def critic_summary(q: np.ndarray, target: np.ndarray, unclipped: np.ndarray, act
             "transitions": int(chosen.sum()),
             "at_clip": float(np.mean(target[chosen] <= floor + CLIP_TOLERANCE)),
             "cut_by_clip": float(np.mean(unclipped[chosen] < floor)),
+            "above_zero": float(np.mean(unclipped[chosen] > 0.0)),
             "reward": float(np.mean(reward[chosen])),
             "target": float(np.mean(target[chosen])),
             "q": float(np.mean(q[chosen])),
