@@ -30,11 +30,11 @@ def test_critic_summary_by_hand() -> None:
     relabelled = np.array([False, False, True, True])
     summary = critic_summary(q, target, unclipped, gradient, reward, relabelled, floor=-10.0)
     assert summary["original goal"] == pytest.approx({
-        "transitions": 2, "at_clip": 0.5, "cut_by_clip": 0.5, "above_zero": 0.0, "reward": -3.5, "target": -7.0, "q": -7.0,
-        "critic_error": 1.0, "action_gradient": 0.3})
+        "transitions": 2, "at_clip": 0.5, "cut_by_clip": 0.5, "above_zero": 0.0, "reward": -3.5, "target": -7.0,
+        "q": -7.0, "critic_error": 1.0, "action_gradient": 0.3})
     assert summary["relabelled"] == pytest.approx({
-        "transitions": 2, "at_clip": 0.0, "cut_by_clip": 0.0, "above_zero": 0.5, "reward": -0.5, "target": -0.5, "q": -0.5,
-        "critic_error": 0.5, "action_gradient": 2.0})
+        "transitions": 2, "at_clip": 0.0, "cut_by_clip": 0.0, "above_zero": 0.5, "reward": -0.5, "target": -0.5,
+        "q": -0.5, "critic_error": 0.5, "action_gradient": 2.0})
     only_original = critic_summary(q, target, unclipped, gradient, reward, np.zeros(4, bool), floor=-10.0)
     assert set(only_original) == {"original goal"}
 

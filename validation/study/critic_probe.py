@@ -7,7 +7,8 @@ archived run's back first), bonus_her.training.critic_probe rolls out fresh expl
 episodes of its cell, samples HER transitions as training does, and reports per kind of
 transition (original goal, relabelled) the share of critic targets at the lower clip
 -1/(1 - gamma), the share of unclipped ones above the upper clip, 0, the mean target and
-critic value, and the mean |dQ/du| at the policy's action. Prints a markdown table for docs/VALIDATION.md and writes the figures as JSON.
+critic value, and the mean |dQ/du| at the policy's action. Prints a markdown table for
+docs/VALIDATION.md and writes the figures as JSON.
 """
 
 from __future__ import annotations

@@ -8,9 +8,10 @@ trainings back first), so that a run still training is measured on what it has, 
 its per-seed table, evaluations and curves as the pipeline's aggregate does. It prints, as
 markdown tables for docs/VALIDATION.md:
 each cell's seed-to-seed spread per quantity a claim tests, the correlation of the cells of
-one training seed (with its lower confidence bound, which the design's fit takes), the spread between test seeds beyond binomial, each cell's effect-to-noise
-ratio against the reference, and the same ratio at earlier points of the learning curves
-(what a smaller budget would have measured). Writes them as JSON (bonus_her.analysis.spread).
+one training seed (with its lower confidence bound, which the design's fit takes), the
+spread between test seeds beyond binomial, each cell's effect-to-noise ratio against the
+reference, and the same ratio at earlier points of the learning curves (what a smaller
+budget would have measured). Writes them as JSON (bonus_her.analysis.spread).
 """
 
 from __future__ import annotations

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 from contextlib import nullcontext
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -21,6 +22,9 @@ from bonus_her.agent.episodes import Transitions
 from bonus_her.agent.networks import Actor, Critic, xavier_init_
 from bonus_her.agent.normalizer import Normalizer
 from bonus_her.study.config import TrainConfig
+
+if TYPE_CHECKING:
+    from bonus_her.files.model import SavedModel
 
 
 def clipped_target(reward: torch.Tensor, next_q: torch.Tensor, gamma: float, clip: bool) -> torch.Tensor:
@@ -62,6 +66,12 @@ class Policy:
         """The networks' input [norm(clip(o)), norm(clip(g))] as float32."""
         return np.concatenate([self.normalized_obs(obs), self.normalized_goal(goal)], axis=-1).astype(np.float32)
 
+    def load_saved(self, model: SavedModel) -> None:
+        """A saved model's actor and normalisers (load_state_dict's errors if they do not fit)."""
+        self.actor.load_state_dict(model.actor)
+        self.obs_normalizer.load_state_dict(model.obs_normalizer)
+        self.goal_normalizer.load_state_dict(model.goal_normalizer)
+
     def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The deterministic policy's actions for a batch of (o, g)."""
         # A context manager, not a decorator: mutmut skips decorated functions.
@@ -86,6 +96,15 @@ class DDPG(Policy):
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, fused=True)
         # Rollouts run on the CPU; when training on a GPU they use this copy, refreshed per cycle.
         self.rollout_actor = self.actor if self.device.type == "cpu" else copy.deepcopy(self.actor).cpu()
+
+    def load_saved(self, model: SavedModel) -> None:
+        """Also the saved critic; the target networks start as the critic and actor (a model
+        keeps no trailing copies)."""
+        super().load_saved(model)
+        self.critic.load_state_dict(model.critic)
+        self.target_actor.load_state_dict(model.actor)
+        self.target_critic.load_state_dict(model.critic)
+        self.sync_rollout_actor()
 
     def update_normalizers(self, transitions: Transitions) -> None:
         clip = self.config.clip_obs

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bonus_her.agent.ddpg import DDPG, Policy
+from bonus_her.agent.ddpg import Policy
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.common.errors import UserError
 from bonus_her.files.model import (
@@ -37,23 +37,14 @@ MAX_TEST_EPISODES = 10_000_000
 
 def load_trained(model_path: Path, build: Callable[..., Policy] = Policy) -> tuple[Policy, SavedModel]:
     """The model file's contents and the agent `build(config, obs_dim, goal_dim, action_dim)`
-    makes on the CPU, holding the model's actor and normalisers and, where the agent is a
-    DDPG, its critic, with the target networks set to the critic and actor (a model keeps no
-    trailing copies)."""
+    makes on the CPU, holding what of the model it takes (its `load_saved`)."""
     model = load_model(model_path)
     config = model.config.with_overrides(device="cpu")
     dimensions = env_dimensions(make_env(config.env_id))
     check_model_fits(model, model_path, *dimensions)
     agent = build(config, *dimensions)
-    networks = [(agent.actor, model.actor)]
-    if isinstance(agent, DDPG):
-        networks += [(agent.target_actor, model.actor), (agent.critic, model.critic),
-                     (agent.target_critic, model.critic)]
     try:
-        for network, state in networks:
-            network.load_state_dict(state)
-        agent.obs_normalizer.load_state_dict(model.obs_normalizer)
-        agent.goal_normalizer.load_state_dict(model.goal_normalizer)
+        agent.load_saved(model)
     except (KeyError, TypeError, ValueError, RuntimeError) as error:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise ModelFileError(model_path, f"does not fit its own settings ({reason})") from None
