@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 from contextlib import nullcontext
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -22,9 +21,6 @@ from bonus_her.agent.episodes import Transitions
 from bonus_her.agent.networks import Actor, Critic, xavier_init_
 from bonus_her.agent.normalizer import Normalizer
 from bonus_her.study.config import TrainConfig
-
-if TYPE_CHECKING:
-    from bonus_her.files.model import SavedModel
 
 
 def clipped_target(reward: torch.Tensor, next_q: torch.Tensor, gamma: float, clip: bool) -> torch.Tensor:
@@ -66,8 +62,10 @@ class Policy:
         """The networks' input [norm(clip(o)), norm(clip(g))] as float32."""
         return np.concatenate([self.normalized_obs(obs), self.normalized_goal(goal)], axis=-1).astype(np.float32)
 
-    def load_saved(self, model: SavedModel) -> None:
-        """A saved model's actor and normalisers (load_state_dict's errors if they do not fit)."""
+    def load_saved(self, model) -> None:
+        """A saved model's actor and normalisers (load_state_dict's errors if they do not fit).
+        `model` is a files.model.SavedModel, unannotated: the agent layer imports nothing of
+        the files layer above it."""
         self.actor.load_state_dict(model.actor)
         self.obs_normalizer.load_state_dict(model.obs_normalizer)
         self.goal_normalizer.load_state_dict(model.goal_normalizer)
@@ -97,7 +95,7 @@ class DDPG(Policy):
         # Rollouts run on the CPU; when training on a GPU they use this copy, refreshed per cycle.
         self.rollout_actor = self.actor if self.device.type == "cpu" else copy.deepcopy(self.actor).cpu()
 
-    def load_saved(self, model: SavedModel) -> None:
+    def load_saved(self, model) -> None:
         """Also the saved critic; the target networks start as the critic and actor (a model
         keeps no trailing copies)."""
         super().load_saved(model)
