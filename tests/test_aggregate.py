@@ -116,6 +116,21 @@ def test_speed_counts_only_a_running_mean_that_stays_above(results: Path) -> Non
     assert (runs.loc["50:-1:B", "episodes_to_90"] == 1000).all() and (runs.loc["50:-1:B", "reached_90"] == 0).all()
 
 
+def test_a_later_block_leaves_the_first_blocks_rows_as_they_were(results: Path) -> None:
+    """A sequential study's speed levels come from its first block's reference (level_seeds):
+    the rows of seeds 0 and 1 do not change when seed 2, whose reference succeeds every time,
+    joins them. Levels from every seed present would move them, so this can tell the two apart."""
+    _, first_block, _ = _tables(results, seeds=(0, 1))
+    runs = _records(results)
+    curves, evaluations = aggregate.collect_curves(runs), aggregate.collect_evaluations(runs)
+    both = aggregate.build_seeds(runs, curves, evaluations, level_seeds=(0, 1))
+    earlier = both[both["train_seed"].isin([0, 1])].sort_values(["cell", "train_seed"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(earlier, first_block.sort_values(["cell", "train_seed"]).reset_index(drop=True))
+    moved = aggregate.build_seeds(runs, curves, evaluations)
+    moved = moved[moved["train_seed"].isin([0, 1])].sort_values(["cell", "train_seed"]).reset_index(drop=True)
+    assert not moved["episodes_to_90"].equals(earlier["episodes_to_90"])
+
+
 def test_realised_pressure_is_the_bonus_received_per_training_step(results: Path) -> None:
     _, seeds, _ = _tables(results)
     # Bonus: -200 on NG steps, -100 on G steps, over 1000 steps.

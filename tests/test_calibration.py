@@ -97,10 +97,14 @@ def test_claims_1_and_3_are_found_at_a_large_effect(claim, seeds, floor) -> None
 
 
 def test_the_papers_table_as_truth_is_found_and_gives_no_false_claim_3() -> None:
-    """Every cell as far from the reference as in the paper's table: claims 2, 4 and 5 hold
-    there and are found; the seed spread is the same in every cell, so claim 3 is false."""
+    """Every cell's final success as far from the reference's as in the paper's table: claims
+    2, 4 and 5 hold there and are found; the seed spread is the same in every cell, so claim 3
+    is false. At a seed spread of 0.4 these 400 studies support claims 4 and 5 in 0.98-0.99 and
+    claim 2 in 0.66 (it needs the speed too, and the paper's cells gain speed only from their
+    level); the floors leave about three standard errors."""
     rates = simulate.calibrate(SIXTEEN, simulate.paper_scenario(), POWER_REPLICATIONS, SEED, PATTERNS)
-    assert (rates.supported[[1, 3, 4]] / rates.replications >= 0.74).all(), rates.supported
+    assert (rates.supported[[3, 4]] / rates.replications >= 0.93).all(), rates.supported
+    assert rates.supported[1] / rates.replications >= 0.58, rates.supported
     assert rates.false[2] / rates.replications <= _bound(rates.replications)
 
 

@@ -159,6 +159,11 @@ def test_expected_blocks_count_the_looks_a_study_reaches() -> None:
     assert rates.stopped_by_look[0] > 0.5  # a large effect stops most studies at the first look
     assert rates.expected_blocks == pytest.approx(1 + (1 - rates.stopped_by_look[0]))
     assert (np.diff(rates.supported_by_look, axis=0) >= 0).all()  # verdicts only accumulate
+    assert (np.diff(rates.contradicted_by_look, axis=0) >= 0).all()
+    assert (rates.supported_by_look + rates.contradicted_by_look <= 1).all()
+    # Claim 5 alone stops the study, so it is decided by a look exactly where the study stopped.
+    np.testing.assert_allclose(rates.all_decided_by_look[0], rates.stopped_by_look[0])
+    assert (rates.all_decided_by_look >= rates.all_supported_by_look).all()
 
 
 # ---- status --------------------------------------------------------------------------------

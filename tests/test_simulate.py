@@ -156,8 +156,44 @@ def test_the_paper_scenario_gives_each_cell_its_shift_from_the_papers_table() ->
     assert unreported in cells and unreported not in shifts
     for cell in cells:
         shift = shifts.get(cell, np.mean([value for other, value in shifts.items() if other.series == cell.series]))
-        expected = (_logit(0.6), 0.4, 1.0) if cell.is_reference else (_logit(0.6) + shift, 0.4, math.exp(-shift / 2))
+        expected = (_logit(0.6), 0.4, 1.0) if cell.is_reference else (_logit(0.6) + shift, 0.4, 1.0)
         assert scenario.cell_parameters(cell, cells) == pytest.approx(expected), cell.label
+
+
+def _final_successes_of_runs(scenario: simulate.Scenario, shape: simulate.Shape, runs: int) -> np.ndarray:
+    """The true final success of `runs` runs per cell: the curve's last point, (cells, runs)."""
+    plateau, tau = simulate._runs(shape, scenario, (1, len(shape.cells), runs), np.random.default_rng(5))
+    return simulate._curve(plateau, tau, np.arange(1, shape.epochs + 1), scenario.curve)[0, ..., -1]
+
+
+@pytest.mark.parametrize("curve", simulate.CURVES)
+def test_the_paper_scenario_moves_each_cells_median_final_success_by_the_papers_shift(curve: str) -> None:
+    """What the shifts are for: the cell's median final success, not its plateau, sits the
+    paper's logit shift from the reference's (a slower rise must not stretch it)."""
+    shape = simulate.SHAPES["study"]
+    scenario = simulate.paper_scenario(simulate.Scenario("slow", curve=curve, time_constant=0.8))
+    final = _final_successes_of_runs(scenario, shape, 40_000)
+    medians = np.median(np.log(final / (1 - final)), axis=-1)
+    reference = shape.cells.index(REFERENCE)
+    assert medians[reference] == pytest.approx(_logit(0.6), abs=0.02)
+    for index, cell in enumerate(shape.cells):
+        if not cell.is_reference:
+            assert medians[index] - medians[reference] == pytest.approx(_csv_shifts()[cell], abs=0.03), cell.label
+
+
+def test_a_pattern_scenario_shifts_the_listed_cells_by_its_scale_and_leaves_the_others() -> None:
+    shape = simulate.SHAPES["study"]
+    shifts = {"0:-10:NG": -2.4, "50:+1:B": -2.8}
+    half = simulate.pattern_scenario(simulate.Scenario("base"), "halfway", shifts, scale=0.5)
+    assert half.effect == "pattern" and half.right_verdicts == ()
+    for cell in shape.cells:
+        eta, sigma, tau = half.cell_parameters(cell, shape.cells)
+        assert (eta, sigma, tau) == pytest.approx((_logit(0.6) + 0.5 * shifts.get(cell.label, 0.0), 0.4, 1.0))
+    for bad in ({"0:-10:NG": float("nan")}, ):
+        with pytest.raises(UserError, match="finite"):
+            simulate.pattern_scenario(simulate.Scenario("base"), "bad", bad)
+    with pytest.raises(UserError, match="scale"):
+        simulate.pattern_scenario(simulate.Scenario("base"), "bad", shifts, scale=-1.0)
 
 
 # --- the scenarios' names and checks --------------------------------------------------------------
@@ -315,16 +351,18 @@ def test_runs_fail_alone_and_training_seeds_fail_in_every_cell_at_their_rates() 
 # --- learning curves and whole studies ---------------------------------------------------------------
 
 
-def test_learning_curves_rise_to_the_plateau_as_stated() -> None:
+def test_learning_curves_rise_to_end_at_the_plateau_as_stated() -> None:
     plateau, tau, points = np.array([0.8, 0.5]), np.array([2.0, 4.0]), np.array([1, 2, 4, 8])
     exponential = simulate._curve(plateau, tau, points)
-    np.testing.assert_allclose(exponential, [[0.8 * (1 - math.exp(-e / 2)) for e in (1, 2, 4, 8)],
-                                             [0.5 * (1 - math.exp(-e / 4)) for e in (1, 2, 4, 8)]])
+    np.testing.assert_allclose(exponential, [[0.8 * (1 - math.exp(-e / 2)) / (1 - math.exp(-8 / 2)) for e in (1, 2, 4, 8)],
+                                             [0.5 * (1 - math.exp(-e / 4)) / (1 - math.exp(-8 / 4)) for e in (1, 2, 4, 8)]])
     logistic = simulate._curve(plateau, tau, points, "logistic")
     expit = lambda x: 1 / (1 + math.exp(-x))  # noqa: E731
-    np.testing.assert_allclose(logistic, [[0.8 * expit(4 * (e - 2) / 2) for e in (1, 2, 4, 8)],
-                                          [0.5 * expit(4 * (e - 4) / 4) for e in (1, 2, 4, 8)]])
-    assert logistic[0, 1] == pytest.approx(0.4) and logistic[1, 2] == pytest.approx(0.25)  # half-way at tau
+    np.testing.assert_allclose(logistic, [[0.8 * expit(4 * (e - 2) / 2) / expit(4 * (8 - 2) / 2) for e in (1, 2, 4, 8)],
+                                          [0.5 * expit(4 * (e - 4) / 4) / expit(4 * (8 - 4) / 4) for e in (1, 2, 4, 8)]])
+    # The last point is the plateau itself, whatever the speed: the final success a scenario states.
+    np.testing.assert_array_equal(exponential[:, -1], plateau)
+    np.testing.assert_allclose(logistic[:, -1], plateau, rtol=1e-15)
 
 
 SMALL = simulate.Shape("small", simulate.QUICK_CELLS, seeds=3, test_episodes=50, epochs=8, epoch_episodes=40,
@@ -340,7 +378,7 @@ def test_a_drawn_study_is_its_runs_evaluated_as_the_pipeline_does(curve: str) ->
     e = np.arange(1, 9)
     rise = (_expit(4 * (e - tau[..., None]) / tau[..., None]) if curve == "logistic"
             else 1 - np.exp(-e / tau[..., None]))
-    truth = plateau[..., None] * rise
+    truth = plateau[..., None] * rise / rise[..., -1:]
     per_epoch = rng.binomial(20, truth) / 20
     successes = rng.binomial(50, truth[..., -1])
     reference = SMALL.cells.index(REFERENCE)
@@ -355,6 +393,24 @@ def test_a_drawn_study_is_its_runs_evaluated_as_the_pipeline_does(curve: str) ->
     np.testing.assert_array_equal(data.time, time)
     assert ((data.auc >= 0) & (data.auc <= 1)).all() and np.isin(data.time, 40 * e).all()
     assert (data.time < 320).any()  # some run reaches half the reference's success before the budget
+
+
+def test_a_sequential_studys_speed_level_is_its_first_blocks_reference_alone() -> None:
+    """As the pipeline fixes it (bonus_her.study.design.Design.first_block): the level of half
+    the reference's success comes from the first block's seeds, so a later block cannot move it."""
+    scenario = simulate.NULL_SCENARIOS[0]
+    data = simulate.draw_studies(SMALL, scenario, 4, np.random.default_rng(8), level_seeds=2)
+    rng = np.random.default_rng(8)
+    plateau, tau = simulate._runs(SMALL, scenario, (4, len(SMALL.cells), 3), rng)
+    truth = simulate._curve(plateau, tau, np.arange(1, 9), scenario.curve)
+    per_epoch = rng.binomial(20, truth) / 20
+    successes = rng.binomial(50, truth[..., -1])
+    reference = SMALL.cells.index(REFERENCE)
+    first_block = 0.5 * (successes[:, reference, :2] / 50).mean(axis=-1)
+    every_seed = 0.5 * (successes[:, reference, :] / 50).mean(axis=-1)
+    assert not np.array_equal(first_block, every_seed)
+    expected, _ = stats.episodes_to_reach(per_epoch, 40 * np.arange(1, 9), first_block[:, None, None], 5)
+    np.testing.assert_array_equal(data.time, expected)
 
 
 def test_one_study_may_be_drawn_but_not_none() -> None:
@@ -499,7 +555,7 @@ def _coverage_by_hand(shape: simulate.Shape, scenario: simulate.Scenario, replic
 
     def observed(runs: int, seeds: int) -> np.ndarray:
         plateau, tau = simulate._runs(single, scenario, (runs, 1, seeds), rng)
-        final = plateau * _expit(4 * (shape.epochs - tau) / tau)  # the logistic curve at the last epoch
+        final = plateau  # the curve ends at the plateau, however late the run learns
         return rng.binomial(n_test, final)[:, 0, :] / n_test
 
     population = observed(truth_runs, 1)
@@ -526,7 +582,7 @@ def _coverage_by_hand(shape: simulate.Shape, scenario: simulate.Scenario, replic
 def test_interval_coverage_counts_the_reference_intervals_on_its_own_draws(seeds: int) -> None:
     """Ten test episodes: success rates tie often, with the median and with one another, so an
     interval's closed ends matter; with a small seed spread the binomial floor often sets the
-    t interval. Late learners: the final success is the logistic curve's, well below its plateau."""
+    t interval. Late learners: their final success is still their plateau (the curve ends there)."""
     shape = replace(simulate.with_seeds(simulate.SHAPES["study"], seeds), test_episodes=10)
     # Claim 2 leaves the reference as it is: no other cell may enter its intervals.
     scenario = replace(simulate.effect_scenario(2, 1.0), seed_sd=0.05, curve="logistic", time_constant=0.9)

@@ -61,6 +61,10 @@ rule aggregate:
     resources:
         mem_mb=1000,
         runtime=10,
+    params:
+        # A sequential study's speed levels come from its first block alone, so that a later
+        # block leaves the earlier looks' verdicts as they were taken.
+        level_seeds=speed_level_seeds(),
     script:
         "../scripts/aggregate.py"
 

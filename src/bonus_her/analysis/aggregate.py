@@ -162,20 +162,27 @@ def speed(curve: pd.DataFrame, reference_success: float) -> dict[str, float]:
     return values
 
 
-def reference_level(evaluations: pd.DataFrame) -> float:
-    """The reference's final test success: the mean over its training seeds of each seed's
-    test episodes pooled (NaN without the reference)."""
-    runs = evaluations[evaluations["cell"] == REFERENCE.label].groupby("train_seed")[
-        ["test_episodes", "test_successes"]].sum()
+def reference_level(evaluations: pd.DataFrame, level_seeds: Sequence[int] | None = None) -> float:
+    """The reference's final test success: the mean over its training seeds (those of
+    `level_seeds` only, when given) of each seed's test episodes pooled (NaN without the
+    reference)."""
+    reference = evaluations[evaluations["cell"] == REFERENCE.label]
+    if level_seeds is not None:
+        reference = reference[reference["train_seed"].isin(list(level_seeds))]
+    runs = reference.groupby("train_seed")[["test_episodes", "test_successes"]].sum()
     return float((runs["test_successes"] / runs["test_episodes"]).mean()) if len(runs) else float("nan")
 
 
-def build_seeds(runs: Runs, curves: pd.DataFrame, evaluations: pd.DataFrame) -> pd.DataFrame:
+def build_seeds(runs: Runs, curves: pd.DataFrame, evaluations: pd.DataFrame,
+                level_seeds: Sequence[int] | None = None) -> pd.DataFrame:
     """One row per (cell, training seed): the run's pooled test results, train results,
-    learning speed and realised pressure (see SEED_COLUMNS)."""
+    learning speed and realised pressure (see SEED_COLUMNS). The speed's levels are fractions
+    of the reference's final success over `level_seeds` (all its seeds when None): a
+    sequential study passes its first block's, so that the level is fixed at the first look
+    and a later block leaves every earlier seed's row, and so every earlier look, as it was."""
     tests = evaluations.assign(reward_total=evaluations["test_reward"] * evaluations["test_episodes"])
     pooled = tests.groupby(["cell", "train_seed"])[["test_episodes", "test_successes", "reward_total"]].sum()
-    level = reference_level(evaluations)
+    level = reference_level(evaluations, level_seeds)
     rows = []
     for (cell, seed), run in runs.items():
         totals = pooled.loc[(cell.label, seed)]
@@ -268,16 +275,20 @@ def collect_provenance(runs: Runs) -> pd.DataFrame:
                          for (cell, seed), run in runs.items()], columns=list(PROVENANCE_COLUMNS))
 
 
-def per_run_tables(runs: Runs) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """(curves, evaluations, seeds) of these runs: the tables every per-seed analysis reads."""
+def per_run_tables(runs: Runs, level_seeds: Sequence[int] | None = None) -> tuple[pd.DataFrame, pd.DataFrame,
+                                                                                  pd.DataFrame]:
+    """(curves, evaluations, seeds) of these runs: the tables every per-seed analysis reads
+    (`level_seeds` as in build_seeds)."""
     curves, evaluations = collect_curves(runs), collect_evaluations(runs)
-    return curves, evaluations, build_seeds(runs, curves, evaluations)
+    return curves, evaluations, build_seeds(runs, curves, evaluations, level_seeds)
 
 
-def aggregate_run(run_records: Sequence[Path], outputs: dict[str, Path]) -> None:
-    """Read every run record, then write the tables; nothing is written if a record is bad."""
+def aggregate_run(run_records: Sequence[Path], outputs: dict[str, Path],
+                  level_seeds: Sequence[int] | None = None) -> None:
+    """Read every run record, then write the tables; nothing is written if a record is bad.
+    `level_seeds`: the training seeds whose reference sets the speed levels (build_seeds)."""
     runs = Runs.read(run_records)
-    curves, evaluations, seeds = per_run_tables(runs)
+    curves, evaluations, seeds = per_run_tables(runs, level_seeds)
     frames = {
         "curves": curves, "evaluations": evaluations, "seeds": seeds,
         "stage_rewards": collect_stage_rewards(runs),
@@ -286,5 +297,5 @@ def aggregate_run(run_records: Sequence[Path], outputs: dict[str, Path]) -> None
     }
     for name, frame in frames.items():
         write_csv(frame, Path(outputs[name]))
-    if reason := speed_undefined(reference_level(evaluations)):
+    if reason := speed_undefined(reference_level(evaluations, level_seeds)):
         print(f"warning: no learning speed (the episodes_to_* and reached_* columns are empty): {reason}")

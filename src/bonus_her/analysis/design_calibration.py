@@ -14,6 +14,7 @@ import numpy as np
 from bonus_her.analysis import simulate
 from bonus_her.analysis.claim_data import CLAIM_COUNT
 from bonus_her.analysis.sequential import run_looks
+from bonus_her.common.errors import UserError
 from bonus_her.study.cells import REFERENCE
 from bonus_her.study.design import Design
 
@@ -25,7 +26,9 @@ class DesignRates:
     scenario: str
     replications: int
     supported_by_look: np.ndarray  # (looks, claims): share supported at or before each look
+    contradicted_by_look: np.ndarray  # (looks, claims): share contradicted at or before each look
     all_supported_by_look: np.ndarray  # (looks,): share with every claim that stops the study supported
+    all_decided_by_look: np.ndarray  # (looks,): share with every claim that stops the study decided, either way
     false: np.ndarray  # (claims,): share with a false verdict at any look
     any_false: float  # share of studies with any false verdict
     stopped_by_look: np.ndarray  # (looks,): share of studies stopped at or before each look
@@ -34,7 +37,9 @@ class DesignRates:
     def as_dict(self) -> dict:
         return {"scenario": self.scenario, "replications": self.replications,
                 "supported_by_look": self.supported_by_look.tolist(),
-                "all_supported_by_look": self.all_supported_by_look.tolist(), "false": self.false.tolist(),
+                "contradicted_by_look": self.contradicted_by_look.tolist(),
+                "all_supported_by_look": self.all_supported_by_look.tolist(),
+                "all_decided_by_look": self.all_decided_by_look.tolist(), "false": self.false.tolist(),
                 "any_false": self.any_false, "stopped_by_look": self.stopped_by_look.tolist(),
                 "expected_blocks": self.expected_blocks}
 
@@ -42,11 +47,14 @@ class DesignRates:
 def calibrate_design(shape: simulate.Shape, design: Design, scenario: simulate.Scenario, replications: int,
                      seed: int, n_permutations: int, block: int = 250) -> DesignRates:
     """Synthetic studies of `shape`'s cells with the design's largest seed count, each run
-    look by look to its stopping rule; the verdicts a study reaches before it stops count."""
+    look by look to its stopping rule, the speed's level fixed by the first block as the
+    pipeline fixes it; the verdicts a study reaches before it stops count."""
     full = simulate.with_seeds(shape, design.block_seeds * design.max_blocks)
     rng = np.random.default_rng(seed)
     supported = np.zeros((design.max_blocks, CLAIM_COUNT))
+    contradicted = np.zeros((design.max_blocks, CLAIM_COUNT))
     all_supported = np.zeros(design.max_blocks)
+    all_decided = np.zeros(design.max_blocks)
     stop = [claim - 1 for claim in design.stop_claims]
     stopped = np.zeros(design.max_blocks)
     false = np.zeros(CLAIM_COUNT)
@@ -54,24 +62,28 @@ def calibrate_design(shape: simulate.Shape, design: Design, scenario: simulate.S
     done = 0
     while done < replications:
         count = min(block, replications - done)
-        looks = run_looks(simulate.draw_studies(full, scenario, count, rng), design, n_permutations, seed + done)
+        data = simulate.draw_studies(full, scenario, count, rng, level_seeds=design.block_seeds)
+        looks = run_looks(data, design, n_permutations, seed + done)
         wrong = simulate.false_verdicts(looks.codes, scenario)
         false += wrong.sum(axis=0)
         any_false += np.any(wrong, axis=-1).sum()
         for look in range(1, design.max_blocks + 1):
             reached = (looks.decided_at > 0) & (looks.decided_at <= look)
             supported[look - 1] += np.sum(reached & (looks.codes == 1), axis=0)
+            contradicted[look - 1] += np.sum(reached & (looks.codes == -1), axis=0)
             all_supported[look - 1] += np.sum(np.all((reached & (looks.codes == 1))[..., stop], axis=-1))
+            all_decided[look - 1] += np.sum(np.all(reached[..., stop], axis=-1))
             stopped[look - 1] += np.sum((looks.stopped_at > 0) & (looks.stopped_at <= look))
         done += count
-    return DesignRates(scenario.name, replications, supported / replications, all_supported / replications,
-                       false / replications,
+    return DesignRates(scenario.name, replications, supported / replications, contradicted / replications,
+                       all_supported / replications, all_decided / replications, false / replications,
                        any_false / replications, stopped / replications,
                        float(1 + np.sum(1 - stopped[:-1] / replications)))
 
 
-# The learning curve's time constants and speed spreads searched when a scenario is fitted.
-TIME_CONSTANTS = (0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+# The learning curve's time constants and speed spreads searched when a scenario is fitted (a
+# reference that reaches half its success late, as the pilot's does, needs the long ones).
+TIME_CONSTANTS = (0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.25, 1.5, 2.0)
 SPEED_SPREADS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.6, 0.8)
 
 
@@ -116,3 +128,14 @@ def fitted_scenario(measured: dict, shape: simulate.Shape, replications: int = 2
             if distance < best_distance:
                 best, best_distance = candidate, distance
     return best
+
+
+def measured_pattern(measured: dict) -> dict[str, float]:
+    """Each cell's shift of logit final success against the reference, as measured
+    (validation/study/measure.py's JSON: the mean over shared training seeds of the cell's
+    logit success minus the reference's)."""
+    rows = [row for row in measured["effect_to_noise"] if row["quantity"] == "logit success"]
+    if not rows or not all(np.isfinite(row["mean"]) for row in rows):
+        raise UserError("the measured spread has no finite 'logit success' effect per cell; rerun "
+                        "validation/study/measure.py")
+    return {row["cell"]: float(row["mean"]) for row in rows}

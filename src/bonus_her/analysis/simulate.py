@@ -12,18 +12,22 @@ training seeds vary:
   run of its training seed;
 * z (and the speed draw w below) may be partly shared by all cells of one training seed,
   which train from the same initialisation and are tested on the same goals;
-* its learning curve: p (1 - exp(-(e + 1) / tau)) at evaluation point e, or a logistic rise
-  p expit(4 (e - tau) / tau) that starts late, with a time constant tau = tau_cell exp(omega w),
-  w standard normal: seeds also learn at different speeds;
+* its learning curve: a rise 1 - exp(-e / tau) at evaluation point e, or a logistic rise
+  expit(4 (e - tau) / tau) that starts late, scaled so that it ends at the plateau p at the
+  last point, with a time constant tau = tau_cell exp(omega w), w standard normal: seeds also
+  learn at different speeds, and a scenario's success is its median final success whatever
+  the speeds (a shift of a cell's plateau is the same shift of its final success);
 * per-epoch test success Binomial(m, curve) / m on fresh goals, and a final evaluation
   Binomial(n, p) / n over all test episodes;
 * the speed: episodes until the running mean of the curve stays at or above half the
-  reference's mean final success (bonus_her.analysis.stats.episodes_to_reach, as the pipeline does).
+  reference's mean final success (bonus_her.analysis.stats.episodes_to_reach, as the pipeline
+  does), over a sequential study's first block of seeds when one is given (draw_studies).
 
 Under a null scenario every cell is drawn like the reference, so no claim is true and any
 supported or contradicted verdict is false. An effect scenario makes one claim true and
 leaves the rest as in the null; the "paper" effect gives every cell the logit shift of its
-success over the reference's in the paper's table. `calibrate` runs the package's own claim
+success over the reference's in the paper's table, and a "pattern" effect the shifts it lists
+(a measured pattern, such as the pilot's), each cell learning at the reference's speeds. `calibrate` runs the package's own claim
 tests (bonus_her.analysis.claims) on many such studies at once and counts the verdicts.
 """
 
@@ -137,8 +141,10 @@ class Scenario:
     negative_shared: float = 0.0  # a further share common to the negative-bonus cells of a seed only
     reference_sd: float | None = None  # the reference's own sigma (None: seed_sd)
     test_seed_sd: float = 0.0  # logit sd of a test seed's success around its run's: beyond binomial
-    effect: str = ""  # which claim the scenario makes true: "" (none), "claim1".."claim5", or "paper"
+    effect: str = ""  # which claim the scenario makes true: "" (none), "claim1".."claim5", "paper" or "pattern"
     size: float = 1.0  # effect size: logit shift of success, or log factor of speed
+    # The "pattern" effect's logit shift of median final success per cell label (unlisted: 0).
+    shifts: tuple[tuple[str, float], ...] = ()
     # Verdicts (claim, +1 supported / -1 contradicted) that are right in this scenario although
     # it makes no claim true by design (a reference with its own spread makes claim 3 true).
     right_verdicts: tuple[tuple[int, int], ...] = ()
@@ -169,8 +175,9 @@ class Scenario:
         elif self.effect == "claim5" and cell.bonus > 0:
             eta, tau = eta - self.size, float(np.exp(self.size / 2))
         elif self.effect == "paper" and not cell.is_reference:
-            shift = paper_shift(cell)
-            eta, tau = eta + shift, float(np.exp(-shift / 2))
+            eta = eta + paper_shift(cell)
+        elif self.effect == "pattern":
+            eta = eta + dict(self.shifts).get(cell.label, 0.0)
         return eta, sigma, tau
 
 
@@ -195,7 +202,7 @@ NULL_SCENARIOS = (
     Scenario("null, heavily censored time to level", seed_sd=1.5, curve="logistic", speed_sd=0.6,
              time_constant=0.5),
 )
-# An effect of size s shifts the logit of success by s (claim 2: every negative-bonus cell;
+# An effect of size s shifts the logit of final success by s (claim 2: every negative-bonus cell;
 # claim 4: each negative series but its most adverse cell; claim 5: the positive cells, down),
 # makes a cell learn e^(s/2) times faster (claim 2) or slower (claim 5), makes the most
 # adverse cells learn e^s times faster (claim 1, less pressure less), and divides the
@@ -211,9 +218,22 @@ def effect_scenario(claim: int, size: float, base: Scenario = NULL_SCENARIOS[0])
 
 
 def paper_scenario(base: Scenario = NULL_SCENARIOS[0]) -> Scenario:
-    """Every cell as far from the reference as in the paper's table: claims 1, 2, 4 and 5 are
-    true there for the study's cells (its -10:NG series peaks at P = 50), claim 3 is false."""
+    """Every cell's median final success as far from the reference's (logit) as in the paper's
+    table, at the reference's speeds: claims 1, 2, 4 and 5 are true there for the study's cells
+    (its -10:NG series peaks at P = 50), claim 3 is false."""
     return replace(base, name="the paper's table", effect="paper", right_verdicts=((1, 1), (2, 1), (4, 1), (5, 1)))
+
+
+def pattern_scenario(base: Scenario, name: str, shifts: dict[str, float], scale: float = 1.0) -> Scenario:
+    """Each listed cell's median final success shifted (logit, against the reference) by
+    `scale` times its shift, at the reference's speeds and spread: a measured pattern taken as
+    the truth, or shrunk towards no effect (scale 0.5: halfway). Which verdicts are right is
+    the pattern's to say, so none is listed."""
+    if not (np.isfinite(scale) and scale >= 0) or not all(np.isfinite(v) for v in shifts.values()):
+        raise UserError(f"scenario {name!r}: a pattern's shifts must be finite and its scale a finite number >= 0; "
+                        f"got {shifts} at scale {scale}")
+    return replace(base, name=name, effect="pattern", right_verdicts=(),
+                   shifts=tuple((label, scale * float(shift)) for label, shift in sorted(shifts.items())))
 
 
 def _draws(size: tuple[int, int, int], shared: float, rng: np.random.Generator, negative: np.ndarray,
@@ -251,11 +271,16 @@ def _runs(shape: Shape, scenario: Scenario, size: tuple[int, int, int],
     return plateau, tau
 
 
-def _curve(plateau: np.ndarray, tau: np.ndarray, points: np.ndarray, curve: str = "exponential") -> np.ndarray:
-    """True success at the given evaluation points (1-based epochs): the last one is the final policy's."""
+def _rise(tau: np.ndarray, points: np.ndarray, curve: str) -> np.ndarray:
     if curve == "logistic":
-        return plateau[..., None] * expit(4 * (points - tau[..., None]) / tau[..., None])
-    return plateau[..., None] * (1 - np.exp(-points / tau[..., None]))
+        return expit(4 * (points - tau[..., None]) / tau[..., None])
+    return -np.expm1(-points / tau[..., None])
+
+
+def _curve(plateau: np.ndarray, tau: np.ndarray, points: np.ndarray, curve: str = "exponential") -> np.ndarray:
+    """True success at the given evaluation points (1-based epochs), the rise scaled to end at
+    the plateau at the last of them, the final policy's success."""
+    return plateau[..., None] * _rise(tau, points, curve) / _rise(tau, points[-1:], curve)
 
 
 def _final_successes(shape: Shape, scenario: Scenario, final: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -268,8 +293,11 @@ def _final_successes(shape: Shape, scenario: Scenario, final: np.ndarray, rng: n
     return rng.binomial(per_seed, shifted).sum(axis=-1).astype(float)
 
 
-def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.random.Generator) -> claim_data.StudyArrays:
-    """`replications` synthetic studies of this shape: arrays (replications, cells, seeds)."""
+def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.random.Generator,
+                 level_seeds: int | None = None) -> claim_data.StudyArrays:
+    """`replications` synthetic studies of this shape: arrays (replications, cells, seeds). The
+    speed's level is half the reference's mean final success over its first `level_seeds`
+    seeds (all when None), as the pipeline takes it over a sequential study's first block."""
     if replications < 1:
         raise UserError(f"replications must be 1 or more; got {replications}")
     size = (replications, len(shape.cells), shape.seeds)
@@ -279,7 +307,7 @@ def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.ra
     successes = _final_successes(shape, scenario, curve[..., -1], rng)
     trials = np.full(size, float(shape.test_episodes))
     reference = shape.cells.index(Cell(100, 0, "REF"))
-    threshold = stats.SPEED_FRACTION * (successes / trials)[:, reference, :].mean(axis=-1)
+    threshold = stats.SPEED_FRACTION * (successes / trials)[:, reference, :level_seeds].mean(axis=-1)
     episodes = np.arange(1, shape.epochs + 1) * shape.epoch_episodes
     time, _ = stats.episodes_to_reach(per_epoch, episodes, threshold[:, None, None], stats.RUNNING_WINDOW)
     return claim_data.StudyArrays(cells=shape.cells, successes=successes, trials=trials, auc=per_epoch.mean(axis=-1),

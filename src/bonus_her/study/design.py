@@ -44,6 +44,12 @@ class Design:
     def max_blocks(self) -> int:
         return len(self.spending)
 
+    def first_block(self, train_seeds: list[int] | tuple[int, ...]) -> tuple[int, ...]:
+        """The training seeds of the first block: the lowest block_seeds, the order in which
+        the looks take seeds. Their reference sets the speed levels of every look, so that
+        the first look's data, and so its verdicts, stay as they were when later blocks come."""
+        return tuple(sorted(train_seeds))[:self.block_seeds]
+
     def look_of(self, seeds: int) -> int:
         """The look a study of `seeds` training seeds is at: its complete blocks."""
         if seeds % self.block_seeds or not 1 <= seeds // self.block_seeds <= self.max_blocks:
