@@ -168,7 +168,8 @@ def analysis_design():
 
 def speed_level_seeds():
     """The training seeds whose reference sets the speed levels: a sequential study's first
-    block (fixed at its first look), or every seed of a study without a design (None)."""
+    block (fixed at its first look), or every seed of a study without a design (None).
+    """
     if STUDY.design is None:
         return None
     return list(STUDY.design.first_block(STUDY.train_seeds))
