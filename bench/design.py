@@ -27,7 +27,9 @@ null, checked in that order until one passes. If none qualifies, the candidate w
 highest probability is chosen, and the output says so. Its verdicts under the paper's shifts
 are reported beside it, whatever they are.
 
-Without --choose, the design reported is config/study.yaml's. Both print, per truth and look,
+Without --choose, the design reported is config/study.yaml's (--only: under one truth alone;
+"pilot, own spreads" is the pilot's pattern with its bonus cells' own, smaller, seed spread,
+which the rule does not use). Both print, per truth and look,
 each claim's supported / contradicted / inconclusive rates with the expected and the largest
 core-hours (the pilot's measured cost of a training with its evaluations, 4 cells a seed), as
 markdown tables, and write them as JSON.
@@ -84,10 +86,14 @@ def candidates() -> list[Design]:
 
 def truths(measured: simulate.Scenario, spread: dict) -> dict[str, simulate.Scenario]:
     pattern = design_calibration.measured_pattern(spread)
+    # The pilot's bonus cells, near the floor, varied far less than its reference (logit sd).
+    own_spreads = replace(measured, seed_sd=design_calibration.pooled_cell_sd(spread), reference_sd=measured.seed_sd)
     return {
         "paper": simulate.paper_scenario(measured),
         "pilot": simulate.pattern_scenario(measured, "the pilot's pattern", pattern),
         "pilot, halfway": simulate.pattern_scenario(measured, "the pilot's pattern shrunk halfway", pattern, 0.5),
+        "pilot, own spreads": simulate.pattern_scenario(
+            own_spreads, "the pilot's pattern, its cells' own spreads", pattern),
     }
 
 
@@ -204,6 +210,8 @@ def main() -> int:
     parser.add_argument("--spread", type=Path, default=REPO / "validation" / "study" / "study-pilot-spread.json",
                         help="the pilot's measured spread (validation/study/measure.py)")
     parser.add_argument("--out", type=Path, help="default bench/out/design.json (design-choice.json with --choose)")
+    parser.add_argument("--only", help="report config/study.yaml's design under this one truth alone "
+                                       "(paper; pilot; pilot, halfway; pilot, own spreads)")
     args = parser.parse_args()
     if not (np.isfinite(args.scale) and args.scale > 0) or args.permutations < 1:
         parser.error(f"--scale must be a positive number and --permutations 1 or more; got {args.scale}, "
@@ -221,6 +229,10 @@ def main() -> int:
     result = {"measured": {**measured.__dict__}, "training_core_hours": hours, "permutations": args.permutations,
               "replications": scaled, "truths": {name: {**scenario.__dict__} for name, scenario in truth.items()}}
     null_scenarios = nulls(measured)
+    if args.only is not None:
+        if args.only not in truth or args.choose:
+            parser.error(f"--only {args.only!r} is not allowed: one of {', '.join(truth)}, without --choose")
+        truth = {args.only: truth[args.only]}
     if args.choose:
         print(f"### Candidates under the pilot's pattern shrunk halfway (R = {scaled['choice']} each)\n")
         choice = choose(shape, truth["pilot, halfway"], null_scenarios, scaled["choice"], scaled["null"],
@@ -230,6 +242,9 @@ def main() -> int:
         if design is None:
             return _write(args.out or REPO / "bench" / "out" / "design-choice.json", result, start)
         out = args.out or REPO / "bench" / "out" / "design-choice.json"
+    elif args.only is not None:
+        design = read_study(REPO, [REPO / "config" / "study.yaml"]).design
+        out = args.out or REPO / "bench" / "out" / "design-truth.json"
     else:
         design = read_study(REPO, [REPO / "config" / "study.yaml"]).design
         out = args.out or REPO / "bench" / "out" / "design.json"

@@ -9,13 +9,26 @@
 #   100:0:REF               plain HER, the reference of every comparison (paper: 0.39)
 #   50:+1:B                 a random positive bonus (claim 5; paper: 0.20)
 # The design was chosen from the pilot (config/pilot.yaml, seeds 0-3, which do not count here;
-# docs/VALIDATION.md, "The study") by a rule fixed in bench/design.py, on all 16 of its
-# trainings, and is final, fixed before any of these seeds trains: blocks of 16 seeds, at most
-# 3, the level 0.05 spent evenly (1/60 a look), the study stopping once claims 2, 4 and 5 are
-# decided. A block is 64 trainings of about 0.68 core-hours each with their evaluations: 44
-# core-hours; the study expects 97 at the pilot's spread, at most 131. train_seeds lists the
-# blocks run so far (the first, not trained yet); `bonus-her status` says, once a look's
-# claims are tested, whether the study stops or which seeds the next block trains.
+# docs/VALIDATION.md, "The study") by the rule written in bench/design.py before it ran: the
+# lowest expected cost, with at most 4 blocks, that decides claims 2, 4 and 5 (supported or
+# contradicted) with probability 0.9 or more under the pilot's pattern shrunk halfway to no
+# effect, with any false verdict 0.05 or less under every null. Chosen (2026-12-25, before any
+# of these seeds finished): blocks of 16 seeds, at most 4, the level 0.05 spent evenly (0.0125
+# a look), the study stopping once claims 2, 4 and 5 are decided. It decides them in 0.91 of
+# synthetic studies under the pilot's pattern shrunk halfway (expected 120 core-hours, at most
+# 174), in 0.83 at look 1 under the pilot's pattern as measured (expected 51); under the
+# paper's shifts it supports all three by look 4 in only 0.21 (docs/STATISTICS.md). A block is
+# 64 trainings of about 0.68 core-hours each with their evaluations: 44 core-hours.
+# Pre-registered before the first look (docs/STATISTICS.md, "What a verdict is about"):
+#   - a verdict is about the bonus rule as trained here with baselines' defaults, the critic's
+#     target clipped to [-1/(1-gamma), 0] included, on FetchPush-v4 at 8,000 episodes; it says
+#     nothing about the rule under another clip, task or budget;
+#   - claim 3 is not tested at look 1: at 0.0125 its test over pairs of seeds needs 20 seeds;
+#   - claim 3 "supported" while the negative-bonus cells sit near the floor says that cells
+#     which hardly learn vary little, not that the bonus steadies learning.
+# train_seeds lists the blocks run so far (the first: 100-115); `bonus-her status` says, once
+# a look's claims are tested, whether the study stops or which seeds the next block trains.
+# Each look's verdicts stay as they were taken: the speed levels come from block 1's reference.
 # bonus_her.analysis.simulate's "study" shape is one block of this preset
 # (tests/test_calibration.py). A learning-curve point every 10 cycles (160 episodes) instead
 # of baselines' 50, on 80 test episodes: training is the same (a cycle does not depend on
@@ -29,7 +42,7 @@ series:
 train_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111, 112, 113, 114, 115]
 design:
   block_seeds: 16
-  spending: [0.016666666666666666, 0.016666666666666666, 0.016666666666666666]
+  spending: [0.0125, 0.0125, 0.0125, 0.0125]
   stop_when_decided: [2, 4, 5]
 test_seeds: [1001, 1002, 1003, 1004, 1005]
 test_episodes: 100

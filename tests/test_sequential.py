@@ -4,6 +4,7 @@ its configuration is checked before any training starts."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -186,7 +187,22 @@ def test_status_says_the_look_and_what_comes_next(tmp_path) -> None:
     assert look_line(tmp_path, study).endswith("its claims are tested when every training of this look is evaluated")
 
 
-@pytest.mark.slow  # 72 candidate scenarios of 200 studies each
+@pytest.mark.slow  # 104 candidate scenarios of 200 studies each
+def test_the_fitted_reference_ends_at_the_pilots_measured_success() -> None:
+    """The pilot's reference, fitted: its synthetic runs' median final success (the curve's
+    last point, before the test episodes' noise) is the pilot's measured one, expit of its
+    mean logit success (0.60), whatever the time constant the fit picks."""
+    spread = json.loads((REPO / "validation" / "study" / "study-pilot-spread.json").read_text())
+    measured = next(row for row in spread["spreads"] if row["cell"] == "100:0:REF" and row["quantity"] == "logit success")
+    shape = simulate.SHAPES["study"]
+    fitted = design_calibration.fitted_scenario(spread, shape)
+    plateau, tau = simulate._runs(shape, fitted, (1, len(shape.cells), 20_000), np.random.default_rng(3))
+    final = simulate._curve(plateau, tau, np.arange(1, shape.epochs + 1), fitted.curve)[0, ..., -1]
+    reference = shape.cells.index(Cell(100, 0, "REF"))
+    assert np.median(final[reference]) == pytest.approx(1 / (1 + np.exp(-measured["mean"])), abs=0.01)
+
+
+@pytest.mark.slow  # 104 candidate scenarios of 200 studies each
 def test_a_fitted_scenario_takes_the_measured_spread_and_recovers_the_curves_time_and_speed() -> None:
     shape = simulate.SHAPES["study"]
     truth = simulate.Scenario("truth", success=0.3, seed_sd=0.9, curve="logistic", time_constant=0.4, speed_sd=0.3)

@@ -139,3 +139,14 @@ def measured_pattern(measured: dict) -> dict[str, float]:
         raise UserError("the measured spread has no finite 'logit success' effect per cell; rerun "
                         "validation/study/measure.py")
     return {row["cell"]: float(row["mean"]) for row in rows}
+
+
+def pooled_cell_sd(measured: dict) -> float:
+    """The measured seed spread (logit success) of the cells other than the reference, pooled
+    as the root of their mean variance."""
+    sds = [row["sd"] for row in measured["spreads"]
+           if row["quantity"] == "logit success" and row["cell"] != REFERENCE.label]
+    if not sds or not all(np.isfinite(sds)):
+        raise UserError("the measured spread has no finite 'logit success' sd for a cell other than the "
+                        "reference; rerun validation/study/measure.py")
+    return float(np.sqrt(np.mean(np.square(sds))))
