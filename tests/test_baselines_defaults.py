@@ -41,7 +41,9 @@ BASELINES = {
     "replay_k": ("replay_k", 4),
     "norm_eps": ("norm_eps", 0.01),
     "norm_clip": ("norm_clip", 5.0),
-    "clip_target": ("clip_pos_returns (configure_ddpg)", True),
+    "clip_return": ("clip_return (configure_ddpg, on unless --clip_return 0)", True),
+    "clip_pos_returns": ("clip_pos_returns (configure_ddpg)", True),
+    "reward_scale": ("the reward as compute_reward gives it (times 1)", 1.0),
 }
 
 # The paper's protocol: FetchSlide, T = 60, 96,000 episodes, 2 workers of 2 parallel episodes.

@@ -171,9 +171,9 @@ def test_replace_finished_is_read_as_a_user_types_it(text, value):
 
 
 def test_nested_and_list_values_on_the_command_line_are_read_as_their_types():
-    study = on_the_command_line('training={"episodes": 60, "actor_lr": 3e-4, "polyak": 0.9, "clip_target": false}',
+    study = on_the_command_line('training={"episodes": 60, "actor_lr": 3e-4, "polyak": 0.9, "clip_return": false}',
                                 "train_seeds=[0, 1]", "tensorboard=false")
-    expected = TrainConfig(episodes=60, actor_lr=0.0003, polyak=0.9, clip_target=False)
+    expected = TrainConfig(episodes=60, actor_lr=0.0003, polyak=0.9, clip_return=False)
     assert study.training == expected and study.training.sha256() == expected.sha256()
     assert study.train_seeds == (0, 1) and study.tensorboard is False
     series = on_the_command_line('series=[{"bonus": -1, "stage": "B", "probabilities": [0, 50]}]').series
@@ -187,7 +187,9 @@ def test_nested_and_list_values_on_the_command_line_are_read_as_their_types():
     ('training={"episodes": 6.5}', ("config.training.episodes = '6.5'", "integer")),
     ('training={"actor_lr": nan}', ("config.training.actor_lr = 'nan'", "number")),
     ('training={"actor_lr": 1e999}', ("config.training.actor_lr = inf", "maximum of 1.0")),
-    ('training={"clip_target": maybe}', ("config.training.clip_target = 'maybe'", "true or false")),
+    ('training={"clip_return": maybe}', ("config.training.clip_return = 'maybe'", "true or false")),
+    ('training={"clip_target": false}', ("config.training: clip_target is no longer a setting", "clip_return",
+                                         "clip_pos_returns")),
     ("test_episodes=[3]", ("config.test_episodes = ['3']", "integer")),
 ])
 def test_bad_command_line_values_are_refused_in_one_line(entry, fragments):

@@ -10,15 +10,31 @@ from bonus_her.agent.normalizer import Normalizer
 from bonus_her.study.config import TrainConfig
 
 
-def test_target_is_clipped_to_minus_horizon_and_zero():
-    gamma = 1 - 1 / 60
-    reward = torch.tensor([[0.0], [-1.0], [5.0], [-20.0]])
-    next_q = torch.tensor([[0.5], [-10.0], [0.0], [-60.0]])
-    clipped = clipped_target(reward, next_q, gamma, clip=True)
-    raw = reward + gamma * next_q
-    np.testing.assert_allclose(clipped.numpy(), np.clip(raw.numpy(), -60.0, 0.0))
-    assert clipped.max() == 0.0 and clipped.min() == -60.0
-    torch.testing.assert_close(clipped_target(reward, next_q, gamma, clip=False), raw)
+# gamma = 1 - 1/60: the lower bound -1/(1-gamma) is -60. Unclipped targets: 0 + gamma * 0.5,
+# -1 + gamma * -10, 5 + 0, -20 + gamma * -60: above 0, inside, above 0, below -60.
+GAMMA = 1 - 1 / 60
+REWARD = torch.tensor([[0.0], [-1.0], [5.0], [-20.0]])
+NEXT_Q = torch.tensor([[0.5], [-10.0], [0.0], [-60.0]])
+UNCLIPPED = [GAMMA * 0.5, -1.0 - GAMMA * 10.0, 5.0, -20.0 - GAMMA * 60.0]
+
+
+@pytest.mark.parametrize("clip_return, clip_pos_returns, expected", [
+    (True, True, [0.0, UNCLIPPED[1], 0.0, -60.0]),
+    (True, False, [UNCLIPPED[0], UNCLIPPED[1], 5.0, -60.0]),
+    (False, True, [0.0, UNCLIPPED[1], 0.0, UNCLIPPED[3]]),
+    (False, False, UNCLIPPED),
+])
+def test_each_clip_switch_bounds_its_own_side_of_the_target(clip_return, clip_pos_returns, expected):
+    """baselines' clip_range = (-clip_return, 0 if clip_pos_returns else inf), with
+    clip_return = 1/(1-gamma) under --clip_return and inf without."""
+    target = clipped_target(REWARD, NEXT_Q, GAMMA, clip_return, clip_pos_returns)
+    np.testing.assert_allclose(target.squeeze(-1).numpy(), np.array(expected, np.float32), rtol=1e-6)
+
+
+def test_both_clip_switches_on_is_one_clamp_to_minus_horizon_and_zero():
+    """Bit for bit the clamp that every committed clipped training used."""
+    target = clipped_target(REWARD, NEXT_Q, GAMMA, True, True)
+    assert torch.equal(target, torch.clamp(REWARD + GAMMA * NEXT_Q, -1.0 / (1.0 - GAMMA), 0.0))
 
 
 def test_actor_loss_adds_the_action_l2_penalty():
@@ -165,6 +181,27 @@ def test_raw_inputs_are_clipped_on_both_sides_before_normalising():
         np.testing.assert_array_equal(agent.normalized_obs(far), agent.normalized_obs(edge))
         np.testing.assert_array_equal(agent.normalized_goal(far[:, :3]), agent.normalized_goal(edge[:, :3]))
         assert not np.array_equal(agent.normalized_obs(edge), agent.normalized_obs(edge * 0.5))
+
+
+def updated_weights(config: TrainConfig, batches: list[Transitions]) -> torch.Tensor:
+    agent = DDPG(config, 6, 3, 2, torch.Generator().manual_seed(11))
+    agent.update(batches)
+    return torch.cat([p.detach().flatten() for p in [*agent.actor.parameters(), *agent.critic.parameters()]])
+
+
+def test_reward_scale_multiplies_every_reward_of_the_update(rng):
+    """A scale of 3 updates as rewards three times as large do at scale 1, relabelled
+    transitions' rewards included (the batch has both kinds); a scale of 1 changes nothing."""
+    batches = [random_batch(rng, 8), random_batch(rng, 8)]
+    for batch in batches:
+        batch.relabelled[: len(batch.relabelled) // 2] = True
+    tripled = [dataclasses.replace(batch, reward=3 * batch.reward) for batch in batches]
+    plain = TrainConfig(hidden_units=8, hidden_layers=1)
+    scaled = updated_weights(TrainConfig(hidden_units=8, hidden_layers=1, reward_scale=3.0), batches)
+    assert torch.equal(scaled, updated_weights(plain, tripled))
+    assert not torch.equal(scaled, updated_weights(plain, batches))
+    assert torch.equal(updated_weights(TrainConfig(hidden_units=8, hidden_layers=1, reward_scale=1), batches),
+                       updated_weights(plain, batches))
 
 
 def test_the_update_batch_is_float32_as_in_baselines(rng):

@@ -23,12 +23,16 @@ from bonus_her.agent.normalizer import Normalizer
 from bonus_her.study.config import TrainConfig
 
 
-def clipped_target(reward: torch.Tensor, next_q: torch.Tensor, gamma: float, clip: bool) -> torch.Tensor:
-    """y = r + gamma * Q'(o', g, pi'(o', g)), clipped to [-1/(1-gamma), 0] when `clip`."""
+def clipped_target(reward: torch.Tensor, next_q: torch.Tensor, gamma: float, clip_return: bool,
+                   clip_pos_returns: bool) -> torch.Tensor:
+    """y = r + gamma * Q'(o', g, pi'(o', g)), clipped as baselines' two switches say: below at
+    -1/(1-gamma) with clip_return, above at 0 with clip_pos_returns."""
     target = reward + gamma * next_q
-    if clip:
-        target = torch.clamp(target, -1.0 / (1.0 - gamma), 0.0)
-    return target
+    lowest = -1.0 / (1.0 - gamma) if clip_return else None
+    highest = 0.0 if clip_pos_returns else None
+    if lowest is None and highest is None:
+        return target
+    return torch.clamp(target, lowest, highest)
 
 
 def actor_loss(q_of_pi: torch.Tensor, pi: torch.Tensor, max_u: float, action_l2: float) -> torch.Tensor:
@@ -152,7 +156,9 @@ class DDPG(Policy):
         with autocast:
             with torch.no_grad():
                 next_q = self.target_critic(batch["next_inputs"], self.target_actor(batch["next_inputs"]))
-                target = clipped_target(batch["reward"], next_q.float(), self.config.gamma, self.config.clip_target)
+                config = self.config
+                target = clipped_target(config.reward_scale * batch["reward"], next_q.float(), config.gamma,
+                                        config.clip_return, config.clip_pos_returns)
             q = self.critic(batch["inputs"], batch["action"])
             critic_loss = n_workers * functional.mse_loss(q.float(), target)
             pi = self.actor(batch["inputs"])

@@ -14,7 +14,7 @@ from typing import Any
 
 from bonus_her.analysis.checker import Checker, short
 from bonus_her.study.cells import Cell
-from bonus_her.study.config import TrainConfig, config_from_mapping
+from bonus_her.study.config import TrainConfig, config_from_record
 
 _STUDY = "the study's"
 
@@ -30,7 +30,7 @@ class StudyPlan:
     @classmethod
     def of(cls, training: dict[str, Any], test_seeds, test_episodes: int) -> "StudyPlan":
         """From the plain values the workflow passes its jobs."""
-        return cls(config_from_mapping(dict(training)), tuple(sorted(test_seeds)), test_episodes)
+        return cls(config_from_record(dict(training)), tuple(sorted(test_seeds)), test_episodes)
 
     @property
     def episodes(self) -> int:

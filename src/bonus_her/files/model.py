@@ -20,7 +20,7 @@ from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.files.run_files import MODEL_FILENAME
 from bonus_her.files.tensorfile import TensorFileError, load_tree, save_tree
 from bonus_her.study.cells import Cell
-from bonus_her.study.config import TrainConfig, config_from_mapping
+from bonus_her.study.config import TrainConfig, config_from_record
 
 MODEL_FORMAT = "bonus-her-model/2"
 # torch.save archives are zip files; a bare pickle starts with the PROTO opcode and its
@@ -96,7 +96,7 @@ def load_model(path: Path) -> SavedModel:
         model = SavedModel(
             cell=Cell.parse(tree["cell"]),
             seed=seed,
-            config=config_from_mapping(tree["config"]),
+            config=config_from_record(tree["config"]),
             actor=dict(tree["actor"]),
             critic=dict(tree["critic"]),
             obs_normalizer=dict(tree["obs_normalizer"]),

@@ -135,7 +135,12 @@ class TrainConfig:
     polyak: float = setting(0.95, "target <- polyak * target + (1 - polyak) * main, once per cycle", low=0.0, high=1.0)
     action_l2: float = setting(1.0, "weight of mean((pi / max_u)^2) in the actor loss", low=0.0, high=1e6)
     max_u: float = setting(1.0, "largest action magnitude; the actor outputs max_u * tanh", low=0.0, low_excluded=True, high=1e6)
-    clip_target: bool = setting(True, "clip y to [-1/(1-gamma), 0] as baselines does (clip_pos_returns)")
+    clip_return: bool = setting(True, "clip y below at -1/(1-gamma), the lowest return of rewards in [-1, 0] "
+                                      "(baselines' --clip_return)")
+    clip_pos_returns: bool = setting(True, "clip y above at 0 (baselines' clip_pos_returns, always on there)")
+    reward_scale: float = setting(1.0, "every training reward (bonus included, relabelled ones too) is multiplied by "
+                                       "it before the critic's target; the clip bounds stay", low=0.0,
+                                  low_excluded=True, high=1e6)
     # Replay and HER.
     buffer_size: int = setting(1_000_000, "transitions per worker's replay buffer", low=1, high=_MANY)
     replay_k: int = setting(4, "HER future strategy: future_p = 1 - 1/(1 + k); 4 gives 0.8", low=0, high=1000)
@@ -209,7 +214,9 @@ class TrainConfig:
         return dataclasses.replace(self, **{k: v for k, v in overrides.items() if v is not None})
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The settings in their record form (record_form): what train.json, the model file
+        and the checkpoint hold, and what `sha256` hashes."""
+        return record_form(dataclasses.asdict(self))
 
     def sha256(self) -> str:
         canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
@@ -217,6 +224,46 @@ class TrainConfig:
 
 
 FIELD_NAMES = tuple(f.name for f in fields(TrainConfig))
+
+# The record form. Trainings were recorded (and hashed) while one setting, `clip_target`,
+# switched both bounds of the target together; baselines' two switches replaced it. So that
+# those records keep their meaning and their hash, a record holds `clip_target` where the two
+# switches agree (true: both bounds, false: neither) and the two switches only where they
+# differ, which no earlier training could. A setting added since is left out of the record
+# at the value every earlier training had in effect.
+JOINT_CLIP = "clip_target"
+CLIP_SWITCHES = ("clip_return", "clip_pos_returns")
+EARLIER_VALUES = {"reward_scale": 1.0}
+
+
+def record_form(settings: dict[str, Any]) -> dict[str, Any]:
+    """Every setting of `settings` (all of TrainConfig's fields) as a record holds it, in
+    field order, `clip_target` in `clip_return`'s place."""
+    joint = settings["clip_return"] == settings["clip_pos_returns"]
+    record = {}
+    for name, value in settings.items():
+        if name in EARLIER_VALUES and value == EARLIER_VALUES[name]:
+            continue
+        if joint and name in CLIP_SWITCHES:
+            if name == CLIP_SWITCHES[0]:
+                record[JOINT_CLIP] = value
+            continue
+        record[name] = value
+    return record
+
+
+def settings_of_record(record: dict[str, Any]) -> dict[str, Any]:
+    """A record's settings under TrainConfig's field names: `clip_target` as both switches,
+    a setting it leaves out at its earlier value; anything else as it is (for the checks)."""
+    settings = {name: value for name, value in EARLIER_VALUES.items() if name not in record}
+    for name, value in record.items():
+        if name == JOINT_CLIP and not set(CLIP_SWITCHES) & set(record):
+            settings |= dict.fromkeys(CLIP_SWITCHES, value)
+        else:
+            settings[name] = value
+    return settings
+
+
 # The agent's settings that the report's text describes (bonus_her.report.pdf.run_macros).
 REPORTED_AGENT_SETTINGS = ("hidden_layers", "hidden_units", "replay_k", "n_workers")
 _JSON_TYPES = {"int": "integer", "float": "number", "bool": "boolean", "str": "string"}
@@ -243,9 +290,35 @@ def training_schema() -> dict[str, Any]:
     return {"type": "object", "additionalProperties": False, "properties": properties}
 
 
+def refuse_retired(mapping: Any, where: str = "") -> None:
+    """One line for settings a person wrote that still name `clip_target`: what replaces it."""
+    if isinstance(mapping, dict) and JOINT_CLIP in mapping:
+        value = shown(mapping[JOINT_CLIP])
+        raise UserError(f"{JOINT_CLIP}{where} is no longer a setting: baselines' two switches replace it, "
+                        f"clip_return (y >= -1/(1-gamma)) and clip_pos_returns (y <= 0), both true by default; "
+                        f"{JOINT_CLIP}: {value} was both set to {value}")
+
+
 def config_from_mapping(mapping: dict[str, Any], where: str = "") -> TrainConfig:
+    """Training settings a person wrote (a config file, the command line)."""
     if not isinstance(mapping, dict):
         raise UserError(f"training settings must be a mapping of setting: value, not {type(mapping).__name__}")
+    refuse_retired(mapping, where)
+    return _config(mapping, where)
+
+
+def config_from_record(record: dict[str, Any]) -> TrainConfig:
+    """Training settings in their record form (TrainConfig.to_dict: a training's files, the
+    workflow's params)."""
+    if not isinstance(record, dict):
+        raise UserError(f"training settings must be a mapping of setting: value, not {type(record).__name__}")
+    if JOINT_CLIP in record and set(CLIP_SWITCHES) & set(record):
+        raise UserError(f"a record of training settings holds {JOINT_CLIP} beside {' or '.join(CLIP_SWITCHES)}; "
+                        f"it holds one or the other")
+    return _config(settings_of_record(record))
+
+
+def _config(mapping: dict[str, Any], where: str = "") -> TrainConfig:
     unknown = sorted(set(mapping) - set(FIELD_NAMES))
     if unknown:
         raise UserError(f"unknown training setting {unknown[0]!r}{where}; allowed: {', '.join(FIELD_NAMES)}")

@@ -24,7 +24,14 @@ import yaml
 from bonus_her.common.errors import MAX_SEED, UserError
 from bonus_her.common.yamlfile import read_mapping
 from bonus_her.study.cells import Cell
-from bonus_her.study.config import TrainConfig, config_from_mapping, numbers_read, shown, training_schema
+from bonus_her.study.config import (
+    TrainConfig,
+    config_from_mapping,
+    numbers_read,
+    refuse_retired,
+    shown,
+    training_schema,
+)
 from bonus_her.study.design import Design, design_from_config
 from bonus_her.study.tasks import check_env_id
 
@@ -256,6 +263,10 @@ def load_study(config: dict[str, Any]) -> Study:
                         "a list far longer than a study needs); the paper's grid holds 139")
     if "training" in config:
         config = {**config, "training": numbers_read(config["training"])}
+        try:  # before the schema, whose line would only call it unknown
+            refuse_retired(config["training"])
+        except UserError as error:
+            raise UserError(f"config.training: {error}") from None
     validate_schema(config)
     train_seeds, test_seeds = tuple(config["train_seeds"]), tuple(config["test_seeds"])
     shared = sorted(set(train_seeds) & set(test_seeds))

@@ -14,13 +14,14 @@ trainings' seconds per episode.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import sys
 from pathlib import Path
 
 from bonus_her.common.errors import UserError
-from bonus_her.study.config import TrainConfig
+from bonus_her.study.config import TrainConfig, settings_of_record
 from bonus_her.study.layout import (
     CURVE,
     EVALUATION,
@@ -45,15 +46,15 @@ def settings_differing(used: object, training: TrainConfig) -> set[str]:
     when it is no mapping: such a file is left to collect_run's checks)."""
     if not isinstance(used, dict):
         return set()
-    wanted = training.to_dict()
-    return {name for name in wanted if used.get(name) != wanted[name]}
+    used, wanted = settings_of_record(used), dataclasses.asdict(training)
+    return {name for name in wanted.keys() | used.keys() if used.get(name) != wanted.get(name)}
 
 
 def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[int, dict[str, tuple[list, object]]]:
     """How many finished trainings under `results` used other settings than `training`, and
     per changed setting (the values they used, the value now). Unreadable files are left to
     collect_run's checks."""
-    wanted = training.to_dict()
+    wanted = dataclasses.asdict(training)
     count, changed = 0, {}
     for summary_path in sorted(Path(results).glob("cells/*/seed*/" + Path(SUMMARY).name)):
         try:
@@ -63,8 +64,9 @@ def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[
         differing = settings_differing(used, training)
         if differing:
             count += 1
+            used = settings_of_record(used)
             for name in differing:
-                earlier = changed.setdefault(name, ([], wanted[name]))[0]
+                earlier = changed.setdefault(name, ([], wanted.get(name)))[0]
                 if used.get(name) not in earlier:
                     earlier.append(used.get(name))
     return count, dict(sorted(changed.items()))

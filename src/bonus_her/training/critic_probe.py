@@ -84,12 +84,15 @@ def probe_model(model_path: Path, episodes: int = 100, transitions: int = 20_000
     batch = probe_transitions(agent, model, episodes, transitions, seed)
     inputs = torch.from_numpy(agent.normalized_inputs(batch.obs, batch.goal))
     next_inputs = torch.from_numpy(agent.normalized_inputs(batch.next_obs, batch.goal))
-    reward = torch.from_numpy(batch.reward.astype(np.float32))[:, None]
-    gamma = agent.config.gamma
+    config = agent.config
+    # The reward the critic learnt from: the training reward times reward_scale.
+    scaled_reward = (config.reward_scale * batch.reward).astype(np.float32)
+    reward = torch.from_numpy(scaled_reward)[:, None]
+    gamma = config.gamma
     with torch.no_grad():
         next_q = agent.critic(next_inputs, agent.actor(next_inputs))
         unclipped = reward + gamma * next_q
-        target = clipped_target(reward, next_q, gamma, agent.config.clip_target)
+        target = clipped_target(reward, next_q, gamma, config.clip_return, config.clip_pos_returns)
         q = agent.critic(inputs, torch.from_numpy(batch.action.astype(np.float32)))
     policy_action = agent.actor(inputs).detach().requires_grad_(True)
     agent.critic(inputs, policy_action).sum().backward()
@@ -97,5 +100,5 @@ def probe_model(model_path: Path, episodes: int = 100, transitions: int = 20_000
     return {
         "cell": model.cell.label, "seed": model.seed, "episodes": episodes,
         **critic_summary(q.squeeze(-1).numpy(), target.squeeze(-1).numpy(), unclipped.squeeze(-1).numpy(),
-                         gradient.numpy(), batch.reward, batch.relabelled, -1.0 / (1.0 - gamma)),
+                         gradient.numpy(), scaled_reward, batch.relabelled, -1.0 / (1.0 - gamma)),
     }
