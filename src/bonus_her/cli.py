@@ -184,10 +184,12 @@ def _status(args: argparse.Namespace) -> None:
 
 def _archive(args: argparse.Namespace) -> None:
     from bonus_her.study.archive import ARCHIVE, archive
+    from bonus_her.study.integrity import MANIFEST
 
     count = archive(args.root, args.run)
     print(f"archived {count} finished training{'s' if count != 1 else ''} of results/{args.run} into "
-          f"{ARCHIVE / args.run} (commit it to keep them)", file=sys.stderr)
+          f"{ARCHIVE / args.run}, every archived file checked and listed in {ARCHIVE / args.run / MANIFEST} "
+          "(commit them to keep them)", file=sys.stderr)
 
 
 def _restore(args: argparse.Namespace) -> None:
@@ -195,7 +197,8 @@ def _restore(args: argparse.Namespace) -> None:
 
     count = restore(args.root, args.run)
     print(f"restored {count} file{'s' if count != 1 else ''} of {ARCHIVE / args.run} into results/{args.run}; "
-          "a dry run of its snakemake command now plans none of those trainings", file=sys.stderr)
+          "every file checked against its manifest; a dry run of its snakemake command now plans none of those "
+          "trainings", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,9 +3,10 @@ trainer that writes them and for everything that reads them (without importing t
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
+
+from bonus_her.study.integrity import file_sha256  # noqa: F401 - named here for the readers of these files
 
 MODEL_FILENAME = "model.safetensors"
 CURVE_COLUMNS = (
@@ -37,10 +38,3 @@ class TrainOutputs:
 
     def paths(self) -> tuple[Path, ...]:
         return (self.model, self.curve, self.summary, self.timing)
-
-
-def file_sha256(path: Path) -> str:
-    """The sha256 of a file's bytes: how an evaluation and train.json name the model file they
-    describe, so that collect_run can tell that model from another training's."""
-    with open(path, "rb") as file:
-        return hashlib.file_digest(file, "sha256").hexdigest()

@@ -3,9 +3,21 @@
 A long study outlives the machine it runs on: its finished trainings are archived under
 validation/study/<run>/ (the files the tables need: the model, the learning curve, the
 training summary and timing, the evaluations and the run record; never a checkpoint) and
-committed, and a fresh clone restores them into results/<run>/ with one command. Restored
-files get modification times in the order Snakemake expects of its rules (each output newer
-than its inputs), so that a dry run plans no training that was finished.
+committed, and a fresh clone restores them into results/<run>/ with one command.
+
+The archive is the study's evidence, so neither direction trusts the file system:
+- archive verifies each training's model against the sha256 its train.json and evaluations
+  name before copying it, and writes a manifest (SHA256SUMS) of every archived file, to be
+  committed with them; run again, it copies what is new and refreshes the manifest after
+  checking the files already listed against it and those not yet listed against their records;
+- restore checks every archived file against the manifest and every model against its
+  records before it copies anything, and refuses a Git LFS pointer in a model's place;
+- the run name is one path component, and no symlink is followed: none may stand in the
+  archive (from validation/ down) nor in a run's trainings (results/<run>/cells/ down).
+  Where results/ or results/<run> itself lives (a symlink to a larger disk) is the user's choice.
+Restored files are dated in the past, in the order Snakemake expects of its rules (each
+output newer than its inputs, all newer than the package's code), so that a dry run plans
+no training that was finished and a pipeline started at once meets no file from the future.
 """
 
 from __future__ import annotations
@@ -16,8 +28,18 @@ import shutil
 import time
 from pathlib import Path
 
+import bonus_her
 from bonus_her.common.atomic import write_atomic
 from bonus_her.common.errors import UserError
+from bonus_her.study.integrity import (
+    MANIFEST,
+    file_sha256,
+    is_lfs_pointer,
+    lfs_pointer_line,
+    manifest_text,
+    model_problem,
+    read_manifest,
+)
 from bonus_her.study.layout import CURVE, EVALUATION, MODEL, RUN_RECORD, SUMMARY, TIMING, results_dir
 
 ARCHIVE = Path("validation/study")
@@ -25,6 +47,19 @@ ARCHIVE = Path("validation/study")
 TRAINING_FILES = tuple(Path(pattern).name for pattern in (MODEL, CURVE, SUMMARY, TIMING))
 EVALUATIONS = Path(EVALUATION).parent.name  # eval/
 RECORD = Path(RUN_RECORD).name
+CELLS = Path(MODEL).parts[0]  # cells/
+
+
+def check_run_name(run: str) -> None:
+    """A run name is one path component, as the config's `run:` (no separator, no `..`)."""
+    from bonus_her.study.preset import study_schema  # the schema's pattern, defined once
+    import re
+
+    spec = study_schema()["properties"]["run"]
+    if not re.fullmatch(spec["pattern"], run) or len(run) > spec["maxLength"]:
+        raise UserError(f"run name {run!r} is not allowed: it must be one folder name of letters, digits, '_', '.' "
+                        f"and '-', starting with a letter or digit (at most {spec['maxLength']} characters); "
+                        "nothing was copied")
 
 
 def _finished(training: Path) -> bool:
@@ -43,6 +78,30 @@ def training_files(training: Path) -> list[Path]:
 def finished_trainings(results: Path) -> list[Path]:
     """Each finished training's folder (cells/<cell>/seed<k>), relative to `results`."""
     return sorted(path.relative_to(results) for path in Path(results).glob("cells/*/seed*") if _finished(path))
+
+
+def first_symlink(top: Path, below: Path) -> Path | None:
+    """The first symlink on the way from `top` down to `below` (`top` itself not counted),
+    or anywhere in the tree under `below`, never following one; None if there is none."""
+    top, below = Path(top), Path(below)
+    for depth in range(1, len(below.relative_to(top).parts) + 1):
+        part = top.joinpath(*below.relative_to(top).parts[:depth])
+        if part.is_symlink():
+            return part
+    if not below.is_dir():
+        return None
+    for directory, folders, files in os.walk(below):
+        for name in sorted(folders + files):
+            if (Path(directory) / name).is_symlink():
+                return Path(directory) / name
+    return None
+
+
+def _refuse_symlinks(root: Path, run: str) -> None:
+    for top, below in ((root, root / ARCHIVE / run), (root / results_dir(run), root / results_dir(run) / CELLS)):
+        if (link := first_symlink(top, below)) is not None:
+            raise UserError(f"{link} is a symlink (to {os.readlink(link)}): archive and restore follow none, in "
+                            f"{below} or on the way to it; replace it with the file or folder itself; nothing was copied")
 
 
 def _copy(source: Path, target: Path) -> None:
@@ -66,42 +125,134 @@ def _plan(source_root: Path, target_root: Path) -> list[tuple[Path, Path]]:
     return copies
 
 
-def _in_rule_order(copies: list[tuple[Path, Path]]) -> list[tuple[Path, Path]]:
-    def rank(pair: tuple[Path, Path]) -> int:
-        name = pair[1]
-        return 2 if name.name == RECORD else 1 if name.parent.name == EVALUATIONS else 0
+def _rank(path: Path) -> int:
+    """A training file's place in the rules' order: training files, evaluations, the run record."""
+    return 2 if path.name == RECORD else 1 if path.parent.name == EVALUATIONS else 0
 
-    return sorted(copies, key=rank)
+
+def _in_rule_order(copies: list[tuple[Path, Path]]) -> list[tuple[Path, Path]]:
+    return sorted(copies, key=lambda pair: _rank(pair[1]))
+
+
+def _training_of(path: Path) -> Path:
+    return path.parent.parent if path.parent.name == EVALUATIONS else path.parent
+
+
+def _archived_files(archive_root: Path) -> dict[str, Path]:
+    """Relative POSIX path -> file, of every file of the finished trainings in an archive."""
+    return {(training / name).as_posix(): archive_root / training / name
+            for training in finished_trainings(archive_root) for name in training_files(archive_root / training)}
+
+
+def _damaged_line(problem: str, run: str) -> str:
+    return (f"{problem}; the archive of {run!r} is damaged: get the committed files back with "
+            f"`git checkout -- {ARCHIVE / run}` (or clone the repository afresh); nothing was copied")
+
+
+def _verify_archived(folders: list[Path], run: str) -> None:
+    """Each archived model is a file of the bytes its train.json and evaluations name."""
+    for folder in folders:
+        if (problem := model_problem(folder)) is not None:
+            raise UserError(_damaged_line(problem, run))
+
+
+def _verify_results(folders: list[Path], root: Path) -> None:
+    """Each model about to be archived is the one its train.json and evaluations name."""
+    for folder in folders:
+        if (problem := model_problem(folder)) is not None:
+            raise UserError(f"{problem}; it is not archived: retrain it (rerun the snakemake command with "
+                            f"--forcerun {(folder / Path(MODEL).name).relative_to(root)}); nothing was copied")
+
+
+def _verify_against_manifest(files: dict[str, Path], listed: dict[str, str], run: str) -> None:
+    for name, path in files.items():
+        if is_lfs_pointer(path):
+            raise UserError(f"{lfs_pointer_line(path)}; nothing was copied")
+        if name in listed and file_sha256(path) != listed[name]:
+            raise UserError(_damaged_line(f"{path} does not have the sha256 that {MANIFEST} lists for it "
+                                                f"({file_sha256(path)[:12]}, listed {listed[name][:12]})", run))
+
+
+def _read_manifest_of(archive_root: Path, run: str) -> dict[str, str]:
+    try:
+        return read_manifest(archive_root / MANIFEST)
+    except FileNotFoundError:
+        return {}
+    except (ValueError, UnicodeDecodeError) as error:
+        raise UserError(_damaged_line(str(error), run)) from None
 
 
 def archive(root: Path, run: str) -> int:
     """Copy every finished training of results/<run> that the archive lacks into
-    validation/study/<run>; the number of trainings copied."""
+    validation/study/<run>, then write its manifest of every archived file; the number of
+    trainings copied. Without results/<run> it verifies the archived files and writes the
+    manifest only."""
     root = Path(root)
+    check_run_name(run)
     source, target = root / results_dir(run), root / ARCHIVE / run
-    if not source.is_dir():
+    if not source.is_dir() and not target.is_dir():
         raise UserError(f"{source} does not exist: run {run!r} has no results here to archive")
-    copies = _plan(source, target)
+    _refuse_symlinks(root, run)
+    listed = _read_manifest_of(target, run)
+    archived = _archived_files(target)
+    _verify_against_manifest(archived, listed, run)
+    _verify_archived(sorted({_training_of(path) for name, path in archived.items() if name not in listed}), run)
+    copies = _plan(source, target) if source.is_dir() else []
+    new_trainings = sorted({_training_of(from_path) for from_path, _ in copies})
+    for from_path, _ in copies:
+        if is_lfs_pointer(from_path):
+            raise UserError(f"{lfs_pointer_line(from_path)}; nothing was copied")
+    _verify_results(new_trainings, root)
     for from_path, to_path in copies:
         _copy(from_path, to_path)
-    return len({to_path.parent if to_path.parent.name != EVALUATIONS else to_path.parent.parent
-                for _, to_path in copies})
+    # Every listed file keeps its listed digest (checked above); a new one gets its own.
+    digests = {name: listed.get(name) or file_sha256(path) for name, path in _archived_files(target).items()}
+    write_atomic(target / MANIFEST, lambda file: file.write(manifest_text(digests)))
+    return len(new_trainings)
+
+
+def _newest_code_mtime() -> float:
+    """The latest modification time of the package's code, which collect_run lists as inputs."""
+    return max(path.stat().st_mtime for path in Path(bonus_her.__file__).parent.rglob("*.py"))
+
+
+def restore_dates(now: float, newest_code: float, steps: int = 3) -> list[float]:
+    """The modification times of the rule-ordered groups of restored files: increasing, all
+    before `now` (a pipeline started at once writes its outputs later than every restored
+    input) and, where the code is older than a few seconds, after the newest code file."""
+    low = min(max(newest_code, now - 3.0), now - 0.3)
+    return [low + (now - low) * (step + 1) / (steps + 1) for step in range(steps)]
 
 
 def restore(root: Path, run: str) -> int:
-    """Copy every archived training of `run` that results/<run> lacks back into it, its
-    files dated in rule order (training files, then evaluations, then the run record, each a
-    second apart and after every source file of the checkout); the number of files copied."""
+    """Copy every archived training of `run` that results/<run> lacks back into it, after
+    checking every archived file (see the module docstring), its files dated in rule order
+    (restore_dates); the number of files copied."""
     root = Path(root)
+    check_run_name(run)
     source, target = root / ARCHIVE / run, root / results_dir(run)
     if not source.is_dir():
         known = sorted(path.name for path in (root / ARCHIVE).glob("*") if path.is_dir())
         raise UserError(f"no archived study {run!r} under {root / ARCHIVE}; archived: {', '.join(known) or 'none'}")
+    _refuse_symlinks(root, run)
+    if not (source / MANIFEST).is_file():
+        raise UserError(f"{source / MANIFEST} does not exist, so the archived files cannot be checked: write it with "
+                        f"`bonus-her archive {run}` where they were archived, and commit it; nothing was copied")
+    listed = _read_manifest_of(source, run)
+    archived = _archived_files(source)
+    if unlisted := sorted(set(archived) - set(listed)):
+        raise UserError(f"{source / unlisted[0]} is not listed in {source / MANIFEST} ({len(unlisted)} files are not): "
+                        f"list them with `bonus-her archive {run}` where they were archived, and commit it; "
+                        "nothing was copied")
+    if absent := sorted(set(listed) - set(archived)):
+        raise UserError(_damaged_line(f"{source / absent[0]}, listed in {MANIFEST}, is missing "
+                                      f"({len(absent)} listed files are)", run))
+    _verify_against_manifest(archived, listed, run)
+    _verify_archived([source / training for training in finished_trainings(source)], run)
     copies = _in_rule_order(_plan(source, target))
-    now = time.time()
     for from_path, to_path in copies:
         _copy(from_path, to_path)
-    for from_path, to_path in copies:
-        step = 2 if to_path.name == RECORD else 1 if to_path.parent.name == EVALUATIONS else 0
-        os.utime(to_path, (now + step, now + step))
+    dates = restore_dates(time.time(), _newest_code_mtime())
+    for _, to_path in copies:
+        os.utime(to_path, (dates[_rank(to_path)],) * 2)
     return len(copies)
