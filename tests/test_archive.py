@@ -74,3 +74,21 @@ def test_an_unknown_run_is_named_with_the_archived_ones(tmp_path) -> None:
     (tmp_path / ARCHIVE / "study-pilot").mkdir(parents=True)
     with pytest.raises(UserError, match="no archived study 'pilot' under .*; archived: study-pilot"):
         restore(tmp_path, "pilot")
+
+
+def test_a_pipeline_started_right_after_a_restore_meets_no_clock_skew(tiny_run, tmp_path) -> None:
+    """check_runs, the first job after a restore, finishes in about a second: restored run
+    records dated after it stopped Snakemake ("older modification time than input") and
+    deleted runs.checked.json. Repeated, since it was a race."""
+    from pipeline_helpers import snakemake, workdir
+
+    source = tmp_path / "source"
+    shutil.copytree(tiny_run / "results", source / "results", ignore=shutil.ignore_patterns("checkpoints"))
+    archive(source, "tiny")
+    checked = "results/tiny/runs.checked.json"
+    for attempt in range(4):
+        fresh = workdir(tmp_path / f"fresh{attempt}")
+        shutil.copytree(source / ARCHIVE, fresh / ARCHIVE)
+        restore(fresh, "tiny")
+        result = snakemake(fresh, checked, "--configfile", "config/tiny.yaml")
+        assert result.returncode == 0 and (fresh / checked).is_file(), result.stderr[-3000:]

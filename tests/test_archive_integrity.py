@@ -1,0 +1,230 @@
+"""The archive as the study's evidence: every byte checked against the manifest written at
+archive time and against the model sha256 that the records name, every path kept inside,
+no symlink followed, and restored files dated in the past in the rules' order. Each case
+is refused in one line naming the file and the fix, copying nothing.
+
+Built from one of the committed pilot trainings (real files, no training run here)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+
+from bonus_her.common.errors import UserError
+from bonus_her.study.archive import ARCHIVE, archive, restore, restore_dates
+from bonus_her.study.integrity import LFS_POINTER_START, MANIFEST, read_manifest
+from bonus_her.study.layout import results_dir
+
+REPO = Path(__file__).resolve().parents[1]
+PILOT = REPO / ARCHIVE / "study-pilot"
+TRAINING = Path("cells/P0_B-10_NG/seed0")
+RUN = "kept"
+
+
+@pytest.fixture
+def results(tmp_path) -> Path:
+    """A checkout whose results/kept holds one finished pilot training, not archived yet."""
+    shutil.copytree(PILOT / TRAINING, tmp_path / results_dir(RUN) / TRAINING)
+    return tmp_path
+
+
+@pytest.fixture
+def clone(results, tmp_path) -> Path:
+    """A fresh checkout holding the archive of `results` (manifest included), no results."""
+    archive(results, RUN)
+    fresh = tmp_path / "clone"
+    shutil.copytree(results / ARCHIVE, fresh / ARCHIVE)
+    return fresh
+
+
+def files_under(folder: Path) -> list[Path]:
+    return sorted(path for path in folder.rglob("*") if path.is_file()) if folder.exists() else []
+
+
+def flip_last_byte(path: Path) -> None:
+    content = bytearray(path.read_bytes())
+    content[-1] ^= 1
+    path.write_bytes(bytes(content))
+
+
+def test_archive_writes_a_manifest_of_every_file_that_sha256sum_reads(results) -> None:
+    import hashlib
+
+    assert archive(results, RUN) == 1
+    kept = results / ARCHIVE / RUN
+    listed = read_manifest(kept / MANIFEST)
+    assert sorted(listed) == sorted(path.relative_to(kept).as_posix() for path in files_under(kept)
+                                    if path.name != MANIFEST)
+    assert len(listed) == 10  # model, curve, train.json, timing, five evaluations, run.json
+    assert all(hashlib.sha256((kept / name).read_bytes()).hexdigest() == digest for name, digest in listed.items())
+    before = (kept / MANIFEST).read_bytes()
+    assert archive(results, RUN) == 0 and (kept / MANIFEST).read_bytes() == before  # idempotent
+
+
+def test_archive_lists_files_archived_before_manifests_existed_after_checking_them(results) -> None:
+    archive(results, RUN)
+    kept = results / ARCHIVE / RUN
+    before = (kept / MANIFEST).read_bytes()
+    (kept / MANIFEST).unlink()  # an archive written by the code before manifests
+    shutil.rmtree(results / "results")
+    assert archive(results, RUN) == 0
+    assert (kept / MANIFEST).read_bytes() == before
+    (kept / MANIFEST).unlink()
+    flip_last_byte(kept / TRAINING / "model.safetensors")
+    with pytest.raises(UserError, match=r"model\.safetensors is not the model that .*test-seed1001\.json names .*"
+                                        r"git checkout -- validation/study/kept"):
+        archive(results, RUN)
+    assert not (kept / MANIFEST).exists()
+
+
+def test_restore_refuses_a_model_whose_bytes_changed_and_copies_nothing(clone) -> None:
+    flip_last_byte(clone / ARCHIVE / RUN / TRAINING / "model.safetensors")
+    with pytest.raises(UserError, match=r"validation/study/kept/cells/P0_B-10_NG/seed0/model\.safetensors does not "
+                                        r"have the sha256 that SHA256SUMS lists .*git checkout -- validation/study/kept"
+                                        r".* nothing was copied$"):
+        restore(clone, RUN)
+    assert files_under(clone / "results") == []
+
+
+def test_restore_refuses_a_model_whose_bytes_and_manifest_were_both_changed(clone) -> None:
+    """The manifest is not the only witness: the evaluations name the model too."""
+    kept = clone / ARCHIVE / RUN
+    flip_last_byte(kept / TRAINING / "model.safetensors")
+    (kept / MANIFEST).unlink()
+    archive_refusal = "is not the model that .*test-seed1001.json names"
+    with pytest.raises(UserError, match=archive_refusal):
+        archive(clone, RUN)
+    with pytest.raises(UserError, match="SHA256SUMS does not exist, so the archived files cannot be checked"):
+        restore(clone, RUN)
+    assert files_under(clone / "results") == []
+
+
+def test_restore_refuses_a_git_lfs_pointer_naming_git_lfs_pull(clone) -> None:
+    model = clone / ARCHIVE / RUN / TRAINING / "model.safetensors"
+    model.write_bytes(LFS_POINTER_START + b"\noid sha256:" + b"0" * 64 + b"\nsize 1000\n")
+    with pytest.raises(UserError, match=r"model\.safetensors is a Git LFS pointer, not the file itself .*"
+                                        r"`git lfs pull`.*clone the repository afresh"):
+        restore(clone, RUN)
+    assert files_under(clone / "results") == []
+
+
+def test_restore_refuses_an_archived_training_its_manifest_does_not_list(clone) -> None:
+    kept = clone / ARCHIVE / RUN
+    shutil.copytree(PILOT / "cells/P100_B0_REF/seed0", kept / "cells/P100_B0_REF/seed0")  # committed by older code
+    with pytest.raises(UserError, match=r"P100_B0_REF/seed0/curve\.csv is not listed in .*SHA256SUMS \(10 files are "
+                                        r"not\): list them with `bonus-her archive kept`"):
+        restore(clone, RUN)
+    assert files_under(clone / "results") == []
+    archive(clone, RUN)  # where they were archived: lists them after checking them
+    assert restore(clone, RUN) == 20
+
+
+def test_restore_refuses_an_archive_missing_a_listed_file(clone) -> None:
+    (clone / ARCHIVE / RUN / TRAINING / "eval/test-seed1003.json").unlink()
+    with pytest.raises(UserError, match=r"test-seed1003\.json, listed in SHA256SUMS, is missing"):
+        restore(clone, RUN)
+    assert files_under(clone / "results") == []
+
+
+@pytest.mark.parametrize("run", ["../outside-run", "..", "a/b", "/tmp/abs", "", ".hidden"])
+def test_a_run_name_is_one_path_component(results, run) -> None:
+    archive(results, RUN)
+    before = files_under(results)
+    for command in (archive, restore):
+        with pytest.raises(UserError, match=f"run name {run!r} is not allowed: it must be one folder name"):
+            command(results, run)
+    assert files_under(results) == before
+
+
+def test_restore_does_not_follow_an_archived_symlink_to_a_file_outside(clone, tmp_path) -> None:
+    secret = tmp_path / "outside.bin"
+    model = clone / ARCHIVE / RUN / TRAINING / "model.safetensors"
+    shutil.copy(model, secret)  # even with the right bytes
+    model.unlink()
+    model.symlink_to(secret)
+    with pytest.raises(UserError, match=r"model\.safetensors is a symlink \(to .*outside\.bin\): archive and restore "
+                                        r"follow none.*nothing was copied"):
+        restore(clone, RUN)
+    assert files_under(clone / "results") == []
+
+
+def test_restore_does_not_follow_a_symlinked_archive_folder(clone, tmp_path) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    shutil.move(clone / ARCHIVE / RUN / "cells", elsewhere)
+    (clone / ARCHIVE / RUN / "cells").symlink_to(elsewhere)
+    with pytest.raises(UserError, match=r"validation/study/kept/cells is a symlink"):
+        restore(clone, RUN)
+
+
+def test_restore_does_not_write_through_a_symlink_in_the_results_trainings(clone, tmp_path) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (clone / results_dir(RUN) / "cells/P0_B-10_NG").mkdir(parents=True)
+    (clone / results_dir(RUN) / TRAINING).symlink_to(elsewhere)
+    with pytest.raises(UserError, match=r"results/kept/cells/P0_B-10_NG/seed0 is a symlink"):
+        restore(clone, RUN)
+    assert files_under(elsewhere) == []
+
+
+def test_archive_does_not_copy_a_symlinked_results_file(results, tmp_path) -> None:
+    secret = tmp_path / "secret"
+    secret.write_text("a secret\n")
+    timing = results / results_dir(RUN) / TRAINING / "timing.csv"
+    timing.unlink()
+    timing.symlink_to(secret)
+    with pytest.raises(UserError, match=r"timing\.csv is a symlink \(to .*secret\)"):
+        archive(results, RUN)
+    assert files_under(results / ARCHIVE) == []
+
+
+def test_a_symlinked_results_root_is_the_users_choice_of_disk(results, tmp_path) -> None:
+    """results/ (or results/<run>) on another disk, linked: archived and restored through."""
+    disk = tmp_path / "disk"
+    shutil.move(results / "results", disk)
+    (results / "results").symlink_to(disk)
+    assert archive(results, RUN) == 1
+    shutil.rmtree(disk / RUN)
+    assert restore(results, RUN) == 10
+
+
+def test_archive_refuses_a_results_model_that_its_records_do_not_name(results) -> None:
+    flip_last_byte(results / results_dir(RUN) / TRAINING / "model.safetensors")
+    with pytest.raises(UserError, match=r"is not the model that .*names.*it is not archived: retrain it \(rerun the "
+                                        r"snakemake command with --forcerun results/kept/cells/P0_B-10_NG/seed0/"
+                                        r"model\.safetensors\)"):
+        archive(results, RUN)
+    assert files_under(results / ARCHIVE) == []
+
+
+def test_restored_files_are_dated_in_the_past_in_the_rules_order(clone) -> None:
+    restore(clone, RUN)
+    after = time.time()
+    folder = clone / results_dir(RUN) / TRAINING
+    times = {path.relative_to(folder).as_posix(): path.stat().st_mtime for path in files_under(folder)}
+    training = [times[name] for name in ("model.safetensors", "curve.csv", "train.json", "timing.csv")]
+    evaluations = [value for name, value in times.items() if name.startswith("eval/")]
+    assert max(training) < min(evaluations) and max(evaluations) < times["run.json"] < after
+
+
+@pytest.mark.parametrize("code_age", [0.0, 1.0, 60.0, -5.0])
+def test_restore_dates_are_increasing_and_before_now(code_age) -> None:
+    now = 1_000_000.0
+    dates = restore_dates(now, now - code_age)
+    assert dates == sorted(dates) and len(set(dates)) == 3 and dates[-1] < now
+    if code_age >= 1.0:
+        assert dates[0] > now - code_age  # newer than the code, which collect_run takes as input
+
+
+def test_the_command_line_refuses_in_one_line(clone, capsys) -> None:
+    from bonus_her.cli import main
+
+    flip_last_byte(clone / ARCHIVE / RUN / TRAINING / "model.safetensors")
+    assert main(["restore", RUN, "--root", str(clone)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("bonus-her restore: error: ")
+    assert main(["restore", "../outside-run", "--root", str(clone)]) == 2
+    assert not (clone / "outside-run").exists()
