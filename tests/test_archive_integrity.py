@@ -228,3 +228,31 @@ def test_the_command_line_refuses_in_one_line(clone, capsys) -> None:
     assert err.count("\n") == 1 and err.startswith("bonus-her restore: error: ")
     assert main(["restore", "../outside-run", "--root", str(clone)]) == 2
     assert not (clone / "outside-run").exists()
+
+
+def test_check_runs_refuses_a_model_that_its_records_do_not_name(results, tmp_path) -> None:
+    """A restored run record is newer than its model, so collect_run does not run again:
+    check_runs, the job before the tables, checks the model's bytes itself."""
+    from bonus_her.analysis.checker import ResultFileError
+    from bonus_her.analysis.expected import StudyPlan
+    from bonus_her.analysis.results import check_run_records
+    from bonus_her.study.cells import Cell
+    from bonus_her.study.preset import read_study
+
+    study = read_study(REPO, [REPO / "config/pilot.yaml"])
+    plan = StudyPlan.of(study.training.to_dict(), study.test_seeds, study.test_episodes)
+    folder = results / results_dir(RUN) / TRAINING
+    runs = [(folder / "run.json", Cell.parse("0:-10:NG"), 0)]
+    check_run_records(runs, plan, tmp_path / "checked.json")  # the genuine files pass
+    model = folder / "model.safetensors"
+    genuine = model.read_bytes()
+    flip_last_byte(model)
+    with pytest.raises(ResultFileError, match=r"model\.safetensors is not the model that .*test-seed1001\.json names "
+                                              r".*--forcerun .*model\.safetensors"):
+        check_run_records(runs, plan, tmp_path / "checked2.json")
+    model.write_bytes(LFS_POINTER_START + b"\n")
+    with pytest.raises(ResultFileError, match=r"model\.safetensors is a Git LFS pointer"):
+        check_run_records(runs, plan, tmp_path / "checked2.json")
+    assert not (tmp_path / "checked2.json").exists()
+    model.write_bytes(genuine)
+    check_run_records(runs, plan, tmp_path / "checked2.json")

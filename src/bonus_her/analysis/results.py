@@ -37,8 +37,9 @@ from bonus_her.analysis.checker import (
 from bonus_her.analysis.expected import StudyPlan
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.common.errors import MAX_SEED, UserError
-from bonus_her.files.run_files import CURVE_COLUMNS, REPLAY_KEYS, REWARD_STAGES, file_sha256
+from bonus_her.files.run_files import CURVE_COLUMNS, MODEL_FILENAME, REPLAY_KEYS, REWARD_STAGES, file_sha256
 from bonus_her.study.cells import Cell
+from bonus_her.study.integrity import model_problem
 
 RUN_RECORD_FORMAT = "bonus-her-run/1"
 _TOLERANCE = 1e-9
@@ -278,8 +279,21 @@ def check_run_records(runs: list[tuple[Path, Cell, int]], plan: StudyPlan, out: 
         path = Path(path)
         record = read_run_record(path)
         expected.check_record(Checker(path, rerun_hint(path)), record, plan, cell, seed)
+        check_model_bytes(path.parent)
         checked.append({"run": str(path), "sha256": _record_digest(record)})
     write_json_atomic(out, checked)
+
+
+def check_model_bytes(training: Path) -> None:
+    """The model beside a run record is the one its train.json and evaluations name. Checked
+    here, not only in collect_run: a restored run record is newer than its model, so that
+    collect_run does not run again, and the model's bytes may have changed since without its
+    date (a copy that keeps dates, a disk error, a clone without git-lfs). A deleted model is
+    left to `bonus-her status`, which names the command that rebuilds it."""
+    model = Path(training) / MODEL_FILENAME
+    if model.exists() and (problem := model_problem(training)) is not None:
+        raise ResultFileError(model, problem, f"{retrain_hint(model)} (or, for an archived training, delete the model "
+                                              "and run `bonus-her restore` with the run's name)")
 
 
 def check_run_record(record: dict, path: Path) -> None:

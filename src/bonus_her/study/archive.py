@@ -48,6 +48,7 @@ TRAINING_FILES = tuple(Path(pattern).name for pattern in (MODEL, CURVE, SUMMARY,
 EVALUATIONS = Path(EVALUATION).parent.name  # eval/
 RECORD = Path(RUN_RECORD).name
 CELLS = Path(MODEL).parts[0]  # cells/
+MODEL_NAME = Path(MODEL).name
 
 
 def check_run_name(run: str) -> None:
@@ -153,15 +154,15 @@ def _verify_archived(folders: list[Path], run: str) -> None:
     """Each archived model is a file of the bytes its train.json and evaluations name."""
     for folder in folders:
         if (problem := model_problem(folder)) is not None:
-            raise UserError(_damaged_line(problem, run))
+            raise UserError(_damaged_line(f"{folder / MODEL_NAME} {problem}", run))
 
 
 def _verify_results(folders: list[Path], root: Path) -> None:
     """Each model about to be archived is the one its train.json and evaluations name."""
     for folder in folders:
         if (problem := model_problem(folder)) is not None:
-            raise UserError(f"{problem}; it is not archived: retrain it (rerun the snakemake command with "
-                            f"--forcerun {(folder / Path(MODEL).name).relative_to(root)}); nothing was copied")
+            raise UserError(f"{folder / MODEL_NAME} {problem}; it is not archived: retrain it (rerun the snakemake "
+                            f"command with --forcerun {(folder / MODEL_NAME).relative_to(root)}); nothing was copied")
 
 
 def _verify_against_manifest(files: dict[str, Path], listed: dict[str, str], run: str) -> None:

@@ -34,9 +34,12 @@ def is_lfs_pointer(path: Path) -> bool:
         return file.read(len(LFS_POINTER_START)) == LFS_POINTER_START
 
 
+LFS_POINTER = "is a Git LFS pointer, not the file itself (a clone without git-lfs)"
+
+
 def lfs_pointer_line(path: Path) -> str:
-    return (f"{path} is a Git LFS pointer, not the file itself (a clone without git-lfs): fetch the files with "
-            "`git lfs pull` (git-lfs installed), or clone the repository afresh with git-lfs")
+    return (f"{path} {LFS_POINTER}: fetch the files with `git lfs pull` (git-lfs installed), or clone the "
+            "repository afresh with git-lfs")
 
 
 def named_model_digests(training: Path) -> list[tuple[Path, str]]:
@@ -56,17 +59,16 @@ def named_model_digests(training: Path) -> list[tuple[Path, str]]:
 
 def model_problem(training: Path) -> str | None:
     """Why the model of a training folder is not the one its train.json and evaluations name
-    (missing, an LFS pointer, other bytes), or None."""
+    (missing, an LFS pointer, other bytes), in words that follow the model's path, or None."""
     model = Path(training) / MODEL
     if not model.is_file():
-        return f"{model} does not exist"
+        return "does not exist"
     if is_lfs_pointer(model):
-        return lfs_pointer_line(model)
+        return LFS_POINTER
     digest = file_sha256(model)
     for record, named in named_model_digests(training):
         if named != digest:
-            return (f"{model} is not the model that {record} names (sha256 {digest[:12]}, {record.name}'s "
-                    f"{named[:12]})")
+            return f"is not the model that {record} names (sha256 {digest[:12]}, {record.name}'s {named[:12]})"
     return None
 
 
