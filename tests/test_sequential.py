@@ -163,22 +163,67 @@ def test_expected_blocks_count_the_looks_a_study_reaches() -> None:
 
 # ---- status --------------------------------------------------------------------------------
 
+def _claims_rows(verdicts: dict[int, str], look: int = 1, alpha: float = 0.02, p: str = "0.001") -> str:
+    """A claims.csv whose decided claims have the p-values and level that make their verdicts
+    (`p`: the smaller one-sided p-value, on the verdict's side)."""
+    lines = ["claim,p_support,p_contradict,p_value,p_adjusted,look,alpha,verdict"]
+    for claim in range(1, 6):
+        verdict = verdicts.get(claim, "inconclusive")
+        small, large = (p, "0.9") if verdict != "contradicted" else ("0.9", p)
+        two_sided = min(1.0, 2 * float(p)) if verdict != "inconclusive" else 0.5
+        adjusted = two_sided * (1 if verdict != "inconclusive" else 2)
+        lines.append(f"{claim},{small},{large},{two_sided!r},{adjusted!r},{look},{alpha},{verdict}")
+    return "\n".join(lines) + "\n"
+
+
 def test_status_says_the_look_and_what_comes_next(tmp_path) -> None:
     design = {"block_seeds": 4, "spending": [0.02, 0.03], "stop_when_decided": [2, 4, 5]}
     study = read_study(REPO, [_study_config(tmp_path, design=design, train_seeds=list(range(100, 104)))])
-    assert look_line(tmp_path, study) == ("design: look 1 of 2 (4 of 8 training seeds, level 0.02 at this look); "
-                                          "its claims are tested when every training of this look is evaluated")
+    finished = [{"state": "finished"}] * (len(study.cells) * len(study.train_seeds))
+    assert look_line(tmp_path, study, finished) == (
+        "design: look 1 of 2 (4 of 8 training seeds, level 0.02 at this look); "
+        "its claims are tested when every training of this look is evaluated")
     claims_csv = tmp_path / "results" / study.run / "claims.csv"
     claims_csv.parent.mkdir(parents=True)
-    claims_csv.write_text("claim,verdict,look\n1,inconclusive,1\n2,supported,1\n3,inconclusive,1\n"
-                          "4,inconclusive,1\n5,contradicted,1\n")
-    assert look_line(tmp_path, study).endswith("claim 2 supported, claim 5 contradicted: the next look trains "
-                                               "seeds 104-107 (add them to train_seeds)")
-    claims_csv.write_text("claim,verdict,look\n2,supported,1\n4,supported,1\n5,supported,1\n")
-    assert look_line(tmp_path, study).endswith("claim 2 supported, claim 4 supported, claim 5 supported: "
-                                               "the study stops here")
+    claims_csv.write_text(_claims_rows({2: "supported", 5: "contradicted"}))
+    assert look_line(tmp_path, study, finished).endswith(
+        "claim 2 supported, claim 5 contradicted: the next look trains seeds 104-107 (add them to train_seeds)")
+    claims_csv.write_text(_claims_rows({2: "supported", 4: "supported", 5: "supported"}))
+    assert look_line(tmp_path, study, finished).endswith(
+        "claim 2 supported, claim 4 supported, claim 5 supported: the study stops here")
     claims_csv.write_text("not a claims table")
-    assert look_line(tmp_path, study).endswith("its claims are tested when every training of this look is evaluated")
+    assert look_line(tmp_path, study, finished).endswith(
+        "its claims are tested when every training of this look is evaluated")
+
+
+def test_status_believes_no_verdict_that_its_p_values_or_trainings_do_not_make(tmp_path) -> None:
+    """A hand-edited claims.csv: claims 2, 4, 5 supported beside p 0.9, or with no training
+    finished, does not stop the study."""
+    design = {"block_seeds": 4, "spending": [0.02, 0.03], "stop_when_decided": [2, 4, 5]}
+    study = read_study(REPO, [_study_config(tmp_path, design=design, train_seeds=list(range(100, 104)))])
+    count = len(study.cells) * len(study.train_seeds)
+    finished = [{"state": "finished"}] * count
+    claims_csv = tmp_path / "results" / study.run / "claims.csv"
+    claims_csv.parent.mkdir(parents=True)
+    rebuild = f"; rebuild it: rerun your snakemake command with --forcerun results/{study.run}/claims.csv"
+    for p, problem in (("0.45", "claim 2 is supported beside p_adjusted 0.9, above its level 0.02"),):
+        claims_csv.write_text(_claims_rows({2: "supported", 4: "supported", 5: "supported"}, p=p))
+        assert look_line(tmp_path, study, finished).endswith(
+            f"results/{study.run}/claims.csv is not believed: {problem}{rebuild}")
+    claims_csv.write_text(_claims_rows({2: "supported"}, alpha=0.05))
+    assert "claim 2 is supported at level 0.05 at look 1, not the design's level there" in look_line(
+        tmp_path, study, finished)
+    claims_csv.write_text(_claims_rows({2: "supported"}).replace("2,0.001,0.9", "2,0.9,0.001"))
+    assert "claim 2 is supported where its smaller one-sided p-value is on the other side" in look_line(
+        tmp_path, study, finished)
+    claims_csv.write_text(_claims_rows({2: "supported"}).replace("2,0.001,0.9,0.002,0.002", "2,0.001,0.9,0.002,0.001"))
+    assert "claim 2 has p_value 0.002 and p_adjusted 0.001, which its one-sided p-values" in look_line(
+        tmp_path, study, finished)
+    claims_csv.write_text(_claims_rows({2: "supported", 4: "supported", 5: "supported"}))
+    assert look_line(tmp_path, study).endswith(  # the trainings as they are: none
+        f"results/{study.run}/claims.csv is not believed: it decides claims 2, 4, 5 while {count} of {count} "
+        "trainings of this look are not finished and checked; its claims are tested when every training of this "
+        "look is evaluated")
 
 
 @pytest.mark.slow  # 72 candidate scenarios of 200 studies each

@@ -83,3 +83,47 @@ def test_a_400_digit_episode_count_is_one_line_and_the_rest_is_shown(tmp_path, c
     assert row_of(lines, IN_PROGRESS).endswith("in progress  (epoch 1/2)")
     assert "1 finished, 0 trained, 1 in progress, 0 pending, 1 incomplete of 3 trainings" in lines
     assert lines[-1].startswith("time left: ")
+
+
+PILOT_TRAINING = Path("cells/P0_B-10_NG/seed0")
+
+
+def pilot_root(tmp_path: Path) -> tuple[Path, Path, Path]:
+    """A pipeline directory of the pilot study holding one of its committed trainings, as
+    restored: (root, config file, the training's folder)."""
+    root = tmp_path / "work"
+    root.mkdir()
+    shutil.copy(REPO / "config.yaml", root / "config.yaml")
+    configfile = root / "pilot.yaml"
+    shutil.copy(REPO / "config" / "pilot.yaml", configfile)
+    folder = root / "results" / "study-pilot" / PILOT_TRAINING
+    shutil.copytree(REPO / "validation/study/study-pilot" / PILOT_TRAINING, folder)
+    return root, configfile, folder
+
+
+def test_a_model_its_records_do_not_name_is_damaged_not_finished(tmp_path, capsys):
+    root, configfile, folder = pilot_root(tmp_path)
+    code, lines, _ = status_of(root, configfile, capsys)
+    assert code == 0 and lines[0] == "    0:-10:NG  seed 0    finished"
+    model = folder / "model.safetensors"
+    model.write_bytes(model.read_bytes()[:-1] + bytes([model.read_bytes()[-1] ^ 1]))
+    code, lines, _ = status_of(root, configfile, capsys)
+    assert code == 0 and lines[0].endswith(
+        "incomplete  (model.safetensors (not the model its train.json and evaluations name) missing or damaged: rerun "
+        "your snakemake command with --forcerun results/study-pilot/cells/P0_B-10_NG/seed0/model.safetensors)")
+    model.write_text("version https://git-lfs.github.com/spec/v1\noid sha256:00\nsize 9\n")
+    code, lines, _ = status_of(root, configfile, capsys)
+    assert "incomplete  (model.safetensors (not the model" in lines[0]
+
+
+def test_a_deleted_evaluation_names_the_command_that_rebuilds_it(tmp_path, capsys):
+    """Its run record is there: a plain rerun says "Nothing to be done"."""
+    root, configfile, folder = pilot_root(tmp_path)
+    (folder / "eval/test-seed1003.json").unlink()
+    code, lines, _ = status_of(root, configfile, capsys)
+    assert code == 0 and lines[0].endswith(
+        "trained  (4/5 evaluations; rebuild: rerun your snakemake command with --forcerun "
+        "results/study-pilot/cells/P0_B-10_NG/seed0/eval/test-seed1003.json)")
+    (folder / "run.json").unlink()  # not collected yet: the pipeline evaluates it on a plain rerun
+    code, lines, _ = status_of(root, configfile, capsys)
+    assert lines[0].endswith("trained  (4/5 evaluations)")

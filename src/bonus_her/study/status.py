@@ -9,6 +9,12 @@ does not rebuild a deleted file whose consumers are newer), and one whose train.
 records other training settings as such: the pipeline stops at it, with the line it prints
 then, or with replace_finished retrains it. Time left is projected from the finished
 trainings' seconds per episode.
+
+Status believes only what it can check: a model that is not the one its train.json and
+evaluations name (other bytes, a Git LFS pointer) makes its training incomplete; an
+evaluation deleted after its run record was made is named with the command that rebuilds
+it (a plain rerun does not); the claims' verdicts count only where their p-values and the
+design's level make them and every training of the look is finished and checked.
 """
 
 from __future__ import annotations
@@ -21,10 +27,12 @@ from pathlib import Path
 
 from bonus_her.common.errors import UserError
 from bonus_her.study.config import TrainConfig
+from bonus_her.study.integrity import model_problem
 from bonus_her.study.layout import (
     CURVE,
     EVALUATION,
     MODEL,
+    RUN_RECORD,
     SUMMARY,
     TIMING,
     cell_path,
@@ -97,19 +105,26 @@ def cell_states(root: Path, study: Study) -> list[dict]:
             missing = [name for name in (MODEL, CURVE, TIMING) if not cell_path(results, name, cell, seed).exists()]
             trained = summary_path.exists()
             summary = _read_summary(summary_path) if trained else None
-            if trained and (missing or summary is None):
-                damaged = [Path(name).name for name in missing] or ["train.json (unreadable)"]
+            # A model that is not the one its records name is as good as missing (model_problem).
+            wrong_model = trained and not missing and model_problem(summary_path.parent) is not None
+            if trained and (missing or summary is None or wrong_model):
+                damaged = [Path(name).name for name in missing] or (
+                    ["model.safetensors (not the model its train.json and evaluations name)"] if wrong_model
+                    else ["train.json (unreadable)"])
                 row.update(state="incomplete", epoch=0, episodes=0, seconds=0.0, damaged=damaged,
                            model=cell_path(results, MODEL, cell, seed).relative_to(root))
             elif summary is not None and settings_differing(summary.get("config"), study.training):
                 # Snakemake retrains it (its settings are the train rule's params), or stops first.
                 row.update(state="other settings", epoch=0, episodes=0, seconds=0.0)
             elif summary is not None:
-                evaluated = sum(cell_path(results, EVALUATION, cell, seed, test_seed=t).exists()
-                                for t in study.test_seeds)
-                row.update(state="finished" if evaluated == len(study.test_seeds) else "trained",
-                           epoch=epochs, seconds=summary["seconds"], episodes=summary["episodes"],
-                           evaluated=evaluated)
+                unevaluated = [cell_path(results, EVALUATION, cell, seed, test_seed=t) for t in study.test_seeds
+                               if not cell_path(results, EVALUATION, cell, seed, test_seed=t).exists()]
+                row.update(state="trained" if unevaluated else "finished", epoch=epochs, seconds=summary["seconds"],
+                           episodes=summary["episodes"], evaluated=len(study.test_seeds) - len(unevaluated))
+                # Its run record was made from every evaluation, so one is missing since; a plain
+                # rerun does not rebuild it (its consumers are newer).
+                if unevaluated and cell_path(results, RUN_RECORD, cell, seed).exists():
+                    row["deleted"] = [path.relative_to(root) for path in unevaluated]
             elif progress_path(checkpoint).exists():
                 progress = _read_counts(progress_path(checkpoint), ("epoch", "episodes"))
                 if progress is None:  # reported on its row; the other trainings are still shown
@@ -159,31 +174,75 @@ def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
     return remaining * per_episode
 
 
-def _decided_claims(claims_csv: Path, look: int) -> dict[int, str] | None:
-    """Claim -> verdict of the claims decided in a claims.csv written at this look; None if
-    there is none (or it is from an earlier look, or unreadable)."""
+def _number(text: str) -> float:
+    """A claims.csv number; NaN where empty (a test that could not run)."""
+    return float(text) if text not in ("", None) else math.nan
+
+
+def verdict_problem(row: dict, design_levels: tuple[float, ...]) -> str | None:
+    """Why a claims.csv row's supported or contradicted verdict is not the one its p-values
+    and level make (bonus_her.analysis.sequential.decide: the two-sided p-value, Holm-adjusted,
+    at most the look's level, on the side of the smaller one-sided p-value), or None."""
+    claim, verdict = row["claim"], row["verdict"]
+    p_support, p_contradict = _number(row["p_support"]), _number(row["p_contradict"])
+    p_value, adjusted, alpha = _number(row["p_value"]), _number(row["p_adjusted"]), _number(row["alpha"])
+    look = int(row["look"])
+    if not 1 <= look <= len(design_levels) or not math.isclose(alpha, design_levels[look - 1], rel_tol=1e-6):
+        return f"claim {claim} is {verdict} at level {row['alpha']} at look {look}, not the design's level there"
+    numbers = (p_support, p_contradict, p_value, adjusted)
+    if not all(0 <= number <= 1 for number in numbers):
+        return f"claim {claim} is {verdict} without p-values in [0, 1]"
+    if not math.isclose(p_value, min(1.0, 2 * min(p_support, p_contradict)), rel_tol=1e-6, abs_tol=1e-12) \
+            or adjusted < p_value * (1 - 1e-9):
+        return (f"claim {claim} has p_value {row['p_value']} and p_adjusted {row['p_adjusted']}, which its one-sided "
+                f"p-values ({row['p_support']}, {row['p_contradict']}) do not give")
+    if adjusted > alpha:
+        return f"claim {claim} is {verdict} beside p_adjusted {row['p_adjusted']}, above its level {row['alpha']}"
+    if (verdict == "supported") != (p_support <= p_contradict):
+        return f"claim {claim} is {verdict} where its smaller one-sided p-value is on the other side"
+    return None
+
+
+def _decided_claims(claims_csv: Path, look: int, design_levels: tuple[float, ...]) -> tuple[dict[int, str], str | None] | None:
+    """(claim -> verdict of the claims decided in a claims.csv written at this look, what is
+    inconsistent in it or None); None if there is none (or it is from an earlier look, or
+    unreadable)."""
     try:
         with claims_csv.open(newline="") as handle:
             rows = list(csv.DictReader(handle))
         if not rows or max(int(row["look"]) for row in rows) != look:
             return None
-        return {int(row["claim"]): row["verdict"] for row in rows if row["verdict"] in ("supported", "contradicted")}
-    except (OSError, ValueError, KeyError, TypeError, csv.Error):
+        decided = [row for row in rows if row["verdict"] in ("supported", "contradicted")]
+        problems = [problem for row in decided if (problem := verdict_problem(row, design_levels)) is not None]
+        return {int(row["claim"]): row["verdict"] for row in decided}, (problems[0] if problems else None)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, csv.Error):
         return None
 
 
-def look_line(root: Path, study: Study) -> str | None:
+def look_line(root: Path, study: Study, rows: list[dict] | None = None) -> str | None:
     """Where a study with a sequential design stands: its look, and once the claims of this
-    look are tested, whether it stops or which seeds the next block trains."""
+    look are tested, whether it stops or which seeds the next block trains. The claims'
+    verdicts are believed only where their p-values and level make them and every training
+    of this look is finished and its model the one its records name (`rows`: cell_states)."""
     design = study.design
     if design is None:
         return None
     look, seeds = study.look, len(study.train_seeds)
     line = (f"design: look {look} of {design.max_blocks} ({seeds} of {design.block_seeds * design.max_blocks} "
             f"training seeds, level {design.spending[look - 1]:g} at this look)")
-    decided = _decided_claims(root / results_dir(study.run) / "claims.csv", look)
-    if decided is None:
+    claims_csv = results_dir(study.run) / "claims.csv"
+    found = _decided_claims(root / claims_csv, look, design.spending)
+    if found is None:
         return line + "; its claims are tested when every training of this look is evaluated"
+    decided, problem = found
+    rows = cell_states(Path(root), study) if rows is None else rows
+    if (unfinished := sum(row["state"] != "finished" for row in rows)) and decided:
+        problem = (f"it decides claims {', '.join(map(str, sorted(decided)))} while {unfinished} of {len(rows)} "
+                   "trainings of this look are not finished and checked")
+    if problem is not None:
+        rebuild = ("rebuild it: rerun your snakemake command with --forcerun " + str(claims_csv)) if not unfinished \
+            else "its claims are tested when every training of this look is evaluated"
+        return f"{line}; {claims_csv} is not believed: {problem}; {rebuild}"
     said = ", ".join(f"claim {claim} {verdict}" for claim, verdict in sorted(decided.items())) or "no claim decided"
     if all(claim in decided for claim in design.stop_claims) or look == design.max_blocks:
         return f"{line}; {said}: the study stops here"
@@ -240,7 +299,9 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
     for row in [] if summary else rows:
         detail = {
             "finished": "",
-            "trained": f"  ({row.get('evaluated', 0)}/{len(study.test_seeds)} evaluations)",
+            "trained": f"  ({row.get('evaluated', 0)}/{len(study.test_seeds)} evaluations" + (
+                       f"; rebuild: rerun your snakemake command with --forcerun {' '.join(map(str, row['deleted']))})"
+                       if row.get("deleted") else ")"),
             "in progress": f"  (epoch {row['epoch']}/{row['epochs']})" if row["epoch"] is not None else
                            f"  (epoch unknown: its progress file {row.get('progress')} is unreadable)",
             "pending": "",
@@ -255,6 +316,6 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
     if other := sum(row["state"] == "other settings" for row in rows):
         counts["with other settings"] = other
     print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
-    if (line := look_line(Path(root), study)) is not None:
+    if (line := look_line(Path(root), study, rows)) is not None:
         print(line)
     print(outlook_line(Path(root), study, rows, cores))
