@@ -290,7 +290,7 @@ STATUS_FILES = [
     ("training:\n  norm_clip: .nan\n", ("norm_clip = nan",)),
     ("run: ../elsewhere\n", ("config.run = '../elsewhere'",)),
     ("training:\n  horizon:\n" + "".join(f"    {line}\n" for line in ALIAS_BOMB.splitlines()),
-     ("config holds more than 100,000 values",)),
+     ("missing.yaml': config.training.horizon holds more than 100,000 values",)),
 ]
 
 
@@ -364,8 +364,60 @@ def test_a_yaml_alias_bomb_in_a_study_config_is_refused_before_it_is_expanded(pa
     started = time.perf_counter()
     with pytest.raises(UserError) as raised:
         load_study(changed(path, yaml.safe_load(ALIAS_BOMB)))
-    assert str(raised.value) == ("config holds more than 100,000 values (a YAML alias repeated inside itself, or a list "
-                                 "far longer than a study needs); the paper's grid holds 139")
+    assert str(raised.value) == (f"config.{'.'.join(path)} holds more than 100,000 values (a YAML alias repeated inside "
+                                 "itself, or a list far longer than a study needs); the paper's grid holds 139")
+    assert time.perf_counter() - started < 5
+
+
+LONG_NUMBER = "1" + "0" * 5000  # beyond Python's 4,300 digits of int()
+
+
+@pytest.mark.parametrize(("given", "fragment"), [
+    ({"test_episodes": 2.0}, "config.test_episodes = 2.0 is not allowed: it is not of type 'integer'"),
+    ({"train_seeds": [0, 1.0]}, "config.train_seeds[1] = 1.0 is not allowed: it is not of type 'integer'"),
+    ({"training": {"episodes": "2.0"}}, "config.training.episodes = '2.0' is not allowed: it is not of type 'integer'"),
+    ({"threads": 2.0}, "config.threads = 2.0 is not allowed: it is not of type 'integer'"),
+    ({"training": {"episodes": LONG_NUMBER}}, "config.training.episodes = '10000000000000000...000000000000000000' "
+                                             "is not allowed: a number of 5,001 digits, more than any setting takes"),
+    ({"test_episodes": LONG_NUMBER}, "config.test_episodes = '10000000000000000...000000000000000000' is not "
+                                     "allowed: a number of 5,001 digits"),
+], ids=["test_episodes", "a-seed", "a-setting", "threads", "long-setting", "long-count"])
+def test_a_count_given_with_config_is_a_whole_number_of_few_digits(given, fragment):
+    """Snakemake's --config gives 2.0 as a float and a long number as text: JSON Schema took
+    2.0 for an integer (then range() refused it in every evaluate job), and int() of 5,000
+    digits raised a ValueError of nine lines."""
+    from bonus_her.study.preset import command_line_typed
+
+    with pytest.raises(UserError) as raised:
+        load_study(command_line_typed(paper_config(), given))
+    assert fragment in str(raised.value) and len(str(raised.value)) < 200, str(raised.value)
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("test_episodes: 2.0\n", "config.test_episodes = 2.0 is not allowed: it is not of type 'integer'"),
+    (f"training:\n  episodes: {LONG_NUMBER}\n", "big.yaml' holds a number too long to read (Exceeds the limit "
+                                                  "(4300 digits) for integer string conversion"),
+], ids=["float-count", "long-number"])
+def test_a_count_in_a_config_file_is_a_whole_number_of_few_digits(tmp_path, capsys, text, fragment):
+    configfile = tmp_path / "big.yaml"
+    configfile.write_text(text)
+    code = cli.main(["status", "--root", str(REPO), "--configfile", str(configfile)])
+    message = assert_one_line(capsys, code, fragment)
+    assert len(message) < 300
+
+
+def test_an_alias_bomb_is_named_by_the_file_or_the_config_option_holding_it(tmp_path):
+    from bonus_her.study.preset import config_sources_line
+
+    bomb = yaml.safe_load(ALIAS_BOMB)
+    configfile = tmp_path / "bomb.yaml"
+    configfile.write_text("run:\n" + "".join(f"  {line}\n" for line in ALIAS_BOMB.splitlines()))
+    started = time.perf_counter()
+    assert config_sources_line([str(REPO / "config.yaml"), str(configfile)], {}).startswith(
+        f"config file {str(configfile)!r}: config.run holds more than 100,000 values")
+    assert config_sources_line([str(REPO / "config.yaml")], {"training": {"horizon": bomb}}).startswith(
+        "--config: config.training.horizon holds more than 100,000 values")
+    assert config_sources_line([str(REPO / "config.yaml")], {"test_episodes": "3"}) is None
     assert time.perf_counter() - started < 5
 
 
@@ -389,10 +441,14 @@ def test_every_preset_is_far_below_the_bound_on_a_configs_values():
         ("training:\n  env_id: CartPole-v1\n", "config.training: env id 'CartPole-v1' is not a supported sparse-reward"),
         ("train_seeds: [99999999999999999999]\n", "config.train_seeds[0] = 99999999999999999999"),
         ("training:\n  horizon:\n" + "".join(f"    {line}\n" for line in ALIAS_BOMB.splitlines()),
-         "config holds more than 100,000 values"),
+         "bad.yaml': config.training.horizon holds more than 100,000 values"),
+        ("run:\n" + "".join(f"  {line}\n" for line in ALIAS_BOMB.splitlines()),
+         "bad.yaml': config.run holds more than 100,000 values"),
         (f"run: {'r' * 300}\n", "is not allowed: it is longer than 100 characters"),
+        ("test_episodes: 2.0\n", "config.test_episodes = 2.0 is not allowed: it is not of type 'integer'"),
     ],
-    ids=["inf", "not-a-goal-env", "huge-seed", "yaml-alias-bomb", "300-character-run-name"],
+    ids=["inf", "not-a-goal-env", "huge-seed", "yaml-alias-bomb", "yaml-alias-bomb-run", "300-character-run-name",
+         "float-count"],
 )
 def test_snakemake_dry_run_refuses_in_one_line(tmp_path, text, fragment):
     configfile = tmp_path / "bad.yaml"
@@ -402,6 +458,23 @@ def test_snakemake_dry_run_refuses_in_one_line(tmp_path, text, fragment):
     assert result.returncode != 0
     lines = [line for line in result.stderr.splitlines() if "invalid configuration" in line]
     assert len(lines) == 1 and fragment in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("given", "fragment"), [
+    ("test_episodes=2.0", "config.test_episodes = 2.0 is not allowed: it is not of type 'integer'"),
+    ('training={"episodes": ' + "1" + "0" * 5000 + "}", "a number of 5,001 digits, more than any setting takes"),
+    ("training={horizon: {a: &a [x, x, x, x, x, x, x, x, x], " + ", ".join(
+        f"{name}: &{name} [{', '.join([f'*{previous}'] * 9)}]" for previous, name in zip("abcdefgh", "bcdefghi"))
+     + "}}", "--config: config.training.horizon holds more than 100,000 values"),
+], ids=["float-count", "5001-digits", "yaml-alias-bomb"])
+def test_snakemake_dry_run_refuses_a_bad_config_value_in_one_line(given, fragment):
+    result = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--config", given],
+                            cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode != 0
+    lines = [line for line in result.stderr.splitlines() if "invalid configuration" in line]
+    assert len(lines) == 1 and fragment in lines[0] and len(lines[0]) < 300, result.stderr[-2000:]
     assert "Traceback" not in result.stderr
 
 

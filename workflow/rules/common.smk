@@ -14,6 +14,7 @@ from bonus_her.study.config import REPORTED_AGENT_SETTINGS
 from bonus_her.study.preset import (
     cluster_cores_line,
     command_line_typed,
+    config_sources_line,
     load_study,
 )
 from bonus_her.study.status import (
@@ -25,6 +26,10 @@ from bonus_her.study.status import (
 from bonus_her.study.targets import outside_study_line, study_wildcards
 from bonus_her.study.tasks import TASK_DIMENSIONS
 
+# A config of too many values (a YAML alias bomb) stops before anything walks it, in a line
+# naming the file or --config that holds them.
+if _bloated := config_sources_line(workflow.configfiles, workflow.config_settings.config):
+    sys.exit(f"bonus-her: invalid configuration: {_bloated}")
 # --config values arrive as text; read in place, so that the jobs' scripts see them typed too.
 config.update(command_line_typed(config, workflow.config_settings.config))
 try:

@@ -25,6 +25,9 @@ def read_mapping(path: Path, expected: str) -> dict[str, Any]:
         raise UserError(f"config file {str(path)!r} is not text; expected {expected}") from None
     except yaml.YAMLError as error:
         raise UserError(f"config file {str(path)!r} is not valid YAML: {' '.join(str(error).split())}") from None
+    except ValueError as error:  # an integer of more digits than Python reads (4,300)
+        raise UserError(f"config file {str(path)!r} holds a number too long to read ({str(error).split(';')[0]}); "
+                        "no setting takes more than 20 digits") from None
     if mapping is None:
         return {}
     if not isinstance(mapping, dict):

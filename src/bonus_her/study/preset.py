@@ -101,6 +101,12 @@ def schema_error_line(error: jsonschema.ValidationError) -> str:
     if error.validator == "maxLength":
         # jsonschema's own message repeats the whole value.
         return f"{where} = {shown(error.instance)} is not allowed: it is longer than {error.validator_value} characters"
+    if error.validator == "type":
+        # jsonschema's own message repeats the whole value, which may be thousands of digits.
+        if isinstance(error.instance, str) and _INTEGER_TEXT.fullmatch(error.instance):  # too long for int()
+            return (f"{where} = {shown(error.instance)} is not allowed: a number of {len(error.instance):,} digits, "
+                    "more than any setting takes")
+        return f"{where} = {shown(error.instance)} is not allowed: it is not of type {error.validator_value!r}"
     return f"{where} = {error.instance!r} is not allowed: {error.message}"
 
 
@@ -135,8 +141,17 @@ def study_reference() -> str:
     return "\n".join(rows) + "\n"
 
 
+# JSON Schema counts 2.0 as an integer; a count of episodes, seeds or cores is an int, as the
+# code that uses it needs (range() refuses a float), so a float is refused where one is wanted.
+_StudyValidator = jsonschema.validators.extend(
+    jsonschema.Draft202012Validator,
+    type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine(
+        "integer", lambda _, value: isinstance(value, int) and not isinstance(value, bool)),
+)
+
+
 def validate_schema(config: dict[str, Any]) -> None:
-    validator = jsonschema.Draft202012Validator(study_schema())
+    validator = _StudyValidator(study_schema())
     errors = sorted(validator.iter_errors(config), key=lambda e: (list(map(str, e.absolute_path)), e.validator))
     if errors:
         raise UserError(schema_error_line(jsonschema.exceptions.best_match(errors)))
@@ -165,7 +180,10 @@ def typed_text(value: Any, schema: Mapping[str, Any]) -> Any:
     if not isinstance(value, str):
         return value
     if kind == "integer" and _INTEGER_TEXT.fullmatch(value):
-        return int(value)
+        try:
+            return int(value)
+        except ValueError:  # beyond Python's 4,300 digits: no count is, so the schema refuses the text
+            return value
     if kind == "number" and _NUMBER_TEXT.fullmatch(value) and math.isfinite(float(value)):
         return float(value)
     return value
@@ -233,6 +251,40 @@ def config_values(config: Any, limit: int) -> int:
     return count
 
 
+def _bloated_setting(config: Any, schema: Mapping[str, Any], where: str = "config") -> str:
+    """Where in `config` the values beyond the bound are: the deepest setting the schema
+    names (a study key, a training setting) whose value alone holds more than the bound."""
+    properties = schema.get("properties", {})
+    if properties and isinstance(config, dict):
+        for key, value in config.items():
+            if config_values(value, MAX_CONFIG_VALUES) > MAX_CONFIG_VALUES:
+                if key in properties:
+                    return _bloated_setting(value, properties[key], f"{where}.{key}")
+                return f"{where}.{key if isinstance(key, str) and key.isprintable() and len(key) <= 40 else shown(key)}"
+    return where
+
+
+def too_many_values_line(config: Any, source: str | None = None) -> str | None:
+    """The one line refusing a config (from `source`, a file or --config, where named) that
+    holds more values than MAX_CONFIG_VALUES, naming the setting that holds them; None if it
+    holds fewer. Counted in a bounded walk, never expanded."""
+    if config_values(config, MAX_CONFIG_VALUES) <= MAX_CONFIG_VALUES:
+        return None
+    return (f"{f'{source}: ' if source else ''}{_bloated_setting(config, study_schema())} holds more than "
+            f"{MAX_CONFIG_VALUES:,} values (a YAML alias repeated inside itself, or a list far longer than a study "
+            "needs); the paper's grid holds 139")
+
+
+def config_sources_line(configfiles: list[str], given: Mapping[str, Any]) -> str | None:
+    """too_many_values_line of each config file Snakemake read and of its --config values,
+    so that the line names where the values are; None if none holds too many."""
+    for path in configfiles:
+        if (line := too_many_values_line(read_mapping(Path(path), "a YAML file of study settings"),
+                                         f"config file {str(path)!r}")) is not None:
+            return line
+    return too_many_values_line(dict(given), "--config")
+
+
 def _design(config: dict[str, Any], train_seeds: tuple[int, ...]) -> Design | None:
     if "design" not in config:
         return None
@@ -251,9 +303,8 @@ def _design(config: dict[str, Any], train_seeds: tuple[int, ...]) -> Design | No
 
 
 def load_study(config: dict[str, Any]) -> Study:
-    if config_values(config, MAX_CONFIG_VALUES) > MAX_CONFIG_VALUES:
-        raise UserError(f"config holds more than {MAX_CONFIG_VALUES:,} values (a YAML alias repeated inside itself, or "
-                        "a list far longer than a study needs); the paper's grid holds 139")
+    if (line := too_many_values_line(config)) is not None:
+        raise UserError(line)
     if "training" in config:
         config = {**config, "training": numbers_read(config["training"])}
     validate_schema(config)
@@ -298,5 +349,8 @@ def read_study(root: Path, configfiles: list[Path] | None = None) -> Study:
     root = Path(root)
     config: dict[str, Any] = {}
     for path in [root / "config.yaml", *(configfiles or [])]:
-        config = merged(config, read_mapping(path, "a YAML file of study settings"))
+        mapping = read_mapping(path, "a YAML file of study settings")
+        if (line := too_many_values_line(mapping, f"config file {str(path)!r}")) is not None:
+            raise UserError(line)
+        config = merged(config, mapping)
     return load_study(config)
