@@ -5,6 +5,7 @@ never overwrites a result that differs from the archive's."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import pytest
@@ -92,3 +93,30 @@ def test_a_pipeline_started_right_after_a_restore_meets_no_clock_skew(tiny_run, 
         restore(fresh, "tiny")
         result = snakemake(fresh, checked, "--configfile", "config/tiny.yaml")
         assert result.returncode == 0 and (fresh / checked).is_file(), result.stderr[-3000:]
+
+
+def test_a_restored_run_of_other_settings_is_replaced_by_the_one_command_its_stop_prints(tiny_run, tmp_path) -> None:
+    """A restored training has no Snakemake record of its settings: replace_finished alone
+    retrained none of them, and collect_run then stopped at each with a second fix."""
+    from pipeline_helpers import planned_jobs, snakemake, tiny_override, workdir
+
+    source = tmp_path / "source"
+    shutil.copytree(tiny_run / "results", source / "results", ignore=shutil.ignore_patterns("checkpoints"))
+    archive(source, "tiny")
+    fresh = workdir(tmp_path / "fresh")
+    shutil.copytree(source / ARCHIVE, fresh / ARCHIVE)
+    restore(fresh, "tiny")
+
+    def polyak(config):
+        config["training"]["polyak"] = 0.9
+
+    configfile = tiny_override(fresh, "polyak", polyak)
+    refused = snakemake(fresh, "-n", "--configfile", configfile)
+    (line,) = [line for line in refused.stderr.splitlines() if line.startswith("bonus-her: ")]
+    fix = line.split("to replace them, add ")[1].split()
+    assert refused.returncode != 0 and fix[:3] == ["--config", "replace_finished=true", "--forcerun"], line
+    assert planned_jobs(fresh, configfile, config=["replace_finished=true"]).get("train", 0) == 0  # the old fix
+    result = snakemake(fresh, "-n", "--quiet", "rules", "--configfile", configfile, *fix)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert re.search(r"^train\s+3$", result.stdout + result.stderr, re.MULTILINE), result.stdout + result.stderr
+    assert re.search(r"^collect_run\s+3$", result.stdout + result.stderr, re.MULTILINE)

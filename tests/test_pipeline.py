@@ -82,8 +82,9 @@ def test_changing_a_training_setting_stops_then_retrains_every_cell_when_told(ti
     refused = snakemake(tiny_run, "-n", "--configfile", tiny_override(tiny_run, "polyak", polyak))
     assert refused.returncode != 0
     assert ("bonus-her: results/tiny holds 3 finished trainings with other settings (polyak 0.95 -> 0.9); to keep "
-            "them, give this config another run: name; to replace them, add --config replace_finished=true"
-            in refused.stderr)
+            "them, give this config another run: name; to replace them, add --config replace_finished=true --forcerun "
+            "results/tiny/cells/P0_B1_B/seed0/model.safetensors results/tiny/cells/P100_B0_REF/seed0/model.safetensors "
+            "results/tiny/cells/P50_B-1_B/seed0/model.safetensors\n" in refused.stderr)
 
     # The fix the line prints, typed as printed; and the setting itself given on the command line.
     replacing = planned_jobs(tiny_run, tiny_override(tiny_run, "polyak", polyak), config=["replace_finished=true"])

@@ -66,7 +66,9 @@ def test_changed_settings_say_that_the_pipeline_stops_and_how_to_go_on(tmp_path,
     # The line the Snakefile stops with, word for word.
     assert out[4] == ("snakemake would stop: results/mine holds 3 finished trainings with other settings "
                       "(polyak 0.9 -> 0.95); to keep them, give this config another run: name; to replace them, "
-                      "add --config replace_finished=true")
+                      "add --config replace_finished=true --forcerun results/mine/cells/P0_B1_B/seed0/model.safetensors "
+                      "results/mine/cells/P100_B0_REF/seed0/model.safetensors "
+                      "results/mine/cells/P50_B-1_B/seed0/model.safetensors")
 
 
 def test_with_replace_finished_the_trainings_with_other_settings_are_the_time_left(tmp_path, capsys):

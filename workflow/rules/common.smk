@@ -21,6 +21,7 @@ from bonus_her.study.status import (
     EPISODES_PER_CORE_SECOND,
     cost_line,
     finished_with_other_settings,
+    models_with_other_settings,
     settings_change_line,
 )
 from bonus_her.study.targets import outside_study_line, study_wildcards
@@ -61,7 +62,8 @@ if workflow.nodes is not None and workflow.is_main_process:
 if not STUDY.replace_finished:
     _count, _changed = finished_with_other_settings(RESULTS, STUDY.training)
     if _count:
-        sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed)}")
+        _models = models_with_other_settings(RESULTS, STUDY.training)
+        sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed, _models)}")
 _pending = sum(
     not os.path.exists(
         f"{RESULTS}/{layout.SUMMARY}".format(cell=cell.dirname, seed=seed)

@@ -57,33 +57,50 @@ def settings_differing(used: object, training: TrainConfig) -> set[str]:
     return {name for name in wanted if used.get(name) != wanted[name]}
 
 
-def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[int, dict[str, tuple[list, object]]]:
-    """How many finished trainings under `results` used other settings than `training`, and
-    per changed setting (the values they used, the value now). Unreadable files are left to
+def _trained_with_other_settings(results: Path, training: TrainConfig) -> list[tuple[Path, dict, set[str]]]:
+    """(train.json, its settings, the settings that differ) of each finished training under
+    `results` that used other settings than `training`; unreadable files are left to
     collect_run's checks."""
-    wanted = training.to_dict()
-    count, changed = 0, {}
+    found = []
     for summary_path in sorted(Path(results).glob("cells/*/seed*/" + Path(SUMMARY).name)):
         try:
             used = json.loads(summary_path.read_text())["config"]
         except (OSError, ValueError, KeyError, TypeError):
             continue
-        differing = settings_differing(used, training)
-        if differing:
-            count += 1
-            for name in differing:
-                earlier = changed.setdefault(name, ([], wanted[name]))[0]
-                if used.get(name) not in earlier:
-                    earlier.append(used.get(name))
-    return count, dict(sorted(changed.items()))
+        if differing := settings_differing(used, training):
+            found.append((summary_path, used, differing))
+    return found
 
 
-def settings_change_line(run: str, count: int, changed: dict[str, tuple[list, object]]) -> str:
-    """The one line that stops a run about to replace finished trainings with other settings."""
+def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[int, dict[str, tuple[list, object]]]:
+    """How many finished trainings under `results` used other settings than `training`, and
+    per changed setting (the values they used, the value now)."""
+    wanted = training.to_dict()
+    found = _trained_with_other_settings(results, training)
+    changed: dict[str, tuple[list, object]] = {}
+    for _, used, differing in found:
+        for name in differing:
+            earlier = changed.setdefault(name, ([], wanted[name]))[0]
+            if used.get(name) not in earlier:
+                earlier.append(used.get(name))
+    return len(found), dict(sorted(changed.items()))
+
+
+def models_with_other_settings(results: Path, training: TrainConfig) -> list[Path]:
+    """The model file of each finished training under `results` of other settings."""
+    return [summary_path.parent / Path(MODEL).name for summary_path, _, _ in _trained_with_other_settings(results, training)]
+
+
+def settings_change_line(run: str, count: int, changed: dict[str, tuple[list, object]],
+                         models: list[Path] | None = None) -> str:
+    """The one line that stops a run about to replace finished trainings with other settings.
+    Its fix forces those trainings' models too: replace_finished alone retrains only those
+    whose Snakemake records hold their settings, never a restored or copied one."""
     what = ", ".join(f"{name} {' or '.join(map(str, earlier))} -> {now}" for name, (earlier, now) in changed.items())
+    forced = f" --forcerun {' '.join(map(str, models))}" if models else ""
     return (f"results/{run} holds {count} finished training{'s' if count != 1 else ''} with other settings "
             f"({what}); to keep them, give this config another run: name; to replace them, add "
-            "--config replace_finished=true")
+            f"--config replace_finished=true{forced}")
 
 
 def cost_line(study: Study, pending: int) -> str:
@@ -276,7 +293,9 @@ def outlook_line(root: Path, study: Study, rows: list[dict], cores: int) -> str:
     if not study.replace_finished:
         count, changed = finished_with_other_settings(Path(root) / results_dir(study.run), study.training)
         if count:
-            return f"snakemake would stop: {settings_change_line(study.run, count, changed)}"
+            models = [path.relative_to(root)
+                      for path in models_with_other_settings(Path(root) / results_dir(study.run), study.training)]
+            return f"snakemake would stop: {settings_change_line(study.run, count, changed, models)}"
     left = seconds_left(rows, study.training.episodes)
     if all(row["state"] == "finished" for row in rows):
         report = results_dir(study.run) / "paper.pdf"
