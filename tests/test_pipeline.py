@@ -100,6 +100,21 @@ def test_changing_a_training_setting_stops_then_retrains_every_cell_when_told(ti
     assert planned_jobs(tiny_run, tiny_override(tiny_run, "renamed", renamed))["train"] == 3
 
 
+def test_a_run_of_the_tables_alone_names_only_the_tables_at_its_end(tiny_run, tmp_path):
+    """`snakemake results/<run>/table.csv` ended with "finished: results/<run>/paper.pdf"."""
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny_run, copy, symlinks=True)
+    table = "results/tiny/table.csv"
+    result = snakemake(copy, table, "--forcerun", table, "--configfile", "config/tiny.yaml")
+    assert result.returncode == 0, result.stderr[-2000:]
+    (line,) = [line for line in result.stderr.splitlines() if line.startswith("bonus-her: finished")]
+    assert line == ("bonus-her: finished: the tables under results/tiny; its figures and paper.pdf are not built yet "
+                    "(the snakemake command without targets builds them)")
+    result = snakemake(copy, "--configfile", "config/tiny.yaml")
+    assert result.returncode == 0 and "bonus-her: finished: results/tiny/paper.pdf (its tables and figures beside it)" \
+        in result.stderr, result.stderr[-2000:]
+
+
 def test_a_target_outside_the_study_is_refused_in_one_line_and_the_readmes_forms_run(tiny_run):
     typo = "results/tiny/cells/P50_B5_NG/seed0/model.safetensors"
     refused = snakemake(tiny_run, "-n", typo, "--configfile", "config/tiny.yaml")

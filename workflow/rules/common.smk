@@ -137,14 +137,25 @@ def checkpoint_of(wildcards):
     )
 
 
+def _built_from_the_tables(path):
+    """Whether `path` exists and is no older than table.csv: built from the tables there now."""
+    return os.path.exists(path) and os.path.getmtime(path) >= os.path.getmtime(result("table.csv"))
+
+
 def finished_line():
-    """Where a finished run's report is, said at the end of the run; a run of some targets
-    only (a few trainings, say) has not built the report, and says so."""
+    """What a finished run built, said at its end: the report, or the tables and figures, or
+    the tables only (a run of some targets: table.csv, say), or only the jobs asked for."""
     if not os.path.exists(result("table.csv")):
         return f"finished the jobs asked for; the tables and the report under {RESULTS} are not built yet"
-    if TEX:
+    if TEX and _built_from_the_tables(result("paper.pdf")):
         return f"finished: {result('paper.pdf')} (its tables and figures beside it)"
-    return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
+    if all(_built_from_the_tables(result(f"figures/{spec.name}")) for spec in FIGURES):
+        if not TEX:
+            return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
+        return (f"finished: tables and figures under {RESULTS}; paper.pdf is not built yet "
+                "(the snakemake command without targets builds it)")
+    return (f"finished: the tables under {RESULTS}; its figures{' and paper.pdf' if TEX else ''} are not built "
+            "yet (the snakemake command without targets builds them)")
 
 
 def unwritable_results():
