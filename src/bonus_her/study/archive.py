@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import filecmp
 import os
+import re
 import shutil
 import time
 from pathlib import Path
@@ -41,6 +42,7 @@ from bonus_her.study.integrity import (
     read_manifest,
 )
 from bonus_her.study.layout import CURVE, EVALUATION, MODEL, RUN_RECORD, SUMMARY, TIMING, results_dir
+from bonus_her.study.preset import study_schema
 
 ARCHIVE = Path("validation/study")
 # The per-training files, in the order of the rules that write them: train, evaluate, collect_run.
@@ -53,10 +55,7 @@ MODEL_NAME = Path(MODEL).name
 
 def check_run_name(run: str) -> None:
     """A run name is one path component, as the config's `run:` (no separator, no `..`)."""
-    from bonus_her.study.preset import study_schema  # the schema's pattern, defined once
-    import re
-
-    spec = study_schema()["properties"]["run"]
+    spec = study_schema()["properties"]["run"]  # the config's pattern, defined once
     if not re.fullmatch(spec["pattern"], run) or len(run) > spec["maxLength"]:
         raise UserError(f"run name {run!r} is not allowed: it must be one folder name of letters, digits, '_', '.' "
                         f"and '-', starting with a letter or digit (at most {spec['maxLength']} characters); "
