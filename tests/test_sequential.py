@@ -226,6 +226,30 @@ def test_status_believes_no_verdict_that_its_p_values_or_trainings_do_not_make(t
         "look is evaluated")
 
 
+def test_every_verdict_decide_gives_is_believed_as_claims_csv_rounds_it() -> None:
+    """claims.csv holds 6 decimals: the check allows that rounding, never a wrong verdict."""
+    from bonus_her.analysis.sequential import decide
+    from bonus_her.study.status import verdict_problem
+
+    rng = np.random.default_rng(7)
+    levels = (0.01, 1 / 60, 0.0233333)
+    checked = 0
+    for _ in range(2000):
+        p_support, p_contradict = rng.uniform(0, 0.02, 5) ** rng.uniform(0.5, 3), rng.uniform(0, 1, 5)
+        flip = rng.random(5) < 0.5
+        p_support, p_contradict = np.where(flip, p_contradict, p_support), np.where(flip, p_support, p_contradict)
+        look = int(rng.integers(1, 4))
+        adjusted, codes = decide(p_support, p_contradict, levels[look - 1])
+        for index in np.flatnonzero(codes):
+            row = {"claim": index + 1, "verdict": "supported" if codes[index] == 1 else "contradicted",
+                   "p_support": f"{p_support[index]:.6f}", "p_contradict": f"{p_contradict[index]:.6f}",
+                   "p_value": f"{min(1.0, 2 * min(p_support[index], p_contradict[index])):.6f}",
+                   "p_adjusted": f"{adjusted[index]:.6f}", "look": str(look), "alpha": f"{levels[look - 1]:.6f}"}
+            assert verdict_problem(row, levels) is None, row
+            checked += 1
+    assert checked > 1000
+
+
 @pytest.mark.slow  # 72 candidate scenarios of 200 studies each
 def test_a_fitted_scenario_takes_the_measured_spread_and_recovers_the_curves_time_and_speed() -> None:
     shape = simulate.SHAPES["study"]

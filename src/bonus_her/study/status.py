@@ -196,26 +196,29 @@ def _number(text: str) -> float:
     return float(text) if text not in ("", None) else math.nan
 
 
+# claims.csv holds numbers to 6 decimals (bonus_her.common.frames): two roundings apart at most.
+_CSV_ROUNDING = 2e-6
+
+
 def verdict_problem(row: dict, design_levels: tuple[float, ...]) -> str | None:
     """Why a claims.csv row's supported or contradicted verdict is not the one its p-values
     and level make (bonus_her.analysis.sequential.decide: the two-sided p-value, Holm-adjusted,
-    at most the look's level, on the side of the smaller one-sided p-value), or None."""
+    at most the look's level, on the side of the smaller one-sided p-value), or None; to
+    the rounding of the file's numbers."""
     claim, verdict = row["claim"], row["verdict"]
     p_support, p_contradict = _number(row["p_support"]), _number(row["p_contradict"])
     p_value, adjusted, alpha = _number(row["p_value"]), _number(row["p_adjusted"]), _number(row["alpha"])
     look = int(row["look"])
-    if not 1 <= look <= len(design_levels) or not math.isclose(alpha, design_levels[look - 1], rel_tol=1e-6):
+    if not 1 <= look <= len(design_levels) or not abs(alpha - design_levels[look - 1]) <= _CSV_ROUNDING:
         return f"claim {claim} is {verdict} at level {row['alpha']} at look {look}, not the design's level there"
-    numbers = (p_support, p_contradict, p_value, adjusted)
-    if not all(0 <= number <= 1 for number in numbers):
+    if not all(0 <= number <= 1 for number in (p_support, p_contradict, p_value, adjusted)):
         return f"claim {claim} is {verdict} without p-values in [0, 1]"
-    if not math.isclose(p_value, min(1.0, 2 * min(p_support, p_contradict)), rel_tol=1e-6, abs_tol=1e-12) \
-            or adjusted < p_value * (1 - 1e-9):
+    if abs(p_value - min(1.0, 2 * min(p_support, p_contradict))) > _CSV_ROUNDING or adjusted < p_value - _CSV_ROUNDING:
         return (f"claim {claim} has p_value {row['p_value']} and p_adjusted {row['p_adjusted']}, which its one-sided "
                 f"p-values ({row['p_support']}, {row['p_contradict']}) do not give")
-    if adjusted > alpha:
+    if adjusted > alpha + _CSV_ROUNDING:
         return f"claim {claim} is {verdict} beside p_adjusted {row['p_adjusted']}, above its level {row['alpha']}"
-    if (verdict == "supported") != (p_support <= p_contradict):
+    if (p_support > p_contradict) if verdict == "supported" else (p_support < p_contradict):
         return f"claim {claim} is {verdict} where its smaller one-sided p-value is on the other side"
     return None
 
