@@ -101,7 +101,8 @@ def _refuse_symlinks(root: Path, run: str) -> None:
     for top, below in ((root, root / ARCHIVE / run), (root / results_dir(run), root / results_dir(run) / CELLS)):
         if (link := first_symlink(top, below)) is not None:
             raise UserError(f"{link} is a symlink (to {os.readlink(link)}): archive and restore follow none, in "
-                            f"{below} or on the way to it; replace it with the file or folder itself; nothing was copied")
+                            f"{below} or on the way to it; replace it with the file or folder itself; "
+                            "nothing was copied")
 
 
 def _copy(source: Path, target: Path) -> None:

@@ -88,7 +88,8 @@ def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[
 
 def models_with_other_settings(results: Path, training: TrainConfig) -> list[Path]:
     """The model file of each finished training under `results` of other settings."""
-    return [summary_path.parent / Path(MODEL).name for summary_path, _, _ in _trained_with_other_settings(results, training)]
+    found = _trained_with_other_settings(results, training)
+    return [summary_path.parent / Path(MODEL).name for summary_path, _, _ in found]
 
 
 def settings_change_line(run: str, count: int, changed: dict[str, tuple[list, object]],
@@ -138,8 +139,8 @@ def cell_states(root: Path, study: Study) -> list[dict]:
                                if not cell_path(results, EVALUATION, cell, seed, test_seed=t).exists()]
                 row.update(state="trained" if unevaluated else "finished", epoch=epochs, seconds=summary["seconds"],
                            episodes=summary["episodes"], evaluated=len(study.test_seeds) - len(unevaluated))
-                # Its run record was made from every evaluation, so one is missing since; a plain
-                # rerun does not rebuild it (its consumers are newer).
+                # Its run record exists, so collect_run read every evaluation: one missing now was
+                # deleted since, and a plain rerun does not rebuild it (its consumers are newer).
                 if unevaluated and cell_path(results, RUN_RECORD, cell, seed).exists():
                     row["deleted"] = [path.relative_to(root) for path in unevaluated]
             elif progress_path(checkpoint).exists():
@@ -223,7 +224,8 @@ def verdict_problem(row: dict, design_levels: tuple[float, ...]) -> str | None:
     return None
 
 
-def _decided_claims(claims_csv: Path, look: int, design_levels: tuple[float, ...]) -> tuple[dict[int, str], str | None] | None:
+def _decided_claims(claims_csv: Path, look: int,
+                    design_levels: tuple[float, ...]) -> tuple[dict[int, str], str | None] | None:
     """(claim -> verdict of the claims decided in a claims.csv written at this look, what is
     inconsistent in it or None); None if there is none (or it is from an earlier look, or
     unreadable)."""
