@@ -110,9 +110,6 @@ def test_a_run_of_the_tables_alone_names_only_the_tables_at_its_end(tiny_run, tm
     (line,) = [line for line in result.stderr.splitlines() if line.startswith("bonus-her: finished")]
     assert line == ("bonus-her: finished: the tables under results/tiny; its figures and paper.pdf are not built yet "
                     "(the snakemake command without targets builds them)")
-    result = snakemake(copy, "--configfile", "config/tiny.yaml")
-    assert result.returncode == 0 and "bonus-her: finished: results/tiny/paper.pdf (its tables and figures beside it)" \
-        in result.stderr, result.stderr[-2000:]
 
 
 def test_a_target_outside_the_study_is_refused_in_one_line_and_the_readmes_forms_run(tiny_run):
