@@ -82,8 +82,9 @@ def test_changing_a_training_setting_stops_then_retrains_every_cell_when_told(ti
     refused = snakemake(tiny_run, "-n", "--configfile", tiny_override(tiny_run, "polyak", polyak))
     assert refused.returncode != 0
     assert ("bonus-her: results/tiny holds 3 finished trainings with other settings (polyak 0.95 -> 0.9); to keep "
-            "them, give this config another run: name; to replace them, add --config replace_finished=true"
-            in refused.stderr)
+            "them, give this config another run: name; to replace them, add --config replace_finished=true --forcerun "
+            "results/tiny/cells/P0_B1_B/seed0/model.safetensors results/tiny/cells/P100_B0_REF/seed0/model.safetensors "
+            "results/tiny/cells/P50_B-1_B/seed0/model.safetensors\n" in refused.stderr)
 
     # The fix the line prints, typed as printed; and the setting itself given on the command line.
     replacing = planned_jobs(tiny_run, tiny_override(tiny_run, "polyak", polyak), config=["replace_finished=true"])
@@ -97,6 +98,18 @@ def test_changing_a_training_setting_stops_then_retrains_every_cell_when_told(ti
         config["run"] = "tiny-polyak"
 
     assert planned_jobs(tiny_run, tiny_override(tiny_run, "renamed", renamed))["train"] == 3
+
+
+def test_a_run_of_the_tables_alone_names_only_the_tables_at_its_end(tiny_run, tmp_path):
+    """`snakemake results/<run>/table.csv` ended with "finished: results/<run>/paper.pdf"."""
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny_run, copy, symlinks=True)
+    table = "results/tiny/table.csv"
+    result = snakemake(copy, table, "--forcerun", table, "--configfile", "config/tiny.yaml")
+    assert result.returncode == 0, result.stderr[-2000:]
+    (line,) = [line for line in result.stderr.splitlines() if line.startswith("bonus-her: finished")]
+    assert line == ("bonus-her: finished: the tables under results/tiny; its figures and paper.pdf are not built yet "
+                    "(the snakemake command without targets builds them)")
 
 
 def test_a_target_outside_the_study_is_refused_in_one_line_and_the_readmes_forms_run(tiny_run):

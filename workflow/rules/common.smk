@@ -14,17 +14,23 @@ from bonus_her.study.config import REPORTED_AGENT_SETTINGS
 from bonus_her.study.preset import (
     cluster_cores_line,
     command_line_typed,
+    config_sources_line,
     load_study,
 )
 from bonus_her.study.status import (
     EPISODES_PER_CORE_SECOND,
     cost_line,
     finished_with_other_settings,
+    models_with_other_settings,
     settings_change_line,
 )
 from bonus_her.study.targets import outside_study_line, study_wildcards
 from bonus_her.study.tasks import TASK_DIMENSIONS
 
+# A config of too many values (a YAML alias bomb) stops before anything walks it, in a line
+# naming the file or --config that holds them.
+if _bloated := config_sources_line(workflow.configfiles, workflow.config_settings.config):
+    sys.exit(f"bonus-her: invalid configuration: {_bloated}")
 # --config values arrive as text; read in place, so that the jobs' scripts see them typed too.
 config.update(command_line_typed(config, workflow.config_settings.config))
 try:
@@ -56,7 +62,8 @@ if workflow.nodes is not None and workflow.is_main_process:
 if not STUDY.replace_finished:
     _count, _changed = finished_with_other_settings(RESULTS, STUDY.training)
     if _count:
-        sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed)}")
+        _models = models_with_other_settings(RESULTS, STUDY.training)
+        sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed, _models)}")
 _pending = sum(
     not os.path.exists(
         f"{RESULTS}/{layout.SUMMARY}".format(cell=cell.dirname, seed=seed)
@@ -130,14 +137,25 @@ def checkpoint_of(wildcards):
     )
 
 
+def _built_from_the_tables(path):
+    """Whether `path` exists and is no older than table.csv: built from the tables there now."""
+    return os.path.exists(path) and os.path.getmtime(path) >= os.path.getmtime(result("table.csv"))
+
+
 def finished_line():
-    """Where a finished run's report is, said at the end of the run; a run of some targets
-    only (a few trainings, say) has not built the report, and says so."""
+    """What a finished run built, said at its end: the report, or the tables and figures, or
+    the tables only (a run of some targets: table.csv, say), or only the jobs asked for."""
     if not os.path.exists(result("table.csv")):
         return f"finished the jobs asked for; the tables and the report under {RESULTS} are not built yet"
-    if TEX:
+    if TEX and _built_from_the_tables(result("paper.pdf")):
         return f"finished: {result('paper.pdf')} (its tables and figures beside it)"
-    return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
+    if all(_built_from_the_tables(result(f"figures/{spec.name}")) for spec in FIGURES):
+        if not TEX:
+            return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
+        return (f"finished: tables and figures under {RESULTS}; paper.pdf is not built yet "
+                "(the snakemake command without targets builds it)")
+    return (f"finished: the tables under {RESULTS}; its figures{' and paper.pdf' if TEX else ''} are not built "
+            "yet (the snakemake command without targets builds them)")
 
 
 def unwritable_results():
