@@ -46,5 +46,7 @@ rule analysis:
     params:
         # The sequential design decides at which level each look's claims are tested.
         design=analysis_design(),
+        # The reward check bounds how often one rollout step is replayed from the schedule.
+        training=STUDY.training.to_dict(),
     script:
         "../scripts/analysis.py"

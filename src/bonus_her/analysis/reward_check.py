@@ -15,9 +15,8 @@ Rows come from two sources, pooled over training seeds:
   original reward must be exactly the count whose stored draw is set (looked up by the
   trainer from the sampled indices, not from the gathering under check) where the bonus
   applies, and exactly 0 where it does not (every relabelled transition). The drawn
-  fraction must match 1 - P/100 (exactly where that is 0 or 1); its variance counts the
-  stored draws the replay resamples (at half their number, for unequal sampling over the
-  buffer's life) and the resampling.
+  fraction must match 1 - P/100 (exactly where that is 0 or 1). Its variance counts distinct
+  rollout steps, not replayed transitions: see `drawn_rate_variance`.
 
 On every row the reward must equal r_s + B x (bonus fraction) exactly (rewards are small
 integers, so their float sums are exact): a bonus of the wrong size, or one counted but
@@ -26,18 +25,25 @@ not added, breaks that identity.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
+from bonus_her.agent.her import future_probability
 from bonus_her.common.errors import UserError
 from bonus_her.common.frames import require_columns
 from bonus_her.files.run_files import REPLAY_GOALS, REWARD_STAGES
 from bonus_her.study.cells import Cell
+from bonus_her.study.config import TrainConfig
 
 STAGE_REWARD = {"NG": -1.0, "G": 0.0}
 SOURCES = ("rollout", "replay")
 Z_LIMIT = 4.0
 EXACT_TOLERANCE = 1e-9
+# Chance that some rollout step of a cell is replayed more often than `most_replays` says.
+REPLAY_BOUND_RISK = 1e-3
 
 STAGE_REWARD_COLUMNS = (
     "cell", "P", "B", "N", "train_seed", "source", "goal", "stage", "steps", "reward_sum", "bonus_steps", "drawn_steps",
@@ -94,23 +100,76 @@ def _pooled(frame: pd.DataFrame) -> pd.DataFrame:
     return pooled.iloc[sorted(range(len(pooled)), key=order.__getitem__)].reset_index(drop=True)
 
 
-def _stored_draws(pooled: pd.DataFrame) -> np.ndarray:
-    """Per row, the rollout steps whose draws a replay row resamples: the stage's steps for
-    original-goal transitions (their stage is the step's own), all steps for relabelled ones."""
+@dataclass(frozen=True)
+class ReplaySchedule:
+    """What fixes how often one rollout step can be replayed: each of a worker's cycles stores
+    `episodes_per_cycle` episodes in its buffer (at most `capacity` episodes), then draws
+    `batches_per_cycle` batches of `batch_size` transitions, each a uniform (episode, step) of
+    the buffer, relabelled with probability `future_p`."""
+
+    horizon: int
+    cycles: int
+    episodes_per_cycle: int
+    capacity: int
+    batches_per_cycle: int
+    batch_size: int
+    future_p: float
+
+    @classmethod
+    def of(cls, config: TrainConfig) -> "ReplaySchedule":
+        return cls(horizon=config.horizon, cycles=config.total_cycles, episodes_per_cycle=config.rollouts_per_worker,
+                   capacity=config.buffer_size // config.horizon, batches_per_cycle=config.n_batches,
+                   batch_size=config.batch_size, future_p=future_probability(config.replay_k))
+
+
+def expected_replays_of_first_step(schedule: ReplaySchedule) -> float:
+    """The mean count of replays (either goal) of a step of a worker's first episode, the one
+    replayed most: every batch after it is stored names it with probability 1 / (buffer's
+    episodes x T). Overwriting in a full buffer can only lower the count, so it is ignored."""
+    filled = np.minimum(schedule.capacity, schedule.episodes_per_cycle * np.arange(1, schedule.cycles + 1))
+    per_cycle = schedule.batches_per_cycle * schedule.batch_size / schedule.horizon
+    return float(per_cycle * np.sum(1.0 / filled))
+
+
+def most_replays(schedule: ReplaySchedule, goal: str, rollout_steps: float) -> float:
+    """A bound on the replays with this goal of any one of `rollout_steps` steps, exceeded with
+    probability below REPLAY_BOUND_RISK: a step's count is a sum of independent Bernoulli
+    draws of mean at most lam, so Bernstein's inequality with a union over the steps gives
+    lam + a, a = L/3 + sqrt(L^2/9 + 2 L lam), L = ln(steps / risk)."""
+    share = schedule.future_p if goal == "relabelled" else 1.0 - schedule.future_p
+    lam = share * expected_replays_of_first_step(schedule)
+    log_term = math.log(max(rollout_steps, 1.0) / REPLAY_BOUND_RISK)
+    return lam + log_term / 3 + math.sqrt(log_term**2 / 9 + 2 * log_term * lam)
+
+
+def drawn_rate_variance(rate: float, transitions: np.ndarray, replays: np.ndarray) -> np.ndarray:
+    """A bound on the variance of a replay row's drawn fraction. The n transitions of a row
+    resample the stored draws of fewer distinct rollout steps, step s m_s times, and a step's
+    draw is independent of whether it is sampled and of its trajectory (the draws change no
+    action of their own episode), so the variance is q (1 - q) sum(m_s^2) / n^2. With
+    m_s <= M (`most_replays`), sum(m_s^2) <= M n: the variance is at most q (1 - q) M / n,
+    n / M distinct draws at least. It holds for a row of few steps replayed often (the
+    relabelled NG transitions of a cell whose puck rarely moves) as for one that covers all."""
+    return rate * (1 - rate) * replays / transitions
+
+
+def _most_replays_per_row(pooled: pd.DataFrame, schedule: ReplaySchedule) -> np.ndarray:
+    """Per row, M of `drawn_rate_variance` for the row's goal, the union bound over all the
+    cell's pooled rollout steps (NaN for rollout rows)."""
     rollout = pooled[pooled["source"] == "rollout"]
-    per_stage = rollout.set_index(["cell", "stage"])["steps"]
     per_cell = rollout.groupby("cell")["steps"].sum()
     return np.array([
-        per_stage.get((cell, stage), 0) if goal == "original" else per_cell.get(cell, 0)
-        for cell, goal, stage in zip(pooled["cell"], pooled["goal"], pooled["stage"])
+        most_replays(schedule, goal, per_cell.get(cell, 0)) if source == "replay" else np.nan
+        for cell, source, goal in zip(pooled["cell"], pooled["source"], pooled["goal"])
     ], dtype=float)
 
 
-def build_reward_check(stage_rewards: pd.DataFrame) -> pd.DataFrame:
+def build_reward_check(stage_rewards: pd.DataFrame, schedule: ReplaySchedule) -> pd.DataFrame:
     """One row per (cell, source, goal, stage), pooled over training seeds: expected against
     measured reward and bonus rate, the exact bonus count where the rule fixes it, the rate's
     z score, the reward identity's residual and the flag (see the module docstring). A row
-    without steps has NaN measured values and is never flagged."""
+    without steps has NaN measured values and is never flagged. `schedule` is the run's
+    replay schedule, which bounds how often one rollout step is replayed."""
     pooled = _pooled(_validated(stage_rewards))
     cells = [Cell.parse(label) for label in pooled["cell"]]
     goals, stages = pooled["goal"].tolist(), pooled["stage"].tolist()
@@ -132,7 +191,8 @@ def build_reward_check(stage_rewards: pd.DataFrame) -> pd.DataFrame:
         exact = np.where(replay, np.where(applies, drawn, 0.0),
                          np.where(rate == 0, 0.0, np.where(rate == 1, steps, np.nan)))
         tested_rate, observed = np.where(replay, draw_rate, rate), np.where(replay, drawn_rate, bonus_rate)
-        variance = tested_rate * (1 - tested_rate) * np.where(replay, 2 / _stored_draws(pooled) + 1 / steps, 1 / steps)
+        variance = np.where(replay, drawn_rate_variance(tested_rate, steps, _most_replays_per_row(pooled, schedule)),
+                            tested_rate * (1 - tested_rate) / steps)
         random = (tested_rate > 0) & (tested_rate < 1) & has_steps
         rate_z = np.where(random, (observed - tested_rate) / np.sqrt(variance), np.nan)
         residual = np.where(has_steps, measured - (stage_reward + bonus * bonus_rate), np.nan)

@@ -9,20 +9,22 @@ import pandas as pd
 
 from bonus_her.analysis.claims import check_claims
 from bonus_her.analysis.compare import build_comparison, protocol_differences, untrained_paper_cells
-from bonus_her.analysis.reward_check import build_reward_check
+from bonus_her.analysis.reward_check import ReplaySchedule, build_reward_check
 from bonus_her.common.frames import write_csv
+from bonus_her.study.config import TrainConfig
 from bonus_her.study.design import design_from_config
 from bonus_her.report import latex
 
 
-def analyse(inputs: dict[str, Path], outputs: dict[str, Path], design: dict | None = None) -> None:
+def analyse(inputs: dict[str, Path], outputs: dict[str, Path], training: TrainConfig, design: dict | None = None) -> None:
     """From the run's table, seeds and stage rewards (inputs by name), write the three
     analyses and their tables (outputs `comparison`, `comparison_tex`, and so on); the
-    claims at the look the study's seeds complete under `design` (a config's design block)."""
+    claims at the look the study's seeds complete under `design` (a config's design block);
+    the reward check with the replay schedule of the run's `training` settings."""
     table, seeds = pd.read_csv(inputs["table"]), pd.read_csv(inputs["seeds"])
     comparison = build_comparison(table, seeds)
     claims = check_claims(seeds, design=design_from_config(design, seeds["train_seed"].nunique()))
-    check = build_reward_check(pd.read_csv(inputs["stage_rewards"]))
+    check = build_reward_check(pd.read_csv(inputs["stage_rewards"]), ReplaySchedule.of(training))
     differences = protocol_differences(table)
     untrained = len(untrained_paper_cells(table))
     for frame, name, render in (
