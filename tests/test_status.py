@@ -53,7 +53,8 @@ def test_a_finished_run_says_so(tmp_path, capsys):
     code, out, err = status(capsys, tmp_path, "--configfile", str(configfile))
     assert code == 0 and not err, err
     assert out[-2:] == ["3 finished, 0 trained, 0 in progress, 0 pending, 0 incomplete of 3 trainings",
-                        "every training is finished and evaluated; the snakemake command builds the tables and report"]
+                        "every training is finished and evaluated; the snakemake command builds the tables and report; "
+                        "next: .venv/bin/snakemake --cores 1 --configfile mine.yaml"]
 
 
 def test_changed_settings_say_that_the_pipeline_stops_and_how_to_go_on(tmp_path, capsys):
@@ -73,7 +74,9 @@ def test_with_replace_finished_the_trainings_with_other_settings_are_the_time_le
     configfile = a_finished_run(tmp_path, training_change={"polyak": 0.9}, replace_finished=True)
     code, out, err = status(capsys, tmp_path, "--configfile", str(configfile))
     assert code == 0 and not err, err
-    assert out[4] == "time left: unknown until a training has reported its speed"
+    assert out[4] == ("time left: about 0.2 core-minutes of training (0.00 h on 1 core; 4.1 episodes per core-second: "
+                      "bench/throughput.py, FetchSlide-v4 fp32 on a 2-core Xeon; none of this run's trainings has "
+                      "finished); next: .venv/bin/snakemake --cores 1 --configfile mine.yaml")
 
 
 def test_without_configfile_it_says_whose_study_it_shows_and_which_runs_exist(tmp_path, capsys):
@@ -95,3 +98,14 @@ def test_a_run_name_that_is_not_the_configs_says_what_to_pass(tmp_path, capsys):
         "the --configfile files that snakemake was given for run mine (--run only checks them)"]
     code, out, err = status(capsys, tmp_path, "--run", "mine", "--configfile", str(tmp_path / "mine.yaml"))
     assert code == 0 and out[-1].startswith("every training is finished"), err
+
+
+def test_the_settings_line_counts_only_the_trainings_it_would_retrain(tmp_path, capsys):
+    """A cell removed from the config keeps its folder under results/mine: replace_finished
+    would not retrain it, so the line does not count it."""
+    configfile = a_finished_run(tmp_path, training_change={"polyak": 0.9})
+    removed = tmp_path / "results" / "mine" / "cells" / "P10_B-5_NG" / "seed0"
+    removed.mkdir(parents=True)
+    (removed / "train.json").write_text(json.dumps({"seconds": 8.0, "episodes": 16, "config": {"polyak": 0.9}}))
+    code, out, err = status(capsys, tmp_path, "--configfile", str(configfile))
+    assert code == 0 and out[4].startswith("snakemake would stop: results/mine holds 3 finished trainings "), out[4]

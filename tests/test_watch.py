@@ -180,9 +180,10 @@ def test_finished_trainings_with_other_settings_are_found_and_named(tmp_path):
 
 
 def test_the_cost_of_the_paper_grid_is_stated():
+    from bonus_her.study.cost import cost_line, speed_of
     from bonus_her.study.preset import read_study
-    from bonus_her.study.status import cost_line
 
     study = read_study(Path("."))
-    assert cost_line(study, 76) == ("run paper: 76 trainings to run, 96,000 episodes each: about 494 core-hours "
-                                    "(4.1 episodes per core-second, FetchSlide-v4 fp32)")
+    assert cost_line(study, 76, speed_of([])) == (
+        "run paper: 76 trainings to run, 96,000 episodes each: about 494 core-hours (4.1 episodes per core-second: "
+        "bench/throughput.py, FetchSlide-v4 fp32 on a 2-core Xeon; none of this run's trainings has finished)")

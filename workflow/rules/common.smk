@@ -16,9 +16,8 @@ from bonus_her.study.preset import (
     command_line_typed,
     load_study,
 )
+from bonus_her.study.cost import cost_line, measured_speed
 from bonus_her.study.status import (
-    EPISODES_PER_CORE_SECOND,
-    cost_line,
     finished_with_other_settings,
     settings_change_line,
 )
@@ -54,7 +53,7 @@ if workflow.nodes is not None and workflow.is_main_process:
 # A changed training setting would retrain every cell into the same folder, replacing its
 # finished models: that takes a decision, not a silent rerun.
 if not STUDY.replace_finished:
-    _count, _changed = finished_with_other_settings(RESULTS, STUDY.training)
+    _count, _changed = finished_with_other_settings(RESULTS, STUDY.training, STUDY)
     if _count:
         sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed)}")
 _pending = sum(
@@ -64,9 +63,10 @@ _pending = sum(
     for cell in STUDY.cells
     for seed in STUDY.train_seeds
 )
-# Said before anything starts, when it is worth saying (an hour of cores or more).
-if _pending * STUDY.training.episodes >= 3600 * EPISODES_PER_CORE_SECOND:
-    print(f"bonus-her: {cost_line(STUDY, _pending)}", file=sys.stderr)
+# Said before anything starts, whenever there are trainings to run, at the speed measured on
+# the run's own finished trainings (else bench/throughput.py's, named).
+if _pending and workflow.is_main_process:
+    print(f"bonus-her: {cost_line(STUDY, _pending, measured_speed(Path.cwd(), STUDY))}", file=sys.stderr)
 # paper.pdf needs a TeX engine; without one every table (.csv and .tex) and figure is still built.
 TEX = shutil.which("latexmk") is not None
 if not TEX:

@@ -7,7 +7,7 @@ rule train:
     log:
         result("logs/train/{cell}/seed{seed}.log"),
     benchmark:
-        result("benchmarks/train/{cell}/seed{seed}.tsv")
+        result(layout.TRAIN_BENCHMARK)
     group:
         "cell"
     conda:

@@ -26,6 +26,8 @@ SUMMARY = f"{CELL}/train.json"
 TIMING = f"{CELL}/timing.csv"
 EVALUATION = f"{CELL}/eval/test-seed{{test_seed}}.json"
 RUN_RECORD = f"{CELL}/run.json"
+# Snakemake's benchmark file of a train job (its CPU time is the training's cost).
+TRAIN_BENCHMARK = "benchmarks/train/{cell}/seed{seed}.tsv"
 CHECKPOINTS = "checkpoints"
 TENSORBOARD = "tensorboard/{cell}/seed{seed}"
 

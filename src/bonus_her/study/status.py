@@ -20,6 +20,8 @@ import sys
 from pathlib import Path
 
 from bonus_her.common.errors import UserError
+from bonus_her.study.archive import ARCHIVE, finished_trainings
+from bonus_her.study.cost import Speed, block_lines, format_hours, measured_speed
 from bonus_her.study.config import TrainConfig
 from bonus_her.study.layout import (
     CURVE,
@@ -35,10 +37,6 @@ from bonus_her.study.layout import (
 from bonus_her.study.preset import Study, read_study
 
 
-# Whole-loop training throughput of one core, fp32, FetchSlide-v4 (bench/throughput.py on this
-# project's 2-core Xeon VM): the basis of the cost a run states before it starts.
-EPISODES_PER_CORE_SECOND = 4.1
-
 
 def settings_differing(used: object, training: TrainConfig) -> set[str]:
     """The training settings on which a train.json's `config` differs from `training` (none
@@ -49,13 +47,15 @@ def settings_differing(used: object, training: TrainConfig) -> set[str]:
     return {name for name in wanted if used.get(name) != wanted[name]}
 
 
-def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[int, dict[str, tuple[list, object]]]:
+def finished_with_other_settings(results: Path, training: TrainConfig,
+                                 study: Study | None = None) -> tuple[int, dict[str, tuple[list, object]]]:
     """How many finished trainings under `results` used other settings than `training`, and
-    per changed setting (the values they used, the value now). Unreadable files are left to
+    per changed setting (the values they used, the value now); with `study`, only its own
+    cells and seeds (those replace_finished would retrain). Unreadable files are left to
     collect_run's checks."""
     wanted = training.to_dict()
     count, changed = 0, {}
-    for summary_path in sorted(Path(results).glob("cells/*/seed*/" + Path(SUMMARY).name)):
+    for summary_path in _summaries(Path(results), study):
         try:
             used = json.loads(summary_path.read_text())["config"]
         except (OSError, ValueError, KeyError, TypeError):
@@ -70,19 +70,21 @@ def finished_with_other_settings(results: Path, training: TrainConfig) -> tuple[
     return count, dict(sorted(changed.items()))
 
 
+def _summaries(results: Path, study: Study | None) -> list[Path]:
+    """The train.json files under `results`: all of them, or only `study`'s cells and seeds."""
+    found = sorted(results.glob("cells/*/seed*/" + Path(SUMMARY).name))
+    if study is None:
+        return found
+    own = {cell_path(results, SUMMARY, cell, seed) for cell in study.cells for seed in study.train_seeds}
+    return [path for path in found if path in own]
+
+
 def settings_change_line(run: str, count: int, changed: dict[str, tuple[list, object]]) -> str:
     """The one line that stops a run about to replace finished trainings with other settings."""
     what = ", ".join(f"{name} {' or '.join(map(str, earlier))} -> {now}" for name, (earlier, now) in changed.items())
     return (f"results/{run} holds {count} finished training{'s' if count != 1 else ''} with other settings "
             f"({what}); to keep them, give this config another run: name; to replace them, add "
             "--config replace_finished=true")
-
-
-def cost_line(study: Study, pending: int) -> str:
-    hours = pending * study.training.episodes / EPISODES_PER_CORE_SECOND / 3600
-    return (f"run {study.run}: {pending} training{'s' if pending != 1 else ''} to run, {study.training.episodes:,} "
-            f"episodes each: about {hours:,.0f} core-hours ({EPISODES_PER_CORE_SECOND} episodes per core-second, "
-            "FetchSlide-v4 fp32)")
 
 
 def cell_states(root: Path, study: Study) -> list[dict]:
@@ -149,14 +151,43 @@ def _read_counts(path: Path, counts: tuple[str, ...]) -> dict | None:
     return content if numbers_fit and seconds_fit else None
 
 
-def seconds_left(rows: list[dict], episodes_per_run: int) -> float | None:
-    """Training seconds still to go, from the measured seconds per episode of finished runs."""
-    done = [row for row in rows if row["state"] in ("finished", "trained", "in progress") and row["episodes"]]
-    if not done:
-        return None
-    per_episode = sum(row["seconds"] for row in done) / sum(row["episodes"] for row in done)
+def training_speed(root: Path, study: Study, rows: list[dict]) -> Speed:
+    """The speed the time left is projected at: the run's finished trainings' (bonus_her.study.cost),
+    else that of its trainings in progress (their progress files: wall seconds x threads),
+    else bench/throughput.py's figure."""
+    measured = measured_speed(root, study)
+    running = [row for row in rows if row["state"] == "in progress" and row["episodes"]]
+    if measured.measured or not running:
+        return measured
+    seconds = sum(row["seconds"] for row in running) * study.threads
+    return Speed(seconds / sum(row["episodes"] for row in running), len(running),
+                 (f"{len(running)} progress file{'s' if len(running) != 1 else ''} of trainings in progress",))
+
+
+def core_hours_left(rows: list[dict], episodes_per_run: int, speed: Speed) -> float:
+    """Training core-hours still to go: every training's episodes not yet run, at `speed`."""
     remaining = sum(max(0, episodes_per_run - row["episodes"]) for row in rows)
-    return remaining * per_episode
+    return remaining * speed.core_seconds_per_episode / 3600
+
+
+def snakemake_command(root: Path, configfiles: list[Path] | None, cores: int) -> str:
+    """The pipeline's command for these config files, as the README gives it, run in `root`
+    (a config file inside it named relative to it)."""
+    def named(path: Path) -> str:
+        path = Path(path)
+        inside = path.is_absolute() and path.resolve().is_relative_to(Path(root).resolve())
+        return str(path.resolve().relative_to(Path(root).resolve())) if inside else str(path)
+
+    return " ".join([".venv/bin/snakemake", f"--cores {cores}", *(f"--configfile {named(path)}" for path in configfiles or [])])
+
+
+def next_command(root: Path, study: Study, command: str) -> str:
+    """What to run next: restore archived trainings the results lack first, then the pipeline."""
+    archive = Path(root) / ARCHIVE / study.run
+    results = Path(root) / results_dir(study.run)
+    missing = archive.is_dir() and any(not (results / folder / Path(SUMMARY).name).exists()
+                                       for folder in finished_trainings(archive))
+    return f"bonus-her restore {study.run}, then {command}" if missing else command
 
 
 def _decided_claims(claims_csv: Path, look: int) -> dict[int, str] | None:
@@ -211,21 +242,23 @@ def no_configfile_line(root: Path, study: Study) -> str:
             "files given to snakemake")
 
 
-def outlook_line(root: Path, study: Study, rows: list[dict], cores: int) -> str:
+def outlook_line(root: Path, study: Study, rows: list[dict], cores: int, command: str) -> str:
     """What the pipeline's command would do next: stop at changed settings, build the report,
-    or train for the time left."""
+    or train for the time left; and the command to run next."""
     if not study.replace_finished:
-        count, changed = finished_with_other_settings(Path(root) / results_dir(study.run), study.training)
+        count, changed = finished_with_other_settings(Path(root) / results_dir(study.run), study.training, study)
         if count:
             return f"snakemake would stop: {settings_change_line(study.run, count, changed)}"
-    left = seconds_left(rows, study.training.episodes)
     if all(row["state"] == "finished" for row in rows):
         report = results_dir(study.run) / "paper.pdf"
         return (f"every training is finished and evaluated; the report is {report}" if (Path(root) / report).exists()
-                else "every training is finished and evaluated; the snakemake command builds the tables and report")
-    if left is None:
-        return "time left: unknown until a training has reported its speed"
-    return f"time left: {left / 3600:.2f} core-hours of training ({left / 3600 / cores:.2f} h on {cores} cores)"
+                else "every training is finished and evaluated; the snakemake command builds the tables and report; "
+                     f"next: {command}")
+    speed = training_speed(Path(root), study, rows)
+    left = core_hours_left(rows, study.training.episodes, speed)
+    return (f"time left: about {format_hours(left)} of training ({left / cores:.2f} h on {cores} "
+            f"core{'s' if cores != 1 else ''}; {speed.basis(study.training.episodes)}); "
+            f"next: {next_command(Path(root), study, command)}")
 
 
 def print_status(root: Path, run: str | None, configfiles: list[Path] | None, cores: int = 1,
@@ -257,4 +290,6 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
     print(", ".join(f"{count} {state}" for state, count in counts.items()) + f" of {len(rows)} trainings")
     if (line := look_line(Path(root), study)) is not None:
         print(line)
-    print(outlook_line(Path(root), study, rows, cores))
+    for line in block_lines(Path(root), study, {(row["cell"], row["seed"]): row["state"] for row in rows}):
+        print(line)
+    print(outlook_line(Path(root), study, rows, cores, snakemake_command(Path(root), configfiles, cores)))
