@@ -165,15 +165,30 @@ def test_fig3_plots_each_series_success_by_p_with_its_std_and_the_reference_line
         data_line = [line for line in axes.lines if line.get_marker() == "o"][0]
         np.testing.assert_allclose(np.column_stack([np.asarray(values, float) for values in data_line.get_data()]),
                                    rows[["P", "test_success_mean"]].to_numpy(float))
-        (bars,) = [c for c in axes.collections if isinstance(c, LineCollection)]
+        # The std over test seeds on the point, the interval over training seeds beside it.
+        bars, training = [c for c in axes.collections if isinstance(c, LineCollection)]
         segments = np.array(bars.get_segments())
         np.testing.assert_allclose(segments[:, 0, 1], rows["test_success_mean"] - rows["test_success_std"])
         np.testing.assert_allclose(segments[:, 1, 1], rows["test_success_mean"] + rows["test_success_std"])
+        beside = np.array(training.get_segments())
+        np.testing.assert_allclose(beside[:, 0, 0], rows["P"] + figures_results.TRAINING_INTERVAL_OFFSET)
+        np.testing.assert_allclose(beside[:, 0, 1], rows["test_success_ci_low"])
+        np.testing.assert_allclose(beside[:, 1, 1], rows["test_success_ci_high"])
         (reference_line,) = [line for line in axes.lines if line.get_linestyle() == "--"]
         assert set(reference_line.get_ydata()) == {REFERENCE["test_success_mean"]}
         # Each series in its bonus's colour among all the run's bonuses, as in Figs. 2 and 4.
         assert matplotlib.colors.to_rgb(data_line.get_color()) == pytest.approx(
             figure_style.bonus_colours(CELLS_ONLY["B"])[int(bonus)])
+
+
+def test_fig3s_legend_says_which_bars_are_over_test_seeds_and_which_over_training_seeds():
+    labels = [text.get_text() for text in figures_results._probability_figure(TABLE).legends[0].get_texts()]
+    assert {figures_results.PROBABILITY_LABEL, figures_results.TRAINING_INTERVAL_LABEL,
+            figures_results.REFERENCE_INTERVAL_LABEL} <= set(labels)
+    assert "test seeds" in figures_results.PROBABILITY_LABEL
+    one_seed = figures_results._probability_figure(TABLE.assign(train_seeds=1))
+    assert figures_results.TRAINING_INTERVAL_LABEL not in [text.get_text() for text in one_seed.legends[0].get_texts()]
+    assert all(len([c for c in axes.collections if isinstance(c, LineCollection)]) == 1 for axes in one_seed.axes)
 
 
 def test_fig_si1_has_one_bar_per_cell_in_table_order_with_the_std_over_test_seeds():

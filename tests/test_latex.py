@@ -405,3 +405,9 @@ def test_provenance_names_every_code_version_of_a_resumed_training() -> None:
     rows = [line.split(" & ") for line in latex.render_provenance_table(provenance).splitlines() if line.endswith(r"\\")][1:]
     assert [(row[0], row[1]) for row in rows] == [
         ("1", "aaaaaaaaaaaa"), ("1", "aaaaaaaaaaaa, from episode 4000 bbbbbbbbbbbb (modified)")]
+
+
+def test_a_training_resumed_on_the_same_code_names_its_commit_once() -> None:
+    commit = "c9060f9010242f534b56148acbae71327e93661e"
+    parts = f"from episode 0: {commit}; from episode 5440: {commit}; from episode 6000: {'b' * 40}"
+    assert latex._code_parts_cell(parts) == "c9060f901024, resumed at episode 5440, from episode 6000 bbbbbbbbbbbb"

@@ -50,7 +50,8 @@ def write_every_csv(folder: Path) -> dict[str, Path]:
     aggregate_run(write_files(study, make_study()), tables)
     analyses = {name: folder / f"{name}.csv" for name in ANALYSES}
     analyse({name: tables[name] for name in ("table", "seeds", "stage_rewards")},
-            {**analyses, **{f"{name}_tex": folder / f"{name}.tex" for name in ANALYSES}}, TRAINING)
+            {**analyses, **{f"{name}_tex": folder / f"{name}.tex" for name in ANALYSES},
+             "findings_tex": folder / "findings.tex"}, TRAINING)
     benchmark = folder / "benchmark.csv"
     write_benchmark(tables["curves"], "her-pytorch/FetchPush-v1", benchmark)
     training = TrainOutputs.in_directory(folder / "cell")

@@ -13,6 +13,7 @@ rule analysis:
             "analysis.reward_check",
             "analysis.stats",
             "report.latex",
+            "report.findings",
         ),
     output:
         comparison=report(
@@ -33,6 +34,8 @@ rule analysis:
             category="Analysis",
         ),
         reward_check_tex=update(result("reward_check.tex")),
+        # The Results section's opening: what the run found (bonus_her.report.findings).
+        findings_tex=update(result("findings.tex")),
     log:
         result("logs/analysis.log"),
     benchmark:

@@ -207,6 +207,7 @@ def final_outputs():
         result("table.csv"),
         result("table.tex"),
         result("experiments.tex"),
+        result("findings.tex"),
         *(result(f"{name}.{ext}") for name in ANALYSES for ext in ("csv", "tex")),
         *(result(f"figures/{spec.name}") for spec in FIGURES),
         *([result("benchmark.csv")] if STUDY.published_curve is not None else []),

@@ -105,9 +105,22 @@ def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: 
     axes.errorbar(rows["P"], rows["test_success_mean"], yerr=rows["test_success_std"], marker="o",
                   markersize=3.5, capsize=2, linewidth=1.0, elinewidth=0.8,
                   color=colours[bonus], label=PROBABILITY_LABEL)
+    # The spread over test seeds is evaluation noise only; beside it, where there are
+    # training seeds to give one, the interval over them, which the claims' tests work on.
+    spread = rows[rows["train_seeds"] > 1] if "train_seeds" in rows else rows.iloc[:0]
+    if not spread.empty:
+        axes.vlines(spread["P"] + TRAINING_INTERVAL_OFFSET, spread["test_success_ci_low"],
+                    spread["test_success_ci_high"], color="0.45", linewidth=1.6, label=TRAINING_INTERVAL_LABEL)
+        if not reference.empty and reference["train_seeds"].iloc[0] > 1:
+            axes.axhspan(reference["test_success_ci_low"].iloc[0], reference["test_success_ci_high"].iloc[0],
+                         color=REFERENCE_COLOUR, alpha=0.08, linewidth=0, label=REFERENCE_INTERVAL_LABEL)
 
 
-PROBABILITY_LABEL = "test success: mean over training seeds ± std over test seeds"
+PROBABILITY_LABEL = "mean over training seeds, bar: ± std over test seeds"
+TRAINING_INTERVAL_LABEL = "95% interval over training seeds"
+REFERENCE_INTERVAL_LABEL = "HER reference: 95% interval over training seeds"
+# Points along P are 10 or more apart: the training-seed bar sits just right of its point.
+TRAINING_INTERVAL_OFFSET = 2.5
 
 
 def _panel_columns(panels: int) -> int:
@@ -151,7 +164,8 @@ def _probability_figure(table: pd.DataFrame) -> Figure:
             if label not in labels:
                 handles.append(handle)
                 labels.append(label)
-    figure.legend(handles, labels, loc="outside lower center", ncols=1 if columns == 1 else len(handles),
+    # Two entries a row at most: with the training-seed intervals there are four, too wide for one.
+    figure.legend(handles, labels, loc="outside lower center", ncols=1 if columns == 1 else min(2, len(handles)),
                   frameon=False)
     return figure
 

@@ -321,7 +321,7 @@ def render_reward_check_table(check: pd.DataFrame) -> str:
     return _render("reward_check_table.tex.j2", rows=rows, flagged=flagged_count, total=len(check))
 
 
-PROVENANCE_HEADER = ("Trainings", "Code (git commit)", "Host", "CPU", "Torch threads", "Device")
+PROVENANCE_HEADER = ("Trainings", "Code (git commit)", "Host", "CPU", "Threads", "Device")
 
 
 def _short_commit(commit: str) -> str:
@@ -333,14 +333,22 @@ _CODE_PART = re.compile(r"from episode (\d+): (.+?)( \(modified\))?")
 
 def _code_parts_cell(parts: str) -> str:
     """provenance.csv's code_parts ("from episode 0: <commit>; from episode 4000: <commit>
-    (modified)") as short commits: the first alone, each later one with the episode it took over from."""
-    shown = []
+    (modified)") as short commits: the first alone, each later one with the episode it took over
+    from, its commit named only where it differs from the part before (a training resumed on
+    the same code is "resumed at episode N", which keeps the table within the page)."""
+    shown, previous = [], None
     for index, part in enumerate(parts.split("; ")):
         match = _CODE_PART.fullmatch(part)
         if match is None:
             return parts
         commit = f"{_short_commit(match[2])}{match[3] or ''}"
-        shown.append(commit if index == 0 else f"from episode {match[1]} {commit}")
+        if index == 0:
+            shown.append(commit)
+        elif commit == previous:
+            shown.append(f"resumed at episode {match[1]}")
+        else:
+            shown.append(f"from episode {match[1]} {commit}")
+        previous = commit
     return ", ".join(shown)
 
 
@@ -365,6 +373,7 @@ def render_provenance_table(provenance: pd.DataFrame) -> str:
     rows = [[str(int(row["count"])), *(tex_escape(row[name]) for name in ("code", "host", "cpu", "threads", "device"))]
             for _, row in grouped.iterrows()]
     body = "\n".join(" & ".join(row) + r" \\" for row in rows)
-    return (r"\begin{tabular}{@{}rllp{0.28\linewidth}rp{0.18\linewidth}@{}}" "\n" r"\toprule" "\n"
+    # Wrapping columns whose widths, with the others' natural widths, stay within \linewidth.
+    return (r"\begin{tabular}{@{}rp{0.30\linewidth}lp{0.20\linewidth}rp{0.12\linewidth}@{}}" "\n" r"\toprule" "\n"
             + " & ".join(PROVENANCE_HEADER) + r" \\" "\n" r"\midrule" "\n" + body + "\n" r"\bottomrule" "\n"
             r"\end{tabular}" "\n")
