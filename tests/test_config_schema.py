@@ -75,9 +75,9 @@ def with_change(path: tuple, value) -> dict:
 
 
 BAD = [
-    (("series", 0, "probabilities"), [0, 150], ("config.series[0]: probability 150 is out of range", "0..100")),
-    (("series", 0, "stage"), "XX", ("config.series[0]: stage 'XX' is unknown", "NG, G, B, REF")),
-    (("series", 0, "bonus"), 1.5, ("config.series[0].bonus = 1.5", "integer")),
+    (("series", 0, "probabilities"), [0, 150], ("config.series (entry 1): probability 150 is out of range", "0..100")),
+    (("series", 0, "stage"), "XX", ("config.series (entry 1): stage 'XX' is unknown", "NG, G, B, REF")),
+    (("series", 0, "bonus"), 1.5, ("config.series (entry 1).bonus = 1.5", "integer")),
     (("series", 1), {"bonus": -15, "stage": "NG", "probabilities": [10]}, ("cell 10:-15:NG is listed twice",)),
     (("colour",), "red", ("'colour' was unexpected", "allowed keys")),
     (("training", "learning_rate"), 0.1, ("'learning_rate' was unexpected",)),
@@ -225,7 +225,7 @@ def test_snakemake_refuses_a_bad_config_in_one_line(tmp_path):
     )
     assert result.returncode != 0
     lines = [line for line in result.stderr.splitlines() if "invalid configuration" in line]
-    assert lines == ["bonus-her: invalid configuration: config.series[0]: probability 150 is out of range; "
+    assert lines == ["bonus-her: invalid configuration: config.series (entry 1): probability 150 is out of range; "
                      "allowed: 0..100"]
 
 

@@ -79,10 +79,15 @@ def cluster_cores_line(cores: int | None, threads: int) -> str | None:
             "(docs/CLUSTER.md, 'What each SLURM job asks for')")
 
 
+def list_entry(location: str, index: int) -> str:
+    """A list item in a message, counted from 1 as a reader of the YAML counts."""
+    return f"{location} (entry {index + 1})"
+
+
 def _location(path) -> str:
     location = "config"
     for part in path:
-        location += f"[{part}]" if isinstance(part, int) else f".{part}"
+        location = list_entry(location, part) if isinstance(part, int) else f"{location}.{part}"
     return location
 
 
@@ -184,9 +189,10 @@ def expand_cells(series: list[dict]) -> tuple[Cell, ...]:
             try:
                 cell = Cell(probability, entry["bonus"], entry["stage"])
             except UserError as error:
-                raise UserError(f"config.series[{index}]: {error}") from None
+                raise UserError(f"{list_entry('config.series', index)}: {error}") from None
             if cell in cells:
-                raise UserError(f"config.series[{index}]: cell {cell.label} is listed twice; each cell may appear once")
+                raise UserError(f"{list_entry('config.series', index)}: cell {cell.label} is listed twice; each cell "
+                                "may appear once")
             cells.append(cell)
     return tuple(cells)
 
