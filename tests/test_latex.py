@@ -211,6 +211,14 @@ def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
     assert "70:-15:NG" not in by_cell and "0:+1:NG" not in by_cell
 
 
+def test_comparison_rows_can_be_numbered_as_the_runs_other_tables() -> None:
+    rows = _longtable_rows(latex.render_comparison_table(_comparison(), run_ids={"0:+1:B": 1, "90:-1:B": 2,
+                                                                                 "50:-15:NG": 3}))
+    by_cell = {row[1].split("}")[0].removeprefix(r"\texttt{"): row for row in rows}
+    assert by_cell["0:+1:B"][:2] == ["1", r"\texttt{0:+1:B} {\scriptsize(paper 44)}"]
+    assert by_cell["90:-1:B"][0] == "2" and "paper" not in by_cell["90:-1:B"][1]
+
+
 def test_comparison_table_explains_its_marks_and_has_no_sectioning() -> None:
     text = latex.render_comparison_table(_comparison(), untrained=4)
     assert r"\caption{" in text and "not trained by this run" in text and "no result" in text

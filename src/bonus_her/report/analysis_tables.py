@@ -30,7 +30,8 @@ def analyse(inputs: dict[str, Path], outputs: dict[str, Path], training: TrainCo
     differences = protocol_differences(table)
     untrained = len(untrained_paper_cells(table))
     for frame, name, render in (
-        (comparison, "comparison", lambda frame: latex.render_comparison_table(frame, differences, untrained)),
+        (comparison, "comparison", lambda frame: latex.render_comparison_table(
+            frame, differences, untrained, run_ids=dict(zip(table["cell"], table["id"])))),
         (claims, "claims", latex.render_claims_table),
         (check, "reward_check", latex.render_reward_check_table),
     ):

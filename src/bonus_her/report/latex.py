@@ -215,13 +215,15 @@ def _difference(row: Mapping[str, object], metric: str, decimals: int) -> str:
 
 
 def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequence[str] = (),
-                            untrained: int = 0) -> str:
+                            untrained: int = 0, run_ids: Mapping[str, int] | None = None) -> str:
     """This run beside the paper's Table SI-1: one longtable row per comparison row (in its
     order: the cells this run trained), paper value, reproduced value and their difference
     for each metric, with marks for suspicious and not reported rows and for paper values
     outside this run's prediction interval, explained under the table with the basis of the
     differences (protocol_differences: how the run's training differs from the paper's, if it
-    does) and, in one line, the number of the paper's cells this run did not train."""
+    does) and, in one line, the number of the paper's cells this run did not train. With
+    `run_ids` (cell -> its id in this run's results table), a row is numbered as in that table
+    and the paper's number follows the cell's name; otherwise it is numbered as in the paper."""
     needed = ["cell", "paper_id", "status", "basis", "train_seeds"] + [
         f"{metric}_{part}" for metric, _, _ in COMPARISON_METRICS for part in ("paper", "reproduced", "difference")
     ]
@@ -230,8 +232,12 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
         raise UserError("comparison has no rows; there is nothing to tabulate")
     rows = []
     for _, row in comparison.iterrows():
-        cells = [MISSING if pd.isna(row["paper_id"]) else str(int(row["paper_id"])),
-                 _cell_name(row["cell"]) + _comparison_marks(row)]
+        paper_id = MISSING if pd.isna(row["paper_id"]) else str(int(row["paper_id"]))
+        if run_ids is None:
+            cells = [paper_id, _cell_name(row["cell"]) + _comparison_marks(row)]
+        else:
+            paper = "" if paper_id == MISSING else rf" {{\scriptsize(paper {paper_id})}}"
+            cells = [str(int(run_ids[row["cell"]])), _cell_name(row["cell"]) + _comparison_marks(row) + paper]
         for metric, _, decimals in COMPARISON_METRICS:
             cells += [_number(row[f"{metric}_paper"], decimals), _number(row[f"{metric}_reproduced"], decimals),
                       _difference(row, metric, decimals)]
@@ -247,8 +253,12 @@ def render_comparison_table(comparison: pd.DataFrame, protocol_differences: Sequ
     parts = " & ".join([r"paper & ours & $\Delta$"] * len(COMPARISON_METRICS))
     header = "\n".join([rf" & & {groups} \\", rules, rf"Id & Cell & {parts} \\"])
     columns = 2 + 3 * len(COMPARISON_METRICS)
+    numbering = ("Id: the cell's number in this run, as in every other table; the paper's number in its Table "
+                 "SI-1 follows the cell's name." if run_ids is not None else "Id: the cell's number in the paper's "
+                 "Table SI-1.")
     return _render("comparison_table.tex.j2", spec="@{}rl" + "rrr" * len(COMPARISON_METRICS) + "@{}",
-                   header=header, columns=columns, rows=rows, legend=legend, basis=_comparison_basis(comparison, protocol_differences))
+                   header=header, columns=columns, rows=rows, legend=legend, numbering=numbering,
+                   basis=_comparison_basis(comparison, protocol_differences))
 
 
 def untrained_line(count: int) -> str:
