@@ -1,8 +1,9 @@
-# Learning benchmark (README "Validation"): FetchPush-v4 with the update's matrix products in bfloat16, 2 seeds to epoch 20.
+# Learning benchmark (README "Validation"): FetchPush-v4 with the update's matrix products in bfloat16, 2 seeds to epoch 12
+# (9,600 episodes), as the committed run validation/benchmark/push-bf16/ trained.
 # Plain HER (the reference cell) with baselines' setup for the Fetch tasks, 8 workers x 2
 # rollouts, T = 50, an epoch of 800 episodes, beside the published median of the PyTorch
 # port of baselines' HER (bonus_her.analysis.benchmark): results/benchmark-push-bf16/benchmark.csv and
-# figures/benchmark.pdf. About 55 min per seed on one core of a 2-core Xeon per 20 epochs.
+# figures/benchmark.pdf. Its cost: docs/VALIDATION.md, "Validation: learning like baselines' HER".
 run: benchmark-push-bf16
 series:
   - {bonus: 0, stage: REF, probabilities: [100]}
@@ -16,7 +17,7 @@ resources:
 training:
   env_id: FetchPush-v4
   horizon: 50
-  episodes: 16000
+  episodes: 9600
   n_workers: 8
   precision: bf16
 

@@ -2,7 +2,7 @@
 # Plain HER (the reference cell) with baselines' setup for the Fetch tasks, 8 workers x 2
 # rollouts, T = 50, an epoch of 800 episodes, beside the published median of the PyTorch
 # port of baselines' HER (bonus_her.analysis.benchmark): results/benchmark-push/benchmark.csv and
-# figures/benchmark.pdf. About 55 min per seed on one core of a 2-core Xeon per 20 epochs.
+# figures/benchmark.pdf. Its cost: docs/VALIDATION.md, "Validation: learning like baselines' HER".
 run: benchmark-push
 series:
   - {bonus: 0, stage: REF, probabilities: [100]}

@@ -2,8 +2,8 @@
 # Plain HER (the reference cell) with baselines' setup for the Fetch tasks, 8 workers x 2
 # rollouts, T = 50, an epoch of 800 episodes, beside the published median of the PyTorch
 # port of baselines' HER (bonus_her.analysis.benchmark): results/benchmark-slide/benchmark.csv and
-# figures/benchmark.pdf. About 3.5 min per epoch on one core of a 2-core Xeon, so about
-# 1.5 h per seed (validation/benchmark/slide: two seeds side by side).
+# figures/benchmark.pdf. Its cost: docs/VALIDATION.md, "Validation: learning like baselines' HER"
+# (validation/benchmark/slide: two seeds side by side).
 run: benchmark-slide
 series:
   - {bonus: 0, stage: REF, probabilities: [100]}

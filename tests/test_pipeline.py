@@ -146,6 +146,7 @@ CODE_EDITS = {
     "analysis.compare": AFTER_ANALYSIS,
     "analysis.reward_check": AFTER_CHECK,  # aggregate subtracts its stage rewards to get the bonus totals
     "report.analysis_tables": AFTER_ANALYSIS,
+    "report.findings": AFTER_ANALYSIS,
     "report.latex": {**AFTER_ANALYSIS, "tables": 1},
     "report.pdf": {"tables": 1, "paper": 1, "all": 1},
     "training.example": {"episode_example": 1, "figures": 1, "paper": 1, "all": 1},
