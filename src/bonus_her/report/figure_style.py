@@ -22,6 +22,8 @@ from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
 
 from bonus_her.common.atomic import write_atomic
+from bonus_her.common.errors import UserError
+from bonus_her.common.frames import require_columns
 from bonus_her.study.cells import Cell, signed_bonus
 
 ONE_COLUMN_IN = 3.4
@@ -85,6 +87,31 @@ BONUS_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "h")
 # Cells are labelled with their P where a figure has this few, so that points can be told apart.
 LABELLED_CELLS_MAX = 20
 SCATTER_MARGIN = 0.1  # of the data's range, on each side
+
+
+def save_checked(frame: pd.DataFrame, columns: Iterable[str], what: str, build: Callable[[], Figure], path: Path,
+                 refuse_empty: bool = True) -> Path:
+    """A figure's plot function: its input checked (the columns it needs; rows, unless an empty
+    input has a figure of its own), then the figure built and saved."""
+    require_columns(frame, tuple(columns), what)
+    if refuse_empty and frame.empty:
+        raise UserError(f"{what} has no rows; nothing to plot")
+    return save_figure(build, path)
+
+
+def label_panel_grid(grid, panels: int, x_label: str, y_label: str) -> None:
+    """A grid whose first `panels` panels are in use: the other slots hidden, the lowest panel
+    in use of each column carrying the x axis (its tick labels too, also above an empty slot),
+    the first column the y label."""
+    columns = grid.shape[1]
+    for axes in grid.flat[panels:]:
+        axes.set_visible(False)
+    for column in range(columns):
+        lowest = grid[(panels - 1 - column) // columns, column]
+        lowest.xaxis.set_tick_params(labelbottom=True)
+        lowest.set_xlabel(x_label)
+    for axes in grid[:, 0]:
+        axes.set_ylabel(y_label)
 
 
 def _ranks(bonuses: Iterable[int]) -> dict[int, tuple[int, int]]:

@@ -14,8 +14,6 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from bonus_her.analysis.reward_check import Z_LIMIT
-from bonus_her.common.errors import UserError
-from bonus_her.common.frames import require_columns
 from bonus_her.report.figure_style import (
     FULL_WIDTH_IN,
     ONE_COLUMN_IN,
@@ -23,7 +21,8 @@ from bonus_her.report.figure_style import (
     bonus_colours,
     is_reference,
     new_figure,
-    save_figure,
+    label_panel_grid,
+    save_checked,
     series_of,
     series_title,
 )
@@ -110,16 +109,10 @@ def _interval_figure(table: pd.DataFrame) -> Figure:
             _interval_panel(axes, members, colours[int(members["B"].iloc[0])], slots)
         axes.set_title(series_title(name))
         axes.set_xlim(-0.02, 1.02)
-    for axes in grid.flat[len(series):]:
-        axes.set_visible(False)
     for axes in grid.flat[:len(series)]:
         # Every panel keeps its tick labels: a panel above an empty slot is far from any axis.
         axes.xaxis.set_tick_params(labelbottom=True)
-    for column in range(columns):
-        lowest = grid[(len(series) - 1 - column) // columns, column] if series else grid[0, column]
-        lowest.set_xlabel(INTERVAL_X_LABEL)
-    for axes in grid[:, 0]:
-        axes.set_ylabel("P (%)")
+    label_panel_grid(grid, len(series), INTERVAL_X_LABEL, "P (%)")
     # The legend names only what is drawn: no t interval below the seeds it needs.
     handles = []
     if np.isfinite(cells["test_success_ci_low"].to_numpy(dtype=float)).any():
@@ -140,10 +133,7 @@ def plot_interval_estimates(table: pd.DataFrame, path: Path) -> Path:
     """Each cell's mean test success with its 95% t interval over training seeds (none below
     stats.MIN_SEEDS_INTERVAL seeds) and the Wilson interval of its pooled test episodes
     (evaluation noise only), one panel per series, against the HER reference."""
-    require_columns(table, INTERVAL_COLUMNS, "results table")
-    if table.empty:
-        raise UserError("results table has no rows; nothing to plot")
-    return save_figure(lambda: _interval_figure(table), path)
+    return save_checked(table, INTERVAL_COLUMNS, "results table", lambda: _interval_figure(table), path)
 
 
 def _reward_check_figure(check: pd.DataFrame) -> Figure:
@@ -213,8 +203,5 @@ def plot_reward_check(check: pd.DataFrame, path: Path) -> Path:
     """Measured against expected training reward per step, one point per row of the check
     (rollout filled, replayed transitions hollow), with the bonus rate's deviation in
     standard errors beside it; flagged rows are ringed in red."""
-    require_columns(check, CHECK_COLUMNS, "reward check")
-    if check.empty:
-        raise UserError("reward check has no rows; nothing to plot")
-    return save_figure(lambda: _reward_check_figure(check), path)
+    return save_checked(check, CHECK_COLUMNS, "reward check", lambda: _reward_check_figure(check), path)
 # pragma: no mutate end

@@ -15,15 +15,14 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter
 
-from bonus_her.common.errors import UserError
-from bonus_her.common.frames import require_columns
 from bonus_her.report.figure_style import (
     FULL_WIDTH_IN,
     ONE_COLUMN_IN,
     REFERENCE_GREY,
     is_reference,
     new_figure,
-    save_figure,
+    label_panel_grid,
+    save_checked,
     series_of,
     series_title,
 )
@@ -77,16 +76,8 @@ def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
             _draw_curve(axes, cell_curves, cmap(norm(probability)), 1.0, zorder=4)
         axes.set_title(series_title(name))
         axes.set_ylim(-0.03, 1.03)
-    for axes in grid.flat[len(series):]:
-        axes.set_visible(False)
     grid[0, 0].xaxis.set_major_formatter(FuncFormatter(_thousands))
-    for column in range(columns):
-        # The lowest panel in use in each column carries the axis, also above an empty slot.
-        lowest = grid[(len(series) - 1 - column) // columns, column]
-        lowest.xaxis.set_tick_params(labelbottom=True)
-        lowest.set_xlabel("training episodes")
-    for axes in grid[:, 0]:
-        axes.set_ylabel("test success")
+    label_panel_grid(grid, len(series), "training episodes", "test success")
     # One legend entry per P drawn: a colour bar cannot say which of two close colours is P = 50.
     probabilities = sorted({int(p) for p in curves.loc[~is_reference(curves), "P"]})
     handles = [Line2D([], [], color=cmap(norm(p)), linewidth=1.0) for p in probabilities]
@@ -101,10 +92,7 @@ def _learning_curves_figure(curves: pd.DataFrame) -> Figure:
 
 def plot_learning_curves(curves: pd.DataFrame, path: Path) -> Path:
     """Learning speed, which the paper's title is about but its tables do not show."""
-    require_columns(curves, NEEDED_CURVE_COLUMNS, "learning curves")
-    if curves.empty:
-        raise UserError("learning curves table has no rows; nothing to plot")
-    return save_figure(lambda: _learning_curves_figure(curves), path)
+    return save_checked(curves, NEEDED_CURVE_COLUMNS, "learning curves", lambda: _learning_curves_figure(curves), path)
 
 
 NEEDED_BENCHMARK_COLUMNS = ("epochs_trained", "seeds", "median", "low", "high", "published", "published_curve")
@@ -113,10 +101,8 @@ NEEDED_BENCHMARK_COLUMNS = ("epochs_trained", "seeds", "median", "low", "high", 
 def plot_benchmark(benchmark: pd.DataFrame, path: Path) -> Path:
     """The learning benchmark: this run's median test success over training seeds with the
     range of its seeds, beside the published median it is compared with."""
-    require_columns(benchmark, NEEDED_BENCHMARK_COLUMNS, "benchmark table")
-    if benchmark.empty:
-        raise UserError("benchmark table has no rows; nothing to plot")
-    return save_figure(lambda: _benchmark_figure(benchmark), path)
+    return save_checked(benchmark, NEEDED_BENCHMARK_COLUMNS, "benchmark table", lambda: _benchmark_figure(benchmark),
+                        path)
 
 
 def _benchmark_figure(benchmark: pd.DataFrame) -> Figure:

@@ -4,7 +4,6 @@ the test and train scatters, the probability panels and the test-reward bars (Fi
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib.colors as mcolors
@@ -13,7 +12,6 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from bonus_her.common.frames import require_columns
 from bonus_her.report.figure_specs import probability_panel_series
 from bonus_her.report.figures_scatter import label_scatter, scatter_by_bonus
 from bonus_her.report.figure_style import (
@@ -28,7 +26,8 @@ from bonus_her.report.figure_style import (
     bonus_legend,
     is_reference,
     new_figure,
-    save_figure,
+    label_panel_grid,
+    save_checked,
     series_of,
     series_title,
 )
@@ -73,8 +72,8 @@ def _step_rewards_figure(example: pd.DataFrame) -> Figure:
 
 def plot_step_rewards(example: pd.DataFrame, path: Path) -> Path:
     """Fig. 1: how a 50% +1 bonus turns the -1/0 rewards of one real episode around."""
-    require_columns(example, EXAMPLE_COLUMNS, "episode example")
-    return save_figure(lambda: _step_rewards_figure(example), path)
+    return save_checked(example, EXAMPLE_COLUMNS, "episode example", lambda: _step_rewards_figure(example), path,
+                        refuse_empty=False)
 
 
 def _test_scatter_figure(table: pd.DataFrame) -> Figure:
@@ -89,8 +88,7 @@ def _test_scatter_figure(table: pd.DataFrame) -> Figure:
 
 def plot_test_scatter(table: pd.DataFrame, path: Path) -> Path:
     """Fig. 2: do cells that test with a higher reward also succeed more often?"""
-    require_columns(table, TABLE_COLUMNS, "results table")
-    return save_figure(lambda: _test_scatter_figure(table), path)
+    return save_checked(table, TABLE_COLUMNS, "results table", lambda: _test_scatter_figure(table), path, refuse_empty=False)
 
 
 def _probability_panel(axes: Axes, table: pd.DataFrame, series: str, reference: pd.DataFrame,
@@ -149,15 +147,7 @@ def _probability_figure(table: pd.DataFrame) -> Figure:
     colours = bonus_colours(table.loc[~is_reference(table), "B"])
     for axes, name in zip(grid.flat, series):
         _probability_panel(axes, table, name, reference, colours)
-    for axes in grid.flat[len(series):]:
-        axes.set_visible(False)
-    for column in range(columns):
-        # The lowest panel in use in each column carries the axis, also above an empty slot.
-        lowest = grid[(len(series) - 1 - column) // columns, column]
-        lowest.xaxis.set_tick_params(labelbottom=True)
-        lowest.set_xlabel("P: % of steps without bonus")
-    for axes in grid[:, 0]:
-        axes.set_ylabel("test success rate")
+    label_panel_grid(grid, len(series), "P: % of steps without bonus", "test success rate")
     handles, labels = [], []
     for axes in grid.flat:
         for handle, label in zip(*axes.get_legend_handles_labels()):
@@ -173,8 +163,7 @@ def _probability_figure(table: pd.DataFrame) -> Figure:
 def plot_probability_panels(table: pd.DataFrame, path: Path) -> Path:
     """Fig. 3: how test success moves with P inside each series, against plain HER: the
     paper's four series, or the run's own (figure_specs.probability_panel_series)."""
-    require_columns(table, TABLE_COLUMNS, "results table")
-    return save_figure(lambda: _probability_figure(table), path)
+    return save_checked(table, TABLE_COLUMNS, "results table", lambda: _probability_figure(table), path, refuse_empty=False)
 
 
 def _line_through_origin(axes: Axes, x: float, y: float) -> None:
@@ -207,8 +196,7 @@ def _train_scatter_figure(table: pd.DataFrame) -> Figure:
 def plot_train_scatter(table: pd.DataFrame, path: Path) -> Path:
     """Fig. 4: training reward against training success; the dotted line through the
     reference shows which cells gain more success than reward relative to plain HER."""
-    require_columns(table, TABLE_COLUMNS, "results table")
-    return save_figure(lambda: _train_scatter_figure(table), path)
+    return save_checked(table, TABLE_COLUMNS, "results table", lambda: _train_scatter_figure(table), path, refuse_empty=False)
 
 
 def _test_reward_bars_figure(table: pd.DataFrame) -> Figure:
@@ -240,6 +228,5 @@ def _test_reward_bars_figure(table: pd.DataFrame) -> Figure:
 
 def plot_test_reward_bars(table: pd.DataFrame, path: Path) -> Path:
     """Fig. SI-1: every cell's test reward side by side, with the spread over test seeds."""
-    require_columns(table, TABLE_COLUMNS, "results table")
-    return save_figure(lambda: _test_reward_bars_figure(table), path)
+    return save_checked(table, TABLE_COLUMNS, "results table", lambda: _test_reward_bars_figure(table), path, refuse_empty=False)
 # pragma: no mutate end
