@@ -362,6 +362,11 @@ def _code_parts_cell(parts: str) -> str:
     return ", ".join(shown)
 
 
+def _ragged(width: float) -> str:
+    """A column that wraps its text, ragged right, at this fraction of the line width."""
+    return rf">{{\raggedright\arraybackslash}}p{{{width:.2f}\linewidth}}"
+
+
 def render_provenance_table(provenance: pd.DataFrame) -> str:
     """Where the trainings ran: one row per distinct (commit, host, CPU, threads, device),
     with the number of trainings. Not deterministic across machines, so kept out of every
@@ -384,6 +389,6 @@ def render_provenance_table(provenance: pd.DataFrame) -> str:
             for _, row in grouped.iterrows()]
     body = "\n".join(" & ".join(row) + r" \\" for row in rows)
     # Wrapping columns whose widths, with the others' natural widths, stay within \linewidth.
-    return (r"\begin{tabular}{@{}rp{0.30\linewidth}lp{0.20\linewidth}rp{0.12\linewidth}@{}}" "\n" r"\toprule" "\n"
+    return (r"\begin{tabular}{@{}r" + _ragged(0.36) + "l" + _ragged(0.16) + "r" + _ragged(0.10) + "@{}}\n" r"\toprule" "\n"
             + " & ".join(PROVENANCE_HEADER) + r" \\" "\n" r"\midrule" "\n" + body + "\n" r"\bottomrule" "\n"
             r"\end{tabular}" "\n")
