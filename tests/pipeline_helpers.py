@@ -18,7 +18,7 @@ SNAKEMAKE = [sys.executable, "-m", "snakemake"]
 WORKFLOW_FILES = ("Snakefile", "config.yaml", "config", "workflow", "paper", "envs", "profiles")
 DETERMINISTIC_OUTPUTS = (
     "table.csv", "seeds.csv", "curves.csv", "evaluations.csv", "stage_rewards.csv", "episode_example.csv",
-    "table.tex", "experiments.tex", "run.tex", "paper.pdf",
+    "table.tex", "experiments.tex", "run.tex", "findings.tex", "paper.pdf",
     *(f"{name}.{ext}" for name in ("comparison", "claims", "reward_check") for ext in ("csv", "tex")),
     *(f"figures/{spec.name}" for spec in figures_of({})),
 )

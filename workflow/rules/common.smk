@@ -66,7 +66,10 @@ _pending = sum(
 # Said before anything starts, whenever there are trainings to run, at the speed measured on
 # the run's own finished trainings (else bench/throughput.py's, named).
 if _pending and workflow.is_main_process:
-    print(f"bonus-her: {cost_line(STUDY, _pending, measured_speed(Path.cwd(), STUDY))}", file=sys.stderr)
+    print(
+        f"bonus-her: {cost_line(STUDY, _pending, measured_speed(Path.cwd(), STUDY))}",
+        file=sys.stderr,
+    )
 # paper.pdf needs a TeX engine; without one every table (.csv and .tex) and figure is still built.
 TEX = shutil.which("latexmk") is not None
 if not TEX:

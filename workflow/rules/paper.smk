@@ -43,7 +43,14 @@ rule paper:
         report_tex="paper/report.tex",
         parts=[
             result(f"{name}.tex")
-            for name in ("table", "experiments", "run", "provenance", "findings", *ANALYSES)
+            for name in (
+                "table",
+                "experiments",
+                "run",
+                "provenance",
+                "findings",
+                *ANALYSES,
+            )
         ],
         figures=[result(f"figures/{spec.name}") for spec in FIGURES],
         code=module_files("report.pdf"),
