@@ -211,6 +211,14 @@ def test_comparison_table_has_one_row_per_comparison_row_with_marks() -> None:
     assert "70:-15:NG" not in by_cell and "0:+1:NG" not in by_cell
 
 
+def test_comparison_rows_can_be_numbered_as_the_runs_other_tables() -> None:
+    rows = _longtable_rows(latex.render_comparison_table(_comparison(), run_ids={"0:+1:B": 1, "90:-1:B": 2,
+                                                                                 "50:-15:NG": 3}))
+    by_cell = {row[1].split("}")[0].removeprefix(r"\texttt{"): row for row in rows}
+    assert by_cell["0:+1:B"][:2] == ["1", r"\texttt{0:+1:B} {\scriptsize(paper 44)}"]
+    assert by_cell["90:-1:B"][0] == "2" and "paper" not in by_cell["90:-1:B"][1]
+
+
 def test_comparison_table_explains_its_marks_and_has_no_sectioning() -> None:
     text = latex.render_comparison_table(_comparison(), untrained=4)
     assert r"\caption{" in text and "not trained by this run" in text and "no result" in text
@@ -405,3 +413,9 @@ def test_provenance_names_every_code_version_of_a_resumed_training() -> None:
     rows = [line.split(" & ") for line in latex.render_provenance_table(provenance).splitlines() if line.endswith(r"\\")][1:]
     assert [(row[0], row[1]) for row in rows] == [
         ("1", "aaaaaaaaaaaa"), ("1", "aaaaaaaaaaaa, from episode 4000 bbbbbbbbbbbb (modified)")]
+
+
+def test_a_training_resumed_on_the_same_code_names_its_commit_once() -> None:
+    commit = "c9060f9010242f534b56148acbae71327e93661e"
+    parts = f"from episode 0: {commit}; from episode 5440: {commit}; from episode 6000: {'b' * 40}"
+    assert latex._code_parts_cell(parts) == "c9060f901024, resumed at episode 5440, from episode 6000 bbbbbbbbbbbb"

@@ -13,6 +13,7 @@ rule analysis:
             "analysis.reward_check",
             "analysis.stats",
             "report.latex",
+            "report.findings",
         ),
     output:
         comparison=report(
@@ -33,6 +34,8 @@ rule analysis:
             category="Analysis",
         ),
         reward_check_tex=update(result("reward_check.tex")),
+        # The Results section's opening: what the run found (bonus_her.report.findings).
+        findings_tex=update(result("findings.tex")),
     log:
         result("logs/analysis.log"),
     benchmark:
@@ -46,5 +49,7 @@ rule analysis:
     params:
         # The sequential design decides at which level each look's claims are tested.
         design=analysis_design(),
+        # The reward check bounds how often one rollout step is replayed from the schedule.
+        training=STUDY.training.to_dict(),
     script:
         "../scripts/analysis.py"

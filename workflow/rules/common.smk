@@ -17,9 +17,8 @@ from bonus_her.study.preset import (
     config_sources_line,
     load_study,
 )
+from bonus_her.study.cost import cost_line, measured_speed
 from bonus_her.study.status import (
-    EPISODES_PER_CORE_SECOND,
-    cost_line,
     finished_with_other_settings,
     models_with_other_settings,
     settings_change_line,
@@ -29,7 +28,9 @@ from bonus_her.study.tasks import TASK_DIMENSIONS
 
 # A config of too many values (a YAML alias bomb) stops before anything walks it, in a line
 # naming the file or --config that holds them.
-if _bloated := config_sources_line(workflow.configfiles, workflow.config_settings.config):
+if _bloated := config_sources_line(
+    workflow.configfiles, workflow.config_settings.config
+):
     sys.exit(f"bonus-her: invalid configuration: {_bloated}")
 # --config values arrive as text; read in place, so that the jobs' scripts see them typed too.
 config.update(command_line_typed(config, workflow.config_settings.config))
@@ -60,10 +61,12 @@ if workflow.nodes is not None and workflow.is_main_process:
 # A changed training setting would retrain every cell into the same folder, replacing its
 # finished models: that takes a decision, not a silent rerun.
 if not STUDY.replace_finished:
-    _count, _changed = finished_with_other_settings(RESULTS, STUDY.training)
+    _count, _changed = finished_with_other_settings(RESULTS, STUDY.training, STUDY)
     if _count:
-        _models = models_with_other_settings(RESULTS, STUDY.training)
-        sys.exit(f"bonus-her: {settings_change_line(STUDY.run, _count, _changed, _models)}")
+        _models = models_with_other_settings(RESULTS, STUDY.training, STUDY)
+        sys.exit(
+            f"bonus-her: {settings_change_line(STUDY.run, _count, _changed, _models)}"
+        )
 _pending = sum(
     not os.path.exists(
         f"{RESULTS}/{layout.SUMMARY}".format(cell=cell.dirname, seed=seed)
@@ -71,9 +74,13 @@ _pending = sum(
     for cell in STUDY.cells
     for seed in STUDY.train_seeds
 )
-# Said before anything starts, when it is worth saying (an hour of cores or more).
-if _pending * STUDY.training.episodes >= 3600 * EPISODES_PER_CORE_SECOND:
-    print(f"bonus-her: {cost_line(STUDY, _pending)}", file=sys.stderr)
+# Said before anything starts, whenever there are trainings to run, at the speed measured on
+# the run's own finished trainings (else bench/throughput.py's, named).
+if _pending and workflow.is_main_process:
+    print(
+        f"bonus-her: {cost_line(STUDY, _pending, measured_speed(Path.cwd(), STUDY))}",
+        file=sys.stderr,
+    )
 # paper.pdf needs a TeX engine; without one every table (.csv and .tex) and figure is still built.
 TEX = shutil.which("latexmk") is not None
 if not TEX:
@@ -139,12 +146,15 @@ def checkpoint_of(wildcards):
 
 def _built_from_the_tables(path):
     """Whether `path` exists and is no older than table.csv: built from the tables there now."""
-    return os.path.exists(path) and os.path.getmtime(path) >= os.path.getmtime(result("table.csv"))
+    return os.path.exists(path) and os.path.getmtime(path) >= os.path.getmtime(
+        result("table.csv")
+    )
 
 
 def finished_line():
     """What a finished run built, said at its end: the report, or the tables and figures, or
-    the tables only (a run of some targets: table.csv, say), or only the jobs asked for."""
+    the tables only (a run of some targets: table.csv, say), or only the jobs asked for.
+    """
     if not os.path.exists(result("table.csv")):
         return f"finished the jobs asked for; the tables and the report under {RESULTS} are not built yet"
     if TEX and _built_from_the_tables(result("paper.pdf")):
@@ -152,10 +162,14 @@ def finished_line():
     if all(_built_from_the_tables(result(f"figures/{spec.name}")) for spec in FIGURES):
         if not TEX:
             return f"finished: tables and figures under {RESULTS} (no paper.pdf: latexmk is not on PATH)"
-        return (f"finished: tables and figures under {RESULTS}; paper.pdf is not built yet "
-                "(the snakemake command without targets builds it)")
-    return (f"finished: the tables under {RESULTS}; its figures{' and paper.pdf' if TEX else ''} are not built "
-            "yet (the snakemake command without targets builds them)")
+        return (
+            f"finished: tables and figures under {RESULTS}; paper.pdf is not built yet "
+            "(the snakemake command without targets builds it)"
+        )
+    return (
+        f"finished: the tables under {RESULTS}; its figures{' and paper.pdf' if TEX else ''} are not built "
+        "yet (the snakemake command without targets builds them)"
+    )
 
 
 def unwritable_results():
@@ -234,6 +248,7 @@ def final_outputs():
         result("table.csv"),
         result("table.tex"),
         result("experiments.tex"),
+        result("findings.tex"),
         *(result(f"{name}.{ext}") for name in ANALYSES for ext in ("csv", "tex")),
         *(result(f"figures/{spec.name}") for spec in FIGURES),
         *([result("benchmark.csv")] if STUDY.published_curve is not None else []),
