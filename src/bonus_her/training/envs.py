@@ -9,18 +9,13 @@ simulator state and evaluation independent of its batching.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import warnings
 
 import gymnasium
 import numpy as np
 
 from bonus_her.study.tasks import check_env_id
-
-# gymnasium-robotics prints a notice about the Adroit envs on import; it does not concern Fetch.
-with contextlib.redirect_stderr(io.StringIO()):
-    import gymnasium_robotics
+from bonus_her.training.lean_fetch import gymnasium_robotics, lean_or_own_step
 
 gymnasium.register_envs(gymnasium_robotics)
 
@@ -30,14 +25,15 @@ EVALUATION_STREAM = 3
 PROBE_STREAM = 4  # bonus_her.training.critic_probe's episodes and draws
 
 
-def make_env(env_id: str):
-    """The unwrapped goal env: no time limit, since every caller runs its own number of
-    steps per episode (the config's horizon)."""
+def make_env(env_id: str, lean_step: bool = True):
+    """The env that rollouts step: its lean step (lean_fetch) where `lean_step` and verified,
+    else the unwrapped goal env itself. No time limit either way, since every caller runs its
+    own number of steps per episode (the config's horizon)."""
     check_env_id(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        env = gymnasium.make(env_id)
-    return env.unwrapped
+        env = gymnasium.make(env_id).unwrapped
+    return lean_or_own_step(env) if lean_step else env
 
 
 def episode_seed(base_seed: int, stream: int, index: int) -> int:

@@ -72,11 +72,13 @@ class Trainer:
     """One cell's training: the agent, one replay buffer per worker, the random streams and
     the progress, driven cycle by cycle by `run`; its whole state is a checkpoint."""
 
-    def __init__(self, cell: Cell, config: TrainConfig, seed: int, threads: int = 1):
+    def __init__(self, cell: Cell, config: TrainConfig, seed: int, threads: int = 1, lean_step: bool = True):
+        """`lean_step`: step the envs with lean_fetch (the default) or with gymnasium-robotics'
+        own step, which gives the same bits more slowly (bench/throughput.py times both)."""
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(True)
         self.cell, self.config, self.seed, self.threads = cell, config, seed, threads
-        self.envs = [make_env(config.env_id) for _ in range(config.episodes_per_cycle)]
+        self.envs = [make_env(config.env_id, lean_step) for _ in range(config.episodes_per_cycle)]
         self.reward_function = self.envs[0].compute_reward
         obs_dim, goal_dim, action_dim = env_dimensions(self.envs[0])
         check_replay_fits(config, obs_dim, goal_dim, action_dim)
