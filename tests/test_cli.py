@@ -115,12 +115,13 @@ def test_auto_device_trains_on_cuda_where_usable_else_on_the_cpu_saying_why(tmp_
     assert summary["provenance"]["cuda"] == cuda.describe()
 
 
-def test_version_names_torchs_build_and_whether_cuda_is_usable():
+def test_version_names_torchs_build_whether_cuda_is_usable_and_whether_the_cpu_has_bf16_units():
     from bonus_her import __version__
-    from bonus_her.agent.device import torch_cuda
+    from bonus_her.agent.device import cpu_bf16_flags, describe_bf16, torch_cuda
 
     result = bonus_her("--version")
-    assert result.returncode == 0 and result.stdout.splitlines() == [f"bonus-her {__version__}", torch_cuda().describe()]
+    assert result.returncode == 0 and result.stdout.splitlines() == [
+        f"bonus-her {__version__}", torch_cuda().describe(), describe_bf16(cpu_bf16_flags())]
     assert result.stdout.splitlines()[1].startswith(f"torch {torch.__version__} (")
 
 

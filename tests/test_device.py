@@ -85,3 +85,23 @@ def test_the_facts_are_this_machines(monkeypatch, tmp_path):
     assert torch_cuda().driver == "575.57.08"
     monkeypatch.setattr(module, "DRIVER_VERSION_FILE", tmp_path / "absent")
     assert torch_cuda().driver is None
+
+
+@pytest.mark.parametrize(("cpuinfo", "flags"), [
+    ("processor\t: 0\nflags\t\t: fpu avx2 avx512f avx512bw\n", []),  # AVX-512 without its bf16 extension
+    ("flags\t\t: fpu avx512f avx512_bf16 amx_tile\n", ["avx512_bf16"]),
+    ("flags\t\t: fpu avx512_bf16 amx_bf16 amx_tile amx_int8\n", ["avx512_bf16", "amx_bf16"]),
+    ("", []),
+])
+def test_bf16_units_are_read_from_the_cpus_flags(cpuinfo, flags):
+    assert module.cpu_bf16_flags(cpuinfo) == flags
+
+
+def test_the_bf16_line_says_whether_the_units_are_there(monkeypatch, tmp_path):
+    assert module.describe_bf16(["avx512_bf16", "amx_bf16"]) == (
+        "CPU bfloat16 units: yes (avx512_bf16, amx_bf16): precision bf16 runs on them")
+    assert module.describe_bf16([]) == (
+        "CPU bfloat16 units: no (avx512_bf16 or amx_bf16 not in /proc/cpuinfo): precision bf16 is emulated here "
+        "and far slower than fp32 (docs/CLUSTER.md)")
+    monkeypatch.setattr(module, "CPUINFO", tmp_path / "missing")
+    assert module.cpu_bf16_flags() == []

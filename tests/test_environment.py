@@ -104,7 +104,9 @@ def test_make_env_gives_each_task_unwrapped_with_the_sparse_reward():
     from bonus_her.training.envs import make_env
 
     for env_id in SUPPORTED_ENV_IDS:
-        env = make_env(env_id)
+        env = make_env(env_id).env  # the task's env under its lean step
+        assert (env.unwrapped is env, env.spec.id, env.reward_type) == (True, env_id, "sparse")
+        env = make_env(env_id, lean_step=False)
         assert (env.unwrapped is env, env.spec.id, env.reward_type) == (True, env_id, "sparse")
 
 

@@ -57,7 +57,7 @@ def test_stored_draws_rate_and_effect(tiny_config):
 @pytest.mark.parametrize("label", ["0:-1:G", "100:0:REF"])
 def test_episodes_are_real_physics(tiny_config, label):
     _, _, trainer = cycle_returns(tiny_config, label, cycles=1)
-    assert type(trainer.envs[0]).__name__ == "MujocoFetchSlideEnv"
+    assert type(trainer.envs[0].env).__name__ == "MujocoFetchSlideEnv"
 
 
 def test_stage_totals_count_every_step_once(tiny_config):

@@ -1,9 +1,8 @@
 """The algorithm is right, not only running: HER solves FetchReach within a short training."""
 
-from pathlib import Path
-
 import pytest
 
+from bonus_her.agent.device import cpu_bf16_flags
 from bonus_her.files.run_files import TrainOutputs
 from bonus_her.study.cells import REFERENCE
 from bonus_her.study.config import TrainConfig
@@ -11,17 +10,11 @@ from bonus_her.training.evaluate import evaluate_model
 from bonus_her.training.train import train_cell
 
 
-def _has_bfloat16_units() -> bool:
-    cpuinfo = Path("/proc/cpuinfo")
-    flags = set(cpuinfo.read_text().split()) if cpuinfo.is_file() else set()
-    return bool(flags & {"avx512_bf16", "amx_bf16"})
-
-
 # Without bfloat16 units the CPU emulates bf16 products: this training took 572 s against
 # fp32's 49 s on a 2-core AMD EPYC (docs/CLUSTER.md), a third of the suite's time for an
 # option nobody would pick there. test_ddpg checks bf16's arithmetic on every machine.
 BF16 = pytest.param("bf16", marks=pytest.mark.skipif(
-    not _has_bfloat16_units(), reason="no bfloat16 units on this CPU (AVX512-BF16 or AMX): bf16 is emulated, 12x slower"))
+    not cpu_bf16_flags(), reason="no bfloat16 units on this CPU (AVX512-BF16 or AMX): bf16 is emulated, 12x slower"))
 
 
 @pytest.mark.slow

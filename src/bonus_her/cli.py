@@ -33,8 +33,9 @@ def _seed(text: str) -> int:
 
 
 class _VersionAction(argparse.Action):
-    """--version: the package, then torch's build and whether CUDA is usable here (torch is
-    imported for this only: the other commands do not wait for it)."""
+    """--version: the package, then torch's build and whether CUDA is usable here, then whether
+    this CPU has bfloat16 units (torch is imported for this only: the other commands do not
+    wait for it)."""
 
     def __init__(self, option_strings, dest=argparse.SUPPRESS, help=None):
         super().__init__(option_strings, dest=dest, default=argparse.SUPPRESS, nargs=0, help=help)
@@ -45,9 +46,9 @@ class _VersionAction(argparse.Action):
         if importlib.util.find_spec("torch") is None:  # a driver environment without the training stack
             print(f"bonus-her {__version__}\ntorch: not installed")
         else:
-            from bonus_her.agent.device import torch_cuda
+            from bonus_her.agent.device import cpu_bf16_flags, describe_bf16, torch_cuda
 
-            print(f"bonus-her {__version__}\n{torch_cuda().describe()}")
+            print(f"bonus-her {__version__}\n{torch_cuda().describe()}\n{describe_bf16(cpu_bf16_flags())}")
         parser.exit()
 
 
@@ -62,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     from bonus_her.study.config import settings_help
 
     parser = _OneLineParser(prog="bonus-her", description=__doc__)
-    parser.add_argument("--version", action=_VersionAction, help="the version, torch's build and whether CUDA is usable")
+    parser.add_argument("--version", action=_VersionAction, help="the version, torch's build, whether CUDA is usable and whether the CPU has bfloat16 units")
     commands = parser.add_subparsers(dest="command", required=True)
 
     train = commands.add_parser(

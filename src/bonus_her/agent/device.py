@@ -91,3 +91,27 @@ def resolve_device(device: str, cuda: TorchCuda | None = None) -> str:
         # Deterministic cuBLAS (torch.use_deterministic_algorithms) needs a fixed workspace.
         os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
     return device
+
+
+# The CPU flags of bfloat16 units: without either, torch emulates bf16 matrix products.
+BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")
+CPUINFO = Path("/proc/cpuinfo")
+
+
+def cpu_bf16_flags(cpuinfo: str | None = None) -> list[str]:
+    """The bfloat16 flags (BF16_CPU_FLAGS) that /proc/cpuinfo's text lists; none where it cannot be read."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = CPUINFO.read_text()
+        except OSError:
+            cpuinfo = ""
+    flags = set(cpuinfo.split())
+    return [flag for flag in BF16_CPU_FLAGS if flag in flags]
+
+
+def describe_bf16(flags: list[str]) -> str:
+    """One line: whether `precision: bf16` runs on bfloat16 units here or is emulated."""
+    if flags:
+        return f"CPU bfloat16 units: yes ({', '.join(flags)}): precision bf16 runs on them"
+    return (f"CPU bfloat16 units: no ({' or '.join(BF16_CPU_FLAGS)} not in /proc/cpuinfo): precision bf16 is "
+            "emulated here and far slower than fp32 (docs/CLUSTER.md)")

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from bonus_her.agent.ddpg import DDPG
-from bonus_her.agent.device import torch_cuda
+from bonus_her.agent.device import cpu_bf16_flags, describe_bf16, torch_cuda
 from bonus_her.agent.episodes import Episodes
 from bonus_her.agent.her import future_probability
 from bonus_her.agent.replay import HerSampler, ReplayBuffer, episode_bytes
@@ -186,6 +186,8 @@ class Trainer:
         config, progress = self.config, self.progress
         if config.device == "auto" and self.agent.device.type == "cpu":
             print(f"device auto: training on the CPU: {torch_cuda().describe()}", file=log)
+        if config.precision == "bf16" and self.agent.device.type == "cpu" and not cpu_bf16_flags():
+            print(f"precision bf16 on the CPU: {describe_bf16([])}", file=log)
         display = EpochDisplay(log, f"{self.cell.label} seed {self.seed}", config.total_cycles, progress.cycle)
         events = EpochLog(tensorboard, resumed_at_episode=progress.run.episodes)
         segment_start = epoch_start = time.perf_counter()
