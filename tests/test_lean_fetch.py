@@ -147,17 +147,29 @@ def test_rollouts_and_test_episodes_are_the_same_with_either_step():
 
 
 def test_a_short_training_has_the_same_tensors_with_either_step(tiny_config):
-    """Two cycles, their updates and a test epoch: every tensor and array of the trainer's
-    state (networks, optimisers, normalisers, replay, random streams, progress)."""
+    """Two cycles, their updates and a test epoch with env.step, with the lean step, and with
+    env.step for the first cycle then resumed from its state with the lean step (a training
+    that resumes across the change): every tensor and array of the trainer's state (networks,
+    optimisers, normalisers, replay, random streams, progress)."""
+    cell = Cell.parse("50:-1:B")
     states = {}
     for lean_step in (False, True):
-        trainer = Trainer(Cell.parse("50:-1:B"), tiny_config, seed=3, lean_step=lean_step)
+        trainer = Trainer(cell, tiny_config, seed=3, lean_step=lean_step)
         assert isinstance(trainer.envs[0], LeanFetchEnv) == lean_step
         for _ in range(tiny_config.n_cycles):
             trainer.run_cycle()
         trainer.finish_epoch()
         states[lean_step] = trainer.state_dict()
-    assert_same_tree(states[False], states[True], "state")
+    before = Trainer(cell, tiny_config, seed=3, lean_step=False)
+    before.run_cycle()
+    resumed = Trainer(cell, tiny_config, seed=3, lean_step=True)
+    resumed.load_state_dict(before.state_dict())
+    for _ in range(tiny_config.n_cycles - 1):
+        resumed.run_cycle()
+    resumed.finish_epoch()
+    resumed.progress.code_parts.pop()  # the record of the resumption itself
+    assert_same_tree(states[False], states[True], "lean")
+    assert_same_tree(states[False], resumed.state_dict(), "resumed")
 
 
 WALL_TIME = {"timings", "seconds"}  # the progress's wall times, the only part of a state that may differ
