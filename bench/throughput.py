@@ -97,7 +97,7 @@ def products_floor_seconds(products: list[tuple[int, int, int]]) -> float:
     total = 0.0
     for m, k, n in products:
         a, b = torch.randn(m, k), torch.randn(k, n)
-        total += best_seconds(lambda: torch.mm(a, b), repeat=20)
+        total += best_seconds(lambda: torch.mm(a, b), repeat=5, rounds=3)
     return total
 
 
@@ -106,14 +106,14 @@ def cached_256_gflops() -> float:
     return 2 * 256**3 / best_seconds(lambda: a @ b, repeat=200) / 1e9
 
 
-def update_seconds(agent: DDPG, trainer: Trainer, updates: int) -> float:
+def update_seconds(agent: DDPG, trainer: Trainer, updates: int, rounds: int = 3) -> float:
     """DDPG.update of `agent` on batches from the trainer's replay, per update."""
     def one_update():
         batches = [buffer.sample(trainer.rngs["her"], trainer.config.batch_size, trainer.sampler)
                    for buffer in trainer.buffers]
         agent.update(batches)
 
-    return best_seconds(one_update, repeat=updates, rounds=3)
+    return best_seconds(one_update, repeat=updates, rounds=rounds)
 
 
 def unit_seconds(trainer: Trainer, test_count: int, first_test: int) -> tuple[float, float]:
@@ -165,16 +165,16 @@ def measure(config: TrainConfig, repeats: int, cycles: int) -> dict:
     env_rates = {name: [] for name in PATHS}
     for index in range(3):
         for name in (list(PATHS) if index % 2 == 0 else list(PATHS)[::-1]):
-            env_rates[name].append(env_steps_per_s(PATHS[name], config.env_id, 500, config.horizon))
+            env_rates[name].append(env_steps_per_s(PATHS[name], config.env_id, 300, config.horizon))
 
     trainer = trainers["lean"]
     products = update_products(config, *env_dimensions(trainer.envs[0]))
     floor = products_floor_seconds(products)
-    update = update_seconds(trainer.agent, trainer, updates=20)
+    update = update_seconds(trainer.agent, trainer, updates=5)
     flops = 2 * sum(m * k * n for m, k, n in products)
     bf16_agent = DDPG(config.with_overrides(precision="bf16"), *env_dimensions(trainer.envs[0]),
                       torch.Generator().manual_seed(0))
-    bf16_update = update_seconds(bf16_agent, trainer, updates=3)
+    bf16_update = update_seconds(bf16_agent, trainer, updates=1, rounds=1)  # emulated: seconds each
 
     # The whole loop's floor: every env step (training and its share of test episodes) at the
     # lean step's random-action rate, every update at the floor of its products.

@@ -8,8 +8,9 @@ and actuator up once instead of by name on every call, and builds the observatio
 the per-joint lists of robot_get_obs. Its reset seeds the env's own np_random and calls the
 env's own _reset_sim and _sample_goal, so it draws the same numbers in the same order.
 
-What an env step costs goes to 20 mj_step calls either way; what it saves is the Python
-around them (about a third of env.step's time, bench/throughput.py).
+Both spend most of a step in its 20 mj_step calls; what the lean step saves is the Python
+around them: it ran 1.62x as many steps per CPU second as env.step on FetchPush-v4
+(bench/throughput.py, validation/lean_step/throughput.json).
 
 The lean step is verified against gymnasium-robotics' code as installed when it was written:
 `mirrored_sources_sha256` hashes the files it mirrors, and `make` falls back to the env's own
