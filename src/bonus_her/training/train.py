@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from bonus_her.agent.ddpg import DDPG
-from bonus_her.agent.device import torch_cuda
+from bonus_her.agent.device import cpu_bf16_flags, describe_bf16, torch_cuda
 from bonus_her.agent.episodes import Episodes
 from bonus_her.agent.her import future_probability
 from bonus_her.agent.replay import HerSampler, ReplayBuffer, episode_bytes
@@ -72,11 +72,13 @@ class Trainer:
     """One cell's training: the agent, one replay buffer per worker, the random streams and
     the progress, driven cycle by cycle by `run`; its whole state is a checkpoint."""
 
-    def __init__(self, cell: Cell, config: TrainConfig, seed: int, threads: int = 1):
+    def __init__(self, cell: Cell, config: TrainConfig, seed: int, threads: int = 1, lean_step: bool = True):
+        """`lean_step`: step the envs with lean_fetch (the default) or with gymnasium-robotics'
+        own step, which gives the same bits more slowly (bench/throughput.py times both)."""
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(True)
         self.cell, self.config, self.seed, self.threads = cell, config, seed, threads
-        self.envs = [make_env(config.env_id) for _ in range(config.episodes_per_cycle)]
+        self.envs = [make_env(config.env_id, lean_step) for _ in range(config.episodes_per_cycle)]
         self.reward_function = self.envs[0].compute_reward
         obs_dim, goal_dim, action_dim = env_dimensions(self.envs[0])
         check_replay_fits(config, obs_dim, goal_dim, action_dim)
@@ -184,6 +186,8 @@ class Trainer:
         config, progress = self.config, self.progress
         if config.device == "auto" and self.agent.device.type == "cpu":
             print(f"device auto: training on the CPU: {torch_cuda().describe()}", file=log)
+        if config.precision == "bf16" and self.agent.device.type == "cpu" and not cpu_bf16_flags():
+            print(f"precision bf16 on the CPU: {describe_bf16([])}", file=log)
         display = EpochDisplay(log, f"{self.cell.label} seed {self.seed}", config.total_cycles, progress.cycle)
         events = EpochLog(tensorboard, resumed_at_episode=progress.run.episodes)
         segment_start = epoch_start = time.perf_counter()
