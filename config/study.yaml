@@ -1,6 +1,7 @@
 # Study preset: the study that decides the abstract's claims, run in blocks of training seeds
 # with a look at the claims after each (docs/STATISTICS.md, "The study's sequential design").
-# FetchPush-v4 with baselines' 8 workers, for 10 epochs (8,000 episodes): the plain-HER
+# FetchPush-v4 with baselines' 8 workers, for 8,000 episodes (10 of baselines' 50-cycle epochs,
+# 50 of this preset's 10-cycle ones, as the run records say): the plain-HER
 # reference is then in the middle of its rise (the pilot: 0.26 to 0.91 test success), where
 # the speed of learning differs between rules. The cells, each with the role it has in the
 # claims:
