@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# usage: run.sh PYTHON OUTROOT — a short study-settings training of two cells, seed 100
+# usage: short-training-identity.sh PYTHON OUTROOT: a short study-settings training of two cells,
+# seed 100, with the package PYTHON imports; prints the sha256 of each model and curve
 set -euo pipefail
 py=$1; out=$2
 for cell in 0:-10:NG 50:+1:B; do
