@@ -210,6 +210,19 @@ def test_restored_files_are_dated_in_the_past_in_the_rules_order(clone) -> None:
     assert max(training) < min(evaluations) and max(evaluations) < times["run.json"] < after
 
 
+def test_restored_files_are_newer_than_a_fresh_checkouts_workflow(clone) -> None:
+    """A clone made a moment ago: its workflow scripts are Snakemake's code, and an output
+    older than its rule's script is retrained, so every restored file is newer than them."""
+    script = clone / "workflow" / "scripts" / "train.py"
+    script.parent.mkdir(parents=True)
+    script.write_text("# a rule's script, written just now\n")
+    (clone / "Snakefile").write_text("# written just now\n")
+    restore(clone, RUN)
+    restored = files_under(clone / results_dir(RUN))
+    assert restored and min(path.stat().st_mtime for path in restored) > script.stat().st_mtime
+    assert max(path.stat().st_mtime for path in restored) < time.time()
+
+
 @pytest.mark.parametrize("code_age", [0.0, 1.0, 60.0, -5.0])
 def test_restore_dates_are_increasing_and_before_now(code_age) -> None:
     now = 1_000_000.0

@@ -212,9 +212,17 @@ def archive(root: Path, run: str) -> int:
     return len(new_trainings)
 
 
-def _newest_code_mtime() -> float:
-    """The latest modification time of the package's code, which collect_run lists as inputs."""
-    return max(path.stat().st_mtime for path in Path(bonus_her.__file__).parent.rglob("*.py"))
+def _newest_code_mtime(root: Path) -> float:
+    """The latest modification time of the code Snakemake compares a job's outputs with: the
+    package's modules (collect_run lists them as inputs) and the checkout's Snakefile and
+    workflow/ (a job's script is its code: outputs older than it are rerun)."""
+    files = [*Path(bonus_her.__file__).parent.rglob("*.py"), root / "Snakefile", *(root / "workflow").rglob("*")]
+    return max(path.stat().st_mtime for path in files if path.is_file() and not path.is_symlink())
+
+
+# A fresh clone's files are seconds old: restored files must be newer than them and older than
+# now, so restore waits until the clock has left the code this far behind (never longer).
+CODE_GAP = 1.0
 
 
 def restore_dates(now: float, newest_code: float, steps: int = 3) -> list[float]:
@@ -253,7 +261,9 @@ def restore(root: Path, run: str) -> int:
     copies = _in_rule_order(_plan(source, target))
     for from_path, to_path in copies:
         _copy(from_path, to_path)
-    dates = restore_dates(time.time(), _newest_code_mtime())
+    newest = _newest_code_mtime(root)
+    time.sleep(min(CODE_GAP, max(0.0, newest + CODE_GAP - time.time())))
+    dates = restore_dates(time.time(), newest)
     for _, to_path in copies:
         os.utime(to_path, (dates[_rank(to_path)],) * 2)
     return len(copies)
