@@ -379,7 +379,7 @@ LONG_NUMBER = "1" + "0" * 5000  # beyond Python's 4,300 digits of int()
 
 @pytest.mark.parametrize(("given", "fragment"), [
     ({"test_episodes": 2.0}, "config.test_episodes = 2.0 is not allowed: it is not of type 'integer'"),
-    ({"train_seeds": [0, 1.0]}, "config.train_seeds[1] = 1.0 is not allowed: it is not of type 'integer'"),
+    ({"train_seeds": [0, 1.0]}, "config.train_seeds (entry 2) = 1.0 is not allowed: it is not of type 'integer'"),
     ({"training": {"episodes": "2.0"}}, "config.training.episodes = '2.0' is not allowed: it is not of type 'integer'"),
     ({"threads": 2.0}, "config.threads = 2.0 is not allowed: it is not of type 'integer'"),
     ({"training": {"episodes": LONG_NUMBER}}, "config.training.episodes = '10000000000000000...000000000000000000' "
