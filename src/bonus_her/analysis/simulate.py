@@ -26,8 +26,7 @@ training seeds vary:
 Under a null scenario every cell is drawn like the reference, so no claim is true and any
 supported or contradicted verdict is false. An effect scenario makes one claim true and
 leaves the rest as in the null; the "paper" effect gives every cell the logit shift of its
-success over the reference's in the paper's table, and a "pattern" effect the shifts it lists
-(a measured pattern, such as the pilot's), each cell learning at the reference's speeds. `calibrate` runs the package's own claim
+success over the reference's in the paper's table, a "pattern" effect measured shifts. `calibrate` runs the package's own claim
 tests (bonus_her.analysis.claims) on many such studies at once and counts the verdicts.
 """
 
@@ -225,13 +224,10 @@ def paper_scenario(base: Scenario = NULL_SCENARIOS[0]) -> Scenario:
 
 
 def pattern_scenario(base: Scenario, name: str, shifts: dict[str, float], scale: float = 1.0) -> Scenario:
-    """Each listed cell's median final success shifted (logit, against the reference) by
-    `scale` times its shift, at the reference's speeds and spread: a measured pattern taken as
-    the truth, or shrunk towards no effect (scale 0.5: halfway). Which verdicts are right is
-    the pattern's to say, so none is listed."""
+    """Listed cells' median final success shifted (logit) by `scale` times their shifts, at the
+    reference's speeds and spread (scale 0.5: halfway to no effect); no verdict listed right."""
     if not (np.isfinite(scale) and scale >= 0) or not all(np.isfinite(v) for v in shifts.values()):
-        raise UserError(f"scenario {name!r}: a pattern's shifts must be finite and its scale a finite number >= 0; "
-                        f"got {shifts} at scale {scale}")
+        raise UserError(f"scenario {name!r}: shifts must be finite and scale finite >= 0; got {shifts}, {scale}")
     return replace(base, name=name, effect="pattern", right_verdicts=(),
                    shifts=tuple((label, scale * float(shift)) for label, shift in sorted(shifts.items())))
 
@@ -272,14 +268,12 @@ def _runs(shape: Shape, scenario: Scenario, size: tuple[int, int, int],
 
 
 def _rise(tau: np.ndarray, points: np.ndarray, curve: str) -> np.ndarray:
-    if curve == "logistic":
-        return expit(4 * (points - tau[..., None]) / tau[..., None])
-    return -np.expm1(-points / tau[..., None])
+    t = tau[..., None]
+    return expit(4 * (points - t) / t) if curve == "logistic" else -np.expm1(-points / t)
 
 
 def _curve(plateau: np.ndarray, tau: np.ndarray, points: np.ndarray, curve: str = "exponential") -> np.ndarray:
-    """True success at the given evaluation points (1-based epochs), the rise scaled to end at
-    the plateau at the last of them, the final policy's success."""
+    """True success at the evaluation points (1-based epochs), ending at the plateau at the last."""
     return plateau[..., None] * _rise(tau, points, curve) / _rise(tau, points[-1:], curve)
 
 
@@ -295,9 +289,8 @@ def _final_successes(shape: Shape, scenario: Scenario, final: np.ndarray, rng: n
 
 def draw_studies(shape: Shape, scenario: Scenario, replications: int, rng: np.random.Generator,
                  level_seeds: int | None = None) -> claim_data.StudyArrays:
-    """`replications` synthetic studies of this shape: arrays (replications, cells, seeds). The
-    speed's level is half the reference's mean final success over its first `level_seeds`
-    seeds (all when None), as the pipeline takes it over a sequential study's first block."""
+    """`replications` synthetic studies of this shape: arrays (replications, cells, seeds); the speed
+    level from the reference's first `level_seeds` seeds (all if None), as the pipeline's first block."""
     if replications < 1:
         raise UserError(f"replications must be 1 or more; got {replications}")
     size = (replications, len(shape.cells), shape.seeds)
