@@ -202,7 +202,10 @@ def test_interrupted_training_resumes_from_its_checkpoint(tmp_path):
     )
     checkpoints = cwd / "results" / "tiny" / "checkpoints"
     deadline = time.monotonic() + 120
-    while not list(checkpoints.glob("*.ckpt")) and time.monotonic() < deadline:
+    # The trainer writes the checkpoint, then the progress file status reads: wait for both, or
+    # an interruption between the two (wider on a loaded machine) leaves it "pending".
+    while not (list(checkpoints.glob("*.ckpt")) and list(checkpoints.glob("*.progress.json"))) \
+            and time.monotonic() < deadline:
         time.sleep(0.1)
     assert process.poll() is None, "training ended before it could be interrupted"
     os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C sends: to snakemake and its running job
