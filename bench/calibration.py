@@ -3,7 +3,7 @@
 Run: python bench/calibration.py [--scale 1.0] [--permutations 999] [--out bench/out/calibration.json]
 
 Synthetic studies of the study preset's cells with 16 training seeds (the seeds of its
-design's second look; bonus_her.analysis.simulate), under every scenario of its generator
+design's second look; bonus_her.planning.simulate), under every scenario of its generator
 family, go through the package's own claim tests (bonus_her.analysis.claims). The quick
 preset (2 seeds) and the paper's grid (1 seed) are not simulated: a sign-flip p-value over
 n units is at least 2^-n, so no claim can be decided below 8 seeds there (claim 3, whose
@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from bonus_her import versions
-from bonus_her.analysis import claim_data, simulate, stats
+from bonus_her.analysis import claim_data, stats
+from bonus_her.planning import simulate
 from bonus_her.common.atomic import write_json_atomic
 
 NULL_REPLICATIONS = 10_000

@@ -4,8 +4,8 @@ verdicts under every null, and the cost, at the spread the pilot measured.
 Run: python bench/design.py --choose [--scale 1] [--out bench/out/design-choice.json]
      python bench/design.py [--scale 1] [--out bench/out/design.json]
 
-Synthetic studies of the study preset's cells (bonus_her.analysis.simulate), drawn at the
-pilot's measured spread (bonus_her.analysis.design_calibration.fitted_scenario: the fitted
+Synthetic studies of the study preset's cells (bonus_her.planning.simulate), drawn at the
+pilot's measured spread (bonus_her.planning.design_calibration.fitted_scenario: the fitted
 reference ends at the pilot's median final success) and run look by look to the design's
 stopping rule by bonus_her.analysis.sequential (the code a real study runs), the speed's level
 fixed by the first block as the pipeline fixes it. The truths:
@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from bonus_her import versions
-from bonus_her.analysis import design_calibration, simulate
+from bonus_her.planning import design_calibration, simulate
 from bonus_her.analysis.claim_data import CLAIM_COUNT
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.study.design import ALPHA, Design

@@ -2,7 +2,7 @@
 
 Run: python bench/paired_tests.py [--replications 20000] [--out bench/out/paired_tests.json]
 
-Synthetic studies of the study preset's cells (bonus_her.analysis.simulate), under every null
+Synthetic studies of the study preset's cells (bonus_her.planning.simulate), under every null
 scenario of the generator family and at the paper's effect size, give per training seed the
 contrasts claims 2 and 5 test (the negative cells' mean minus the reference, the reference
 minus the positive cell; in final success and in minus the log time to half the reference's
@@ -35,7 +35,8 @@ from scipy import stats as scipy_stats
 from scipy.special import expit, logit
 
 from bonus_her import versions
-from bonus_her.analysis import claim_tests, simulate, stats
+from bonus_her.analysis import claim_tests, stats
+from bonus_her.planning import simulate
 from bonus_her.common.atomic import write_json_atomic
 
 LEVELS = (0.05, 0.005, 0.0025)

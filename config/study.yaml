@@ -30,7 +30,7 @@
 # train_seeds lists the blocks run so far (the first: 100-115); `bonus-her status` says, once
 # a look's claims are tested, whether the study stops or which seeds the next block trains.
 # Each look's verdicts stay as they were taken: the speed levels come from block 1's reference.
-# bonus_her.analysis.simulate's "study" shape is one block of this preset
+# bonus_her.planning.simulate's "study" shape is one block of this preset
 # (tests/test_calibration.py). A learning-curve point every 10 cycles (160 episodes) instead
 # of baselines' 50, on 80 test episodes: training is the same (a cycle does not depend on
 # where the epochs end), and the time to reach a level is known to 160 episodes instead of

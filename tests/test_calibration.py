@@ -5,7 +5,7 @@ a shared seed effect, negative cells moving together, a reference of its own spr
 overdispersed test seeds, heavily censored times), at the study preset's shape; the quick
 preset and the paper's grid have too few seeds for any claim; and 16 seeds (the design's
 second look) find claims 2, 4 and 5 at the paper's own effect size.
-The synthetic studies and the tests are the package's own (bonus_her.analysis.simulate,
+The synthetic studies and the tests are the package's own (bonus_her.planning.simulate,
 bonus_her.analysis.claims); bench/calibration.py runs more replications.
 
 Monte Carlo tolerance: a rate is checked against the 99.9% point of Binomial(R, ALPHA), so a
@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from bonus_her.analysis import claim_data, simulate
+from bonus_her.analysis import claim_data
+from bonus_her.planning import simulate
 from bonus_her.study.cells import Cell
 from bonus_her.study.preset import read_study
 

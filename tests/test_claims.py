@@ -499,7 +499,7 @@ def test_claim_one_does_not_depend_on_float_noise_or_the_csv_rounding():
     as seeds.csv stores them (6 decimals), and for the areas times (1 + 1e-15)."""
     import dataclasses
 
-    from bonus_her.analysis import simulate
+    from bonus_her.planning import simulate
 
     data = simulate.draw_studies(simulate.SHAPES["study"], simulate.effect_scenario(1, 1.0), 40,
                                  np.random.default_rng(1))

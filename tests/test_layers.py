@@ -12,7 +12,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "bonus_her"
 # Lower layers first; a module may import its own subpackage and those below it. The command
 # line (bonus_her.cli) sits on top of them all.
-LAYERS = ("common", "study", "agent", "files", "training", "analysis", "report")
+LAYERS = ("common", "study", "agent", "files", "training", "analysis", "planning", "report")
 TOP_LEVEL = {"__init__", "cli"}
 MAX_MODULE_LINES = 400
 
@@ -111,7 +111,7 @@ REPOSITORY = PACKAGE.parents[1]
 def test_every_script_imports_names_that_exist():
     """The benchmark, validation and workflow scripts run outside the suite: an import of a
     module or name that moved would first fail in a user's hands."""
-    scripts = [*REPOSITORY.glob("bench/*.py"), *REPOSITORY.glob("validation/*.py"),
+    scripts = [*REPOSITORY.glob("bench/*.py"), *REPOSITORY.glob("validation/**/*.py"),
                *REPOSITORY.glob("workflow/scripts/*.py")]
     assert scripts
     missing = []
@@ -123,3 +123,19 @@ def test_every_script_imports_names_that_exist():
                             if not hasattr(module, alias.name)
                             and importlib.util.find_spec(f"{node.module}.{alias.name}") is None]
     assert not missing, missing
+
+
+def test_no_workflow_job_reaches_the_planning_layer():
+    """Planning a study sits above the analysis: a run's tables and claims must not depend on
+    it, so no module a workflow script loads, directly or through others, is in it."""
+    graph = {module: imports(path) - {module} for module, path in modules().items()}
+    reached, frontier = set(), set()
+    for path in REPOSITORY.glob("workflow/scripts/*.py"):
+        frontier |= imports(path)
+    while frontier:
+        module = frontier.pop()
+        if module not in reached:
+            reached.add(module)
+            frontier |= graph.get(module, set())
+    assert "analysis.claims" in reached  # the walk sees the analysis it guards
+    assert not {module for module in reached if layer_of(module) == LAYERS.index("planning")}

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from bonus_her.analysis import claim_tests, claims, design_calibration, sequential, simulate, stats
+from bonus_her.analysis import claim_tests, claims, sequential, stats
+from bonus_her.planning import design_calibration, simulate
 from bonus_her.analysis.claim_data import StudyArrays
 from bonus_her.common.errors import UserError
 from bonus_her.study.cells import Cell

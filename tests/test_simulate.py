@@ -1,4 +1,4 @@
-"""The synthetic-study generator (bonus_her.analysis.simulate), pinned law by law.
+"""The synthetic-study generator (bonus_her.planning.simulate), pinned law by law.
 
 tests/test_calibration.py checks what the generator is for (error rates and power of the
 claim tests over thousands of studies), which takes minutes and would not notice a wrong
@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from bonus_her.analysis import claim_data, claim_tests, claims, simulate, stats
+from bonus_her.analysis import claim_data, claim_tests, claims, stats
+from bonus_her.planning import simulate
 from bonus_her.common.errors import UserError
 from bonus_her.study.cells import Cell
 

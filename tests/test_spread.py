@@ -1,4 +1,4 @@
-"""The measured spread of real trainings (bonus_her.analysis.spread) on tables small enough to
+"""The measured spread of real trainings (bonus_her.planning.spread) on tables small enough to
 check by hand."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from scipy.special import logit
 
-from bonus_her.analysis import spread
+from bonus_her.planning import spread
 
 REF, NEG = "100:0:REF", "50:-10:NG"
 

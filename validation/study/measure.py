@@ -11,7 +11,7 @@ each cell's seed-to-seed spread per quantity a claim tests, the correlation of t
 one training seed (with its lower confidence bound, which the design's fit takes), the
 spread between test seeds beyond binomial, each cell's effect-to-noise ratio against the
 reference, and the same ratio at earlier points of the learning curves (what a smaller
-budget would have measured). Writes them as JSON (bonus_her.analysis.spread).
+budget would have measured). Writes them as JSON (bonus_her.planning.spread).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from bonus_her import versions
-from bonus_her.analysis import spread
+from bonus_her.planning import spread
 from bonus_her.analysis.aggregate import Runs, per_run_tables
 from bonus_her.common.atomic import write_json_atomic
 from bonus_her.study.layout import results_dir

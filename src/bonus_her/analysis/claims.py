@@ -20,7 +20,7 @@ one family (claims whose test could not run do not count), and the verdict is
 * **not tested**: the run did not train the cells the claim compares (the note says which).
 
 So in a study where no claim is true, the chance of any false supported or contradicted
-verdict is at most ALPHA; bonus_her.analysis.simulate checks this on synthetic studies. The tests
+verdict is at most ALPHA; bonus_her.planning.simulate checks this on synthetic studies. The tests
 are functions of numpy arrays with any leading axes (one study or thousands), so the
 simulation runs this very code.
 """

@@ -12,7 +12,7 @@ ALPHA at most. The study stops at the first look where every claim named to stop
 decided, or at the last.
 
 Everything is vectorised over leading axes like the claim tests, so that synthetic studies
-(bonus_her.analysis.design_calibration) calibrate the very code a study runs.
+(bonus_her.planning.design_calibration) calibrate the very code a study runs.
 """
 
 from __future__ import annotations

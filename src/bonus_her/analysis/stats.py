@@ -9,7 +9,7 @@ seed's pooled rate cannot vary less than its own binomial noise, and with few se
 or 1 success the sample variance is often exactly 0).
 
 Every function is vectorised over leading axes (the seed axis is the last one, NaN marks a
-missing seed), so that the calibration simulations (bonus_her.analysis.simulate) run the very same
+missing seed), so that the calibration simulations (bonus_her.planning.simulate) run the very same
 code over thousands of synthetic studies at once.
 """
 

@@ -1,7 +1,7 @@
 """A sequential design's operating characteristics, by simulation: its false verdicts over all
 looks and claims, its power look by look, and how many blocks it trains before it stops.
 
-Synthetic studies (bonus_her.analysis.simulate) with the design's largest seed count run look
+Synthetic studies (bonus_her.planning.simulate) with the design's largest seed count run look
 by look through bonus_her.analysis.sequential.run_looks, the code a real study runs.
 """
 
@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from bonus_her.analysis import simulate
+from bonus_her.planning import simulate
 from bonus_her.analysis.claim_data import CLAIM_COUNT
 from bonus_her.analysis.sequential import run_looks
 from bonus_her.common.errors import UserError
