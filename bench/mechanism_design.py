@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from bonus_her import versions
-from bonus_her.analysis.stats import sign_flip_greater
+from bonus_her.analysis.mechanism import two_sided_sign_flip
 from bonus_her.common.atomic import write_json_atomic
 
 REPO = Path(__file__).resolve().parents[1]
@@ -40,12 +40,6 @@ SEEDS = (8, 12, 16, 20, 24)
 # logit(0.48) - logit(0.092) = 2.2 (the reference taken as unchanged by the clip).
 EFFECTS = (1.0, 1.5, 2.2)
 TRAININGS_PER_SEED = 14  # 6 cells x 2 clip settings, and the scale control x 2
-
-
-def two_sided_sign_flip(differences: np.ndarray, n_flips: int, seed: int) -> np.ndarray:
-    greater = sign_flip_greater(differences, n_flips=n_flips, seed=seed)
-    less = sign_flip_greater(-differences, n_flips=n_flips, seed=seed)
-    return np.minimum(1.0, 2.0 * np.minimum(greater, less))
 
 
 def power(effect: float, runs: int, seeds: int, sd: float, replications: int, n_flips: int,

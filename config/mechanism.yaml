@@ -22,12 +22,13 @@
 #   snakemake --profile profiles/local --configfile config/mechanism.yaml config/mechanism-scale-noclip.yaml
 # (A per-series training override in one run would need a cell's identity to carry its
 # settings: results paths, run records, the settings checks and the tables; four runs need no
-# change.) Each run's table.csv gives every training seed's final test success; the tests
-# below pair the runs by training seed and are computed from those tables (a short script, to
-# be written and committed before the first training of this study starts).
+# change.) Each run's seeds.csv gives every training seed's final test success; the tests
+# below pair the runs by training seed and are computed from those four tables by
+# `bonus-her mechanism` (bonus_her.analysis.mechanism, tests/test_mechanism.py), which writes
+# results/mechanism/hypotheses.csv.
 #
-# Hypotheses, fixed before any of these seeds trains. y(cell, arm): the logit of a training
-# seed's final test success (5 test seeds x 100 episodes, as table.csv gives it); clip = this
+# Hypotheses, fixed before any of these seeds trains. y(cell, arm): the empirical logit
+# log((k + 1/2)/(n - k + 1/2)) of a training seed's k successes in n = 5 x 100 test episodes; clip = this
 # file, free = clip_return: false; REFx11 the scale control. Per training seed:
 #   H1-H5  cell x clip, for c in 0:-10:NG, 50:-10:NG, 0:-1:B, 0:-1:G, 50:+1:B:
 #          I_c = [y(c, free) - y(REF, free)] - [y(c, clip) - y(REF, clip)]

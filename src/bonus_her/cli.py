@@ -106,6 +106,11 @@ def build_parser() -> argparse.ArgumentParser:
         command = commands.add_parser(name, help=what)
         command.add_argument("run", help="the run name (results/RUN)")
         command.add_argument("--root", type=Path, default=Path("."), help="the pipeline's working directory")
+    mechanism = commands.add_parser(
+        "mechanism", help="test config/mechanism.yaml's seven hypotheses on its four finished runs' seeds.csv")
+    mechanism.add_argument("--root", type=Path, default=Path("."), help="the pipeline's working directory")
+    mechanism.add_argument("--flips", type=_positive_int, default=9999,
+                           help="random sign patterns per test beyond 13 seeds (exact below)")
     return parser
 
 
@@ -202,12 +207,34 @@ def _restore(args: argparse.Namespace) -> None:
           "trainings", file=sys.stderr)
 
 
+def _mechanism(args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from bonus_her.analysis.mechanism import RUNS, hypothesis_tests, logit_table
+    from bonus_her.common.atomic import write_atomic
+    from bonus_her.study.layout import results_dir
+
+    frames = {}
+    for role, run in RUNS.items():
+        path = args.root / results_dir(run) / "seeds.csv"
+        if not path.is_file():
+            raise UserError(f"{path} does not exist: run {run!r} has not been aggregated (its snakemake command is "
+                            "in config/mechanism.yaml)")
+        frames[role] = pd.read_csv(path)
+    tests = hypothesis_tests(logit_table(frames), n_flips=args.flips)
+    out = args.root / results_dir("mechanism") / "hypotheses.csv"
+    write_atomic(out, lambda file: tests.to_csv(file, index=False, float_format="%.6f", lineterminator="\n"))
+    print(tests.to_string(index=False, float_format=lambda value: f"{value:.3f}"))
+    print(f"written to {out}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as stop:  # --help, or a usage error already printed in one line
         return int(stop.code or 0)
-    handlers = {"train": _train, "evaluate": _evaluate, "status": _status, "archive": _archive, "restore": _restore}
+    handlers = {"train": _train, "evaluate": _evaluate, "status": _status, "archive": _archive, "restore": _restore,
+                "mechanism": _mechanism}
     try:
         handlers[args.command](args)
     except UserError as error:
