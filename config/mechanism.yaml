@@ -59,6 +59,9 @@
 # 2 clips, REFx11 x 2): 336 trainings of about 0.681 core-hours each with their evaluations
 # (the pilot's measured cost): about 229 core-hours; on this project's 2-core VM, two
 # trainings at a time at the pilot's 1.21 wall-hours a training, about 203 hours.
+# The diagnostic with clip_return: false alone, trained since (0.304 against 0.092, 1.46
+# logits), suggests a smaller interaction than 2.2: at 1.5 these 24 seeds have power 0.40 at
+# the first Holm step, 0.73 at alpha. Look at the size again before the first training.
 run: mechanism
 series:
   - {bonus: 0, stage: REF, probabilities: [100]}
