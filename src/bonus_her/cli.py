@@ -211,7 +211,7 @@ def _mechanism(args: argparse.Namespace) -> None:
     import pandas as pd
 
     from bonus_her.analysis.mechanism import RUNS, hypothesis_tests, logit_table
-    from bonus_her.common.atomic import write_atomic
+    from bonus_her.common.frames import write_csv
     from bonus_her.study.layout import results_dir
 
     frames = {}
@@ -223,7 +223,7 @@ def _mechanism(args: argparse.Namespace) -> None:
         frames[role] = pd.read_csv(path)
     tests = hypothesis_tests(logit_table(frames), n_flips=args.flips)
     out = args.root / results_dir("mechanism") / "hypotheses.csv"
-    write_atomic(out, lambda file: tests.to_csv(file, index=False, float_format="%.6f", lineterminator="\n"))
+    write_csv(tests, out)
     print(tests.to_string(index=False, float_format=lambda value: f"{value:.3f}"))
     print(f"written to {out}", file=sys.stderr)
 

@@ -28,6 +28,7 @@ import pandas as pd
 
 from bonus_her.analysis import stats
 from bonus_her.common.errors import UserError
+from bonus_her.common.frames import require_columns
 from bonus_her.study.cells import REFERENCE
 
 ALPHA = 0.05
@@ -71,9 +72,7 @@ def logit_table(seeds_by_run: dict[str, pd.DataFrame]) -> pd.Series:
     for role, frame in seeds_by_run.items():
         if role not in RUNS:
             raise UserError(f"unknown run role {role!r}; the roles are {', '.join(RUNS)}")
-        absent = [column for column in SEED_COLUMNS if column not in frame.columns]
-        if absent:
-            raise UserError(f"the {RUNS[role]} run's seeds table lacks column(s) {', '.join(absent)}")
+        require_columns(frame, SEED_COLUMNS, f"the {RUNS[role]} run's seeds table")
         successes = frame["test_successes"].to_numpy(float)
         episodes = frame["test_episodes"].to_numpy(float)
         impossible = ~((episodes >= 1) & (successes >= 0) & (successes <= episodes))
