@@ -65,6 +65,22 @@ def test_a_garbage_progress_file_is_one_line_and_the_rest_is_shown(tmp_path, cap
     assert lines[-1].startswith("time left: ")
 
 
+def test_a_checkpoint_without_its_progress_file_is_in_progress_not_pending(tmp_path, capsys):
+    """The trainer writes the checkpoint, then its progress file; a stop between the two must
+    not make status call a training pending that the next run resumes."""
+    root, configfile = tiny_root(tmp_path)
+    training = read_study(root, [configfile]).training
+    checkpoint = checkpoint_path(root / "results" / "tiny", IN_PROGRESS, 0, training)
+    progress_path(checkpoint).unlink()
+    checkpoint.write_bytes(b"a checkpoint")
+    code, lines, err = status_of(root, configfile, capsys)
+    assert code == 0 and not err, err
+    progress = progress_path(checkpoint_path(Path("results/tiny"), IN_PROGRESS, 0, training))
+    assert row_of(lines, IN_PROGRESS).endswith(f"in progress  (epoch unknown: its progress file {progress} is missing)")
+    assert row_of(lines, OVERFLOWING).endswith("pending")
+    assert "1 finished, 0 trained, 1 in progress, 1 pending, 0 incomplete of 3 trainings" in lines
+
+
 def test_a_400_digit_episode_count_is_one_line_and_the_rest_is_shown(tmp_path, capsys):
     root, configfile = tiny_root(tmp_path)
     results = root / "results" / "tiny"

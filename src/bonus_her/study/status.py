@@ -148,11 +148,14 @@ def cell_states(root: Path, study: Study) -> list[dict]:
                 # deleted since, and a plain rerun does not rebuild it (its consumers are newer).
                 if unevaluated and cell_path(results, RUN_RECORD, cell, seed).exists():
                     row["deleted"] = [path.relative_to(root) for path in unevaluated]
-            elif progress_path(checkpoint).exists():
+            elif checkpoint.exists() or progress_path(checkpoint).exists():
+                # The trainer writes the checkpoint, then the progress file: a stop between the two
+                # leaves a checkpoint that the next run resumes from and no progress file yet.
                 progress = _read_counts(progress_path(checkpoint), ("epoch", "episodes"))
                 if progress is None:  # reported on its row; the other trainings are still shown
                     row.update(state="in progress", epoch=None, episodes=0, seconds=0.0,
-                               progress=progress_path(checkpoint).relative_to(root))
+                               progress=progress_path(checkpoint).relative_to(root),
+                               progress_problem="unreadable" if progress_path(checkpoint).exists() else "missing")
                 else:
                     row.update(state="in progress", epoch=progress["epoch"], episodes=progress["episodes"],
                                seconds=progress["seconds"])
@@ -363,7 +366,7 @@ def print_status(root: Path, run: str | None, configfiles: list[Path] | None, co
                        f"; rebuild: rerun your snakemake command with --forcerun {' '.join(map(str, row['deleted']))})"
                        if row.get("deleted") else ")"),
             "in progress": f"  (epoch {row['epoch']}/{row['epochs']})" if row["epoch"] is not None else
-                           f"  (epoch unknown: its progress file {row.get('progress')} is unreadable)",
+                           f"  (epoch unknown: its progress file {row.get('progress')} is {row.get('progress_problem')})",
             "pending": "",
             "incomplete": (f"  ({', '.join(row.get('damaged', []))} missing or damaged: rerun your snakemake "
                            f"command with --forcerun {row.get('model')})"),
