@@ -33,7 +33,8 @@ def test_a_restored_run_plans_no_training_and_rebuilds_the_same_tables(tiny_run,
 
     fresh = workdir(tmp_path / "fresh")  # a clone: the workflow and the archive, no results
     shutil.copytree(kept, fresh / ARCHIVE / "tiny")
-    assert restore(fresh, "tiny") == 3 * 7
+    assert restore(fresh, "tiny") == 3 * 8  # each training's seven files and its train job's benchmark
+    assert len(list((fresh / results_dir("tiny") / "benchmarks/train").rglob("*.tsv"))) == 3
     assert restore(fresh, "tiny") == 0  # a second restore finds everything in place
     evaluation = fresh / results_dir("tiny") / "cells/P0_B1_B/seed0/eval/test-seed1001.json"
     before = json.loads(evaluation.read_text())

@@ -269,3 +269,46 @@ def test_check_runs_refuses_a_model_that_its_records_do_not_name(results, tmp_pa
     assert not (tmp_path / "checked2.json").exists()
     model.write_bytes(genuine)
     check_run_records(runs, plan, tmp_path / "checked2.json")
+
+
+BENCHMARK = Path("benchmarks/train/P0_B-10_NG/seed0.tsv")
+BENCHMARK_TEXT = ("s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
+                  "3700.1\t1:01:40\t900\t2000\t850\t860\t1\t2\t70.0\t2630.4\n")
+
+
+def test_a_trainings_benchmark_is_archived_listed_and_restored_where_the_train_rule_writes_it(results) -> None:
+    """Its CPU time is the training's cost: without it, a clone counts wall seconds on a shared
+    machine instead. A training archived before benchmarks were kept gets it on the next archive."""
+    assert archive(results, RUN) == 1
+    kept = results / ARCHIVE / RUN
+    before = read_manifest(kept / MANIFEST)
+    (results / results_dir(RUN) / BENCHMARK).parent.mkdir(parents=True)
+    (results / results_dir(RUN) / BENCHMARK).write_text(BENCHMARK_TEXT)
+    assert archive(results, RUN) == 1  # the benchmark alone is new
+    listed = read_manifest(kept / MANIFEST)
+    assert (kept / BENCHMARK).read_text() == BENCHMARK_TEXT
+    assert set(listed) - set(before) == {BENCHMARK.as_posix()} and {**listed, **before} == listed
+    assert archive(results, RUN) == 0
+    fresh = results / "fresh"
+    shutil.copytree(kept, fresh / ARCHIVE / RUN)
+    assert restore(fresh, RUN) == 11
+    restored = fresh / results_dir(RUN)
+    assert (restored / BENCHMARK).read_text() == BENCHMARK_TEXT
+    assert (restored / BENCHMARK).stat().st_mtime == (restored / TRAINING / "model.safetensors").stat().st_mtime
+
+
+def test_a_tampered_or_linked_benchmark_is_refused(results) -> None:
+    benchmark = results / results_dir(RUN) / BENCHMARK
+    benchmark.parent.mkdir(parents=True)
+    benchmark.write_text(BENCHMARK_TEXT)
+    archive(results, RUN)
+    fresh = results / "fresh"
+    shutil.copytree(results / ARCHIVE, fresh / ARCHIVE)
+    flip_last_byte(fresh / ARCHIVE / RUN / BENCHMARK)
+    with pytest.raises(UserError, match=r"seed0\.tsv does not have the sha256 that SHA256SUMS lists for it"):
+        restore(fresh, RUN)
+    assert files_under(fresh / "results") == []
+    benchmark.unlink()
+    benchmark.symlink_to(results / "elsewhere.tsv")
+    with pytest.raises(UserError, match=r"seed0\.tsv is a symlink .*nothing was copied"):
+        archive(results, RUN)

@@ -113,6 +113,18 @@ def test_the_cost_line_uses_the_runs_own_trainings_and_is_said_under_an_hour(tmp
                                                       "0.68 core-hours (")
 
 
+def test_an_archived_training_costs_its_archived_benchmark_as_where_it_trained(tmp_path):
+    """Wall seconds on a shared machine are not CPU time: a training counted from the archive
+    alone (another machine, not restored) costs what it cost where it trained."""
+    root = study_root(tmp_path)
+    study = read_study(root, [root / "config" / "study.yaml"])
+    archive = root / ARCHIVE / "study"
+    write_training(cell_path(archive, "cells/{cell}/seed{seed}", study.cells[0], 100), 8000, [4700.0],
+                   test_seeds=(1001,))
+    write_benchmark(cell_path(archive, TRAIN_BENCHMARK, study.cells[0], 100), 2630.0)
+    assert cost.training_costs(root, study) == {(study.cells[0].label, 100): cost.TrainingCost(2630.0, 8000, "benchmark")}
+
+
 def test_status_shows_block_1s_trainings_trained_evaluated_archived_and_their_core_hours(tmp_path, capsys):
     root = study_root(tmp_path)
     study = read_study(root, [root / "config" / "study.yaml"])

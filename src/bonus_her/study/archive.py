@@ -2,8 +2,9 @@
 
 A long study outlives the machine it runs on: its finished trainings are archived under
 validation/study/<run>/ (the files the tables need: the model, the learning curve, the
-training summary and timing, the evaluations and the run record; never a checkpoint) and
-committed, and a fresh clone restores them into results/<run>/ with one command.
+training summary and timing, the evaluations and the run record; with them the train job's
+Snakemake benchmark, whose CPU time is the training's cost wherever it is counted; never a
+checkpoint) and committed, and a fresh clone restores them into results/<run>/ with one command.
 
 The archive is the study's evidence, so neither direction trusts the file system:
 - archive verifies each training's model against the sha256 its train.json and evaluations
@@ -13,7 +14,8 @@ The archive is the study's evidence, so neither direction trusts the file system
 - restore checks every archived file against the manifest and every model against its
   records before it copies anything, and refuses a Git LFS pointer in a model's place;
 - the run name is one path component, and no symlink is followed: none may stand in the
-  archive (from validation/ down) nor in a run's trainings (results/<run>/cells/ down).
+  archive (from validation/ down) nor in a run's trainings (results/<run>/cells/ and
+  results/<run>/benchmarks/train/ down).
   Where results/ or results/<run> itself lives (a symlink to a larger disk) is the user's choice.
 Restored files are dated in the past, in the order Snakemake expects of its rules (each
 output newer than its inputs, all newer than the package's code), so that a dry run plans
@@ -41,7 +43,7 @@ from bonus_her.study.integrity import (
     model_problem,
     read_manifest,
 )
-from bonus_her.study.layout import CURVE, EVALUATION, MODEL, RUN_RECORD, SUMMARY, TIMING, results_dir
+from bonus_her.study.layout import CURVE, EVALUATION, MODEL, RUN_RECORD, SUMMARY, TIMING, TRAIN_BENCHMARK, results_dir
 from bonus_her.study.preset import study_schema
 
 ARCHIVE = Path("validation/study")
@@ -50,6 +52,7 @@ TRAINING_FILES = tuple(Path(pattern).name for pattern in (MODEL, CURVE, SUMMARY,
 EVALUATIONS = Path(EVALUATION).parent.name  # eval/
 RECORD = Path(RUN_RECORD).name
 CELLS = Path(MODEL).parts[0]  # cells/
+TRAIN_BENCHMARKS = Path(TRAIN_BENCHMARK).parent.parent  # benchmarks/train/
 MODEL_NAME = Path(MODEL).name
 
 
@@ -80,6 +83,22 @@ def finished_trainings(results: Path) -> list[Path]:
     return sorted(path.relative_to(results) for path in Path(results).glob("cells/*/seed*") if _finished(path))
 
 
+def benchmark_of(training: Path) -> Path:
+    """The train job's benchmark file of a training folder (cells/<cell>/seed<k>), relative to
+    the run's folder, as the train rule writes it."""
+    _, cell, seed = Path(training).parts
+    return Path(TRAIN_BENCHMARK.format(cell=cell, seed=seed.removeprefix("seed")))
+
+
+def run_files(run_root: Path, training: Path) -> list[Path]:
+    """A finished training's files relative to its run's folder (results/<run> or its archive):
+    its own folder's, then its train job's benchmark where that exists (a training archived
+    before the benchmark was kept has none)."""
+    benchmark = benchmark_of(training)
+    return [training / name for name in training_files(run_root / training)] \
+        + ([benchmark] if (run_root / benchmark).is_file() else [])
+
+
 def first_symlink(top: Path, below: Path) -> Path | None:
     """The first symlink on the way from `top` down to `below` (`top` itself not counted),
     or anywhere in the tree under `below`, never following one; None if there is none."""
@@ -98,7 +117,8 @@ def first_symlink(top: Path, below: Path) -> Path | None:
 
 
 def _refuse_symlinks(root: Path, run: str) -> None:
-    for top, below in ((root, root / ARCHIVE / run), (root / results_dir(run), root / results_dir(run) / CELLS)):
+    results = root / results_dir(run)
+    for top, below in ((root, root / ARCHIVE / run), (results, results / CELLS), (results, results / TRAIN_BENCHMARKS)):
         if (link := first_symlink(top, below)) is not None:
             raise UserError(f"{link} is a symlink (to {os.readlink(link)}): archive and restore follow none, in "
                             f"{below} or on the way to it; replace it with the file or folder itself; "
@@ -115,8 +135,8 @@ def _plan(source_root: Path, target_root: Path) -> list[tuple[Path, Path]]:
     target lacks; refused whole, before anything is copied, if a target file differs."""
     copies = []
     for training in finished_trainings(source_root):
-        for name in training_files(source_root / training):
-            source, target = source_root / training / name, target_root / training / name
+        for name in run_files(source_root, training):
+            source, target = source_root / name, target_root / name
             if target.exists():
                 if not filecmp.cmp(source, target, shallow=False):
                     raise UserError(f"{target} exists and differs from {source}; nothing was copied: move it "
@@ -135,14 +155,18 @@ def _in_rule_order(copies: list[tuple[Path, Path]]) -> list[tuple[Path, Path]]:
     return sorted(copies, key=lambda pair: _rank(pair[1]))
 
 
-def _training_of(path: Path) -> Path:
+def _training_of(run_root: Path, path: Path) -> Path:
+    """The training folder (under run_root) that one of its run files belongs to."""
+    relative = path.relative_to(run_root)
+    if relative.parts[:len(TRAIN_BENCHMARKS.parts)] == TRAIN_BENCHMARKS.parts:
+        return run_root / CELLS / relative.parts[-2] / relative.stem
     return path.parent.parent if path.parent.name == EVALUATIONS else path.parent
 
 
 def _archived_files(archive_root: Path) -> dict[str, Path]:
     """Relative POSIX path -> file, of every file of the finished trainings in an archive."""
-    return {(training / name).as_posix(): archive_root / training / name
-            for training in finished_trainings(archive_root) for name in training_files(archive_root / training)}
+    return {name.as_posix(): archive_root / name
+            for training in finished_trainings(archive_root) for name in run_files(archive_root, training)}
 
 
 def _damaged_line(problem: str, run: str) -> str:
@@ -186,8 +210,8 @@ def _read_manifest_of(archive_root: Path, run: str) -> dict[str, str]:
 def archive(root: Path, run: str) -> int:
     """Copy every finished training of results/<run> that the archive lacks into
     validation/study/<run>, then write its manifest of every archived file; the number of
-    trainings copied. Without results/<run> it verifies the archived files and writes the
-    manifest only."""
+    trainings any file of which was copied. Without results/<run> it verifies the archived
+    files and writes the manifest only."""
     root = Path(root)
     check_run_name(run)
     source, target = root / results_dir(run), root / ARCHIVE / run
@@ -197,9 +221,9 @@ def archive(root: Path, run: str) -> int:
     listed = _read_manifest_of(target, run)
     archived = _archived_files(target)
     _verify_against_manifest(archived, listed, run)
-    _verify_archived(sorted({_training_of(path) for name, path in archived.items() if name not in listed}), run)
+    _verify_archived(sorted({_training_of(target, path) for name, path in archived.items() if name not in listed}), run)
     copies = _plan(source, target) if source.is_dir() else []
-    new_trainings = sorted({_training_of(from_path) for from_path, _ in copies})
+    new_trainings = sorted({_training_of(source, from_path) for from_path, _ in copies})
     for from_path, _ in copies:
         if is_lfs_pointer(from_path):
             raise UserError(f"{lfs_pointer_line(from_path)}; nothing was copied")

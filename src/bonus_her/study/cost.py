@@ -5,8 +5,8 @@ A finished training's core-seconds come from its train job's benchmark file (Sna
 cpu_time) when it ran in one job, and otherwise from its timing.csv (the wall seconds of its
 epochs) times the torch threads it used: a resumed training's benchmark file holds its last
 job alone. A training counts where the pipeline finds it (results/<run>/) or, failing that,
-where it is archived (validation/study/<run>/). Before any has finished, the cost rests on
-bench/throughput.py's figure, and the line says so.
+where it is archived (validation/study/<run>/, which keeps the benchmark file beside it).
+Before any has finished, the cost rests on bench/throughput.py's figure, and the line says so.
 """
 
 from __future__ import annotations
@@ -93,10 +93,10 @@ def training_costs(root: Path, study: Study) -> dict[tuple[str, int], TrainingCo
     archived = _archived(root, study.run)
     costs = {}
     for cell, seed in ((cell, seed) for seed in study.train_seeds for cell in study.cells):
-        folder = results / CELL.format(cell=cell.dirname, seed=seed)
-        if not (folder / Path(SUMMARY).name).exists() and CELL.format(cell=cell.dirname, seed=seed) in archived:
-            folder = archive / CELL.format(cell=cell.dirname, seed=seed)
-        cost = training_cost(folder, cell_path(results, TRAIN_BENCHMARK, cell, seed))
+        training = CELL.format(cell=cell.dirname, seed=seed)
+        in_results = (results / training / Path(SUMMARY).name).exists()
+        run_root = archive if not in_results and training in archived else results
+        cost = training_cost(cell_path(run_root, CELL, cell, seed), cell_path(run_root, TRAIN_BENCHMARK, cell, seed))
         if cost is not None:
             costs[cell.label, seed] = cost
     return costs
