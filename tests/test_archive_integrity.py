@@ -312,3 +312,13 @@ def test_a_tampered_or_linked_benchmark_is_refused(results) -> None:
     benchmark.symlink_to(results / "elsewhere.tsv")
     with pytest.raises(UserError, match=r"seed0\.tsv is a symlink .*nothing was copied"):
         archive(results, RUN)
+
+
+def test_the_archive_command_counts_the_trainings_it_copied_files_of(results, capsys) -> None:
+    from bonus_her.cli import main
+
+    assert main(["archive", RUN, "--root", str(results)]) == 0
+    assert main(["archive", RUN, "--root", str(results)]) == 0
+    first, second = capsys.readouterr().err.splitlines()
+    assert first.startswith(f"archived the new files of 1 finished training of results/{RUN} into ")
+    assert second.startswith(f"archived the new files of 0 finished trainings of results/{RUN} into ")

@@ -193,7 +193,7 @@ def _archive(args: argparse.Namespace) -> None:
     from bonus_her.study.integrity import MANIFEST
 
     count = archive(args.root, args.run)
-    print(f"archived {count} finished training{'s' if count != 1 else ''} of results/{args.run} into "
+    print(f"archived the new files of {count} finished training{'s' if count != 1 else ''} of results/{args.run} into "
           f"{ARCHIVE / args.run}, every archived file checked and listed in {ARCHIVE / args.run / MANIFEST} "
           "(commit them to keep them)", file=sys.stderr)
 
