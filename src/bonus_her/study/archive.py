@@ -130,9 +130,10 @@ def _copy(source: Path, target: Path) -> None:
         write_atomic(target, lambda file: shutil.copyfileobj(original, file), mode="wb")
 
 
-def _plan(source_root: Path, target_root: Path) -> list[tuple[Path, Path]]:
-    """(source, target) of every file of every finished training under source_root that the
-    target lacks; refused whole, before anything is copied, if a target file differs."""
+def _plan(source_root: Path, target_root: Path) -> list[tuple[Path, Path, Path]]:
+    """(source, target, the training's folder under source_root) of every file of every
+    finished training under source_root that the target lacks; refused whole, before anything
+    is copied, if a target file differs."""
     copies = []
     for training in finished_trainings(source_root):
         for name in run_files(source_root, training):
@@ -142,7 +143,7 @@ def _plan(source_root: Path, target_root: Path) -> list[tuple[Path, Path]]:
                     raise UserError(f"{target} exists and differs from {source}; nothing was copied: move it "
                                     "away first if the archived file is the one to keep")
                 continue
-            copies.append((source, target))
+            copies.append((source, target, source_root / training))
     return copies
 
 
@@ -151,16 +152,8 @@ def _rank(path: Path) -> int:
     return 2 if path.name == RECORD else 1 if path.parent.name == EVALUATIONS else 0
 
 
-def _in_rule_order(copies: list[tuple[Path, Path]]) -> list[tuple[Path, Path]]:
-    return sorted(copies, key=lambda pair: _rank(pair[1]))
-
-
-def _training_of(run_root: Path, path: Path) -> Path:
-    """The training folder (under run_root) that one of its run files belongs to."""
-    relative = path.relative_to(run_root)
-    if relative.parts[:len(TRAIN_BENCHMARKS.parts)] == TRAIN_BENCHMARKS.parts:
-        return run_root / CELLS / relative.parts[-2] / relative.stem
-    return path.parent.parent if path.parent.name == EVALUATIONS else path.parent
+def _in_rule_order(copies: list[tuple[Path, Path, Path]]) -> list[tuple[Path, Path, Path]]:
+    return sorted(copies, key=lambda copy: _rank(copy[1]))
 
 
 def _archived_files(archive_root: Path) -> dict[str, Path]:
@@ -221,14 +214,15 @@ def archive(root: Path, run: str) -> int:
     listed = _read_manifest_of(target, run)
     archived = _archived_files(target)
     _verify_against_manifest(archived, listed, run)
-    _verify_archived(sorted({_training_of(target, path) for name, path in archived.items() if name not in listed}), run)
+    _verify_archived([target / training for training in finished_trainings(target)
+                      if any(name.as_posix() not in listed for name in run_files(target, training))], run)
     copies = _plan(source, target) if source.is_dir() else []
-    new_trainings = sorted({_training_of(source, from_path) for from_path, _ in copies})
-    for from_path, _ in copies:
+    new_trainings = sorted({training for _, _, training in copies})
+    for from_path, _, _ in copies:
         if is_lfs_pointer(from_path):
             raise UserError(f"{lfs_pointer_line(from_path)}; nothing was copied")
     _verify_results(new_trainings, root)
-    for from_path, to_path in copies:
+    for from_path, to_path, _ in copies:
         _copy(from_path, to_path)
     # Every listed file keeps its listed digest (checked above); a new one gets its own.
     digests = {name: listed.get(name) or file_sha256(path) for name, path in _archived_files(target).items()}
@@ -283,11 +277,11 @@ def restore(root: Path, run: str) -> int:
     _verify_against_manifest(archived, listed, run)
     _verify_archived([source / training for training in finished_trainings(source)], run)
     copies = _in_rule_order(_plan(source, target))
-    for from_path, to_path in copies:
+    for from_path, to_path, _ in copies:
         _copy(from_path, to_path)
     newest = _newest_code_mtime(root)
     time.sleep(min(CODE_GAP, max(0.0, newest + CODE_GAP - time.time())))
     dates = restore_dates(time.time(), newest)
-    for _, to_path in copies:
+    for _, to_path, _ in copies:
         os.utime(to_path, (dates[_rank(to_path)],) * 2)
     return len(copies)

@@ -96,7 +96,7 @@ def training_costs(root: Path, study: Study) -> dict[tuple[str, int], TrainingCo
         training = CELL.format(cell=cell.dirname, seed=seed)
         in_results = (results / training / Path(SUMMARY).name).exists()
         run_root = archive if not in_results and training in archived else results
-        cost = training_cost(cell_path(run_root, CELL, cell, seed), cell_path(run_root, TRAIN_BENCHMARK, cell, seed))
+        cost = training_cost(run_root / training, cell_path(run_root, TRAIN_BENCHMARK, cell, seed))
         if cost is not None:
             costs[cell.label, seed] = cost
     return costs

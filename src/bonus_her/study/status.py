@@ -124,6 +124,7 @@ def cell_states(root: Path, study: Study) -> list[dict]:
         for seed in study.train_seeds:
             summary_path = cell_path(results, SUMMARY, cell, seed)
             checkpoint = checkpoint_path(results, cell, seed, study.training)
+            progress_file = progress_path(checkpoint)
             row = {"cell": cell.label, "seed": seed, "epochs": epochs}
             missing = [name for name in (MODEL, CURVE, TIMING) if not cell_path(results, name, cell, seed).exists()]
             trained = summary_path.exists()
@@ -148,14 +149,14 @@ def cell_states(root: Path, study: Study) -> list[dict]:
                 # deleted since, and a plain rerun does not rebuild it (its consumers are newer).
                 if unevaluated and cell_path(results, RUN_RECORD, cell, seed).exists():
                     row["deleted"] = [path.relative_to(root) for path in unevaluated]
-            elif checkpoint.exists() or progress_path(checkpoint).exists():
+            elif checkpoint.exists() or progress_file.exists():
                 # The trainer writes the checkpoint, then the progress file: a stop between the two
                 # leaves a checkpoint that the next run resumes from and no progress file yet.
-                progress = _read_counts(progress_path(checkpoint), ("epoch", "episodes"))
+                progress = _read_counts(progress_file, ("epoch", "episodes"))
                 if progress is None:  # reported on its row; the other trainings are still shown
                     row.update(state="in progress", epoch=None, episodes=0, seconds=0.0,
-                               progress=progress_path(checkpoint).relative_to(root),
-                               progress_problem="unreadable" if progress_path(checkpoint).exists() else "missing")
+                               progress=progress_file.relative_to(root),
+                               progress_problem="unreadable" if progress_file.exists() else "missing")
                 else:
                     row.update(state="in progress", epoch=progress["epoch"], episodes=progress["episodes"],
                                seconds=progress["seconds"])
